@@ -1,0 +1,1 @@
+"""cablecam.analysis: everything done on models and results outside the loop, and the CLI."""

@@ -1,0 +1,927 @@
+/* CablePlatform physics: a point-mass platform hung from four heavy elastic cables.
+ *
+ * Each cable i runs from its pulley exit point A_i (node 0, fixed) through N interior lumped
+ * masses (nodes 1..N) to the platform (node N+1). Its N+1 segments share the unstretched length
+ * L0 = L0_start - (r_w/n) phi set by the winch; each is a unilateral Kelvin-Voigt spring
+ * (stiffness EA/l_s, damping c, no compression). Interior nodes carry rho*l_s, the platform end
+ * carries the half segment rho*l_s/2 (the pulley-end half rests on the pulley).
+ *
+ * The equations follow from the Lagrangian with the motor angles as coordinates of the varying
+ * node masses (m_j = m_j(phi)): d/dt(m_j v_j) = F_j, and the motor feels the mean segment tension
+ * plus the gravity and kinetic terms of the mass it reels. This keeps
+ *   E_mech - W_motor - W_ext + E_dissipated
+ * constant (the cable material's potential is counted from its pulley's height, where it enters
+ * and leaves the span, so the result does not depend on a datum). In statics the motor torque is
+ * exactly (r_w/n) times the pulley-end tension of the catenary.
+ */
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "model.h"
+
+#define V_ABSURD 1.0e3 /* m/s: a node or platform faster than this has diverged */
+#define R_ABSURD 1.0e5 /* m */
+#define L0_MIN 1.0e-3  /* m: shortest admissible unstretched span */
+#define PI 3.14159265358979323846
+
+typedef struct {
+    int N;
+    double m, g, EA, rho, c, Tmin, Tmax;
+    double A[N_CABLES], C[N_CABLES], rwn[N_CABLES], tau_min[N_CABLES], tau_max[N_CABLES];
+    double pulley[N_CABLES][3];
+    double L0_start[N_CABLES];
+} Params;
+
+typedef struct {
+    double T_platform[N_CABLES], T_pulley[N_CABLES], T_low[N_CABLES], L0[N_CABLES];
+    int slack[N_CABLES];
+    double energy;
+} Aux;
+
+#define R(vr) (m->r[(vr)])
+
+static void load_params(const ModelData *m, Params *p) {
+    p->N = m->i[VR_N_NODES];
+    p->m = R(VR_PLATFORM_M);
+    p->g = R(VR_G);
+    p->EA = R(VR_CABLE_EA);
+    p->rho = R(VR_CABLE_RHO);
+    p->c = R(VR_CABLE_C);
+    p->Tmin = R(VR_CABLE_T_MIN);
+    p->Tmax = R(VR_CABLE_T_MAX);
+    for (int i = 0; i < N_CABLES; i++) {
+        p->A[i] = R(VR_MOTOR_A(i));
+        p->C[i] = R(VR_MOTOR_C(i));
+        p->rwn[i] = R(VR_MOTOR_R_W(i)) / R(VR_MOTOR_N(i));
+        p->tau_min[i] = R(VR_MOTOR_TAU_MIN(i));
+        p->tau_max[i] = R(VR_MOTOR_TAU_MAX(i));
+        p->L0_start[i] = R(VR_CABLE_L0_START(i));
+        for (int k = 0; k < 3; k++) p->pulley[i][k] = R(VR_PULLEY_R(i, k));
+    }
+}
+
+static int nx_of(const Params *p) { return X_NODES + 6 * N_CABLES * p->N; }
+static int x_node_r(const Params *p, int i, int j) { return X_NODES + i * 6 * p->N + 3 * j; }
+static int x_node_v(const Params *p, int i, int j) {
+    return X_NODES + i * 6 * p->N + 3 * p->N + 3 * j;
+}
+
+/* Compact state <-> variables (inactive node slots are not touched). */
+static void gather(const ModelData *m, const Params *p, double *x) {
+    for (int k = 0; k < 3; k++) {
+        x[X_PR + k] = R(VR_PLATFORM_R(k));
+        x[X_PV + k] = R(VR_PLATFORM_V(k));
+    }
+    for (int i = 0; i < N_CABLES; i++) {
+        x[X_PHI + i] = R(VR_MOTOR_PHI(i));
+        x[X_OMEGA + i] = R(VR_MOTOR_OMEGA(i));
+        for (int j = 0; j < p->N; j++)
+            for (int k = 0; k < 3; k++) {
+                x[x_node_r(p, i, j) + k] = R(VR_CABLE_NODE_R(i, j, k));
+                x[x_node_v(p, i, j) + k] = R(VR_CABLE_NODE_V(i, j, k));
+            }
+    }
+    x[X_MOTOR_WORK] = R(VR_ENERGY_MOTOR_WORK);
+    x[X_EXTERNAL_WORK] = R(VR_ENERGY_EXTERNAL_WORK);
+    x[X_DISSIPATED] = R(VR_ENERGY_DISSIPATED);
+}
+
+static void scatter(ModelData *m, const Params *p, const double *x) {
+    for (int k = 0; k < 3; k++) {
+        R(VR_PLATFORM_R(k)) = x[X_PR + k];
+        R(VR_PLATFORM_V(k)) = x[X_PV + k];
+    }
+    for (int i = 0; i < N_CABLES; i++) {
+        R(VR_MOTOR_PHI(i)) = x[X_PHI + i];
+        R(VR_MOTOR_OMEGA(i)) = x[X_OMEGA + i];
+        for (int j = 0; j < p->N; j++)
+            for (int k = 0; k < 3; k++) {
+                R(VR_CABLE_NODE_R(i, j, k)) = x[x_node_r(p, i, j) + k];
+                R(VR_CABLE_NODE_V(i, j, k)) = x[x_node_v(p, i, j) + k];
+            }
+    }
+    R(VR_ENERGY_MOTOR_WORK) = x[X_MOTOR_WORK];
+    R(VR_ENERGY_EXTERNAL_WORK) = x[X_EXTERNAL_WORK];
+    R(VR_ENERGY_DISSIPATED) = x[X_DISSIPATED];
+}
+
+static double saturate(double tau, double lo, double hi) {
+    return tau < lo ? lo : (tau > hi ? hi : tau);
+}
+
+static void read_inputs(const ModelData *m, const Params *p, double tau[N_CABLES], double F[3]) {
+    for (int i = 0; i < N_CABLES; i++)
+        tau[i] = saturate(R(VR_MOTOR_TAU(i)), p->tau_min[i], p->tau_max[i]);
+    for (int k = 0; k < 3; k++) F[k] = R(VR_PLATFORM_F_EXT(k));
+}
+
+/* The right-hand side dx = f(x). Returns 0, or the 1-based index of a cable whose unstretched
+ * length fell below L0_MIN. aux (optional) receives tensions and the mechanical energy. */
+static int rhs(const Params *p, const double *x, const double tau[N_CABLES], const double F[3],
+               double *dx, Aux *aux) {
+    const int N = p->N;
+    const double *rp = x + X_PR, *vp = x + X_PV;
+    double Fp[3] = {F[0], F[1], F[2]};
+    double mass = p->m, mass_dot = 0.0, power_diss = 0.0, energy = 0.0;
+    int bad = 0;
+
+    for (int i = 0; i < N_CABLES; i++) {
+        const double *A = p->pulley[i];
+        const double omega = x[X_OMEGA + i];
+        const double L0 = p->L0_start[i] - p->rwn[i] * x[X_PHI + i];
+        const double beta = p->rwn[i] / (N + 1); /* -d l_s / d phi */
+        const double ls = L0 / (N + 1), ls_dot = -beta * omega;
+        const double mn = N > 0 ? p->rho * ls : 0.0, mn_dot = N > 0 ? p->rho * ls_dot : 0.0;
+        double Qphi = 0.0, Tlow = INFINITY, f_first = 0.0, f_last = 0.0;
+        double u_first[3] = {0, 0, 0}, u_last[3] = {0, 0, 0};
+        double sum_depth = 0.0, sum_v2 = 0.0;
+        int slack = 0;
+        if (L0 < L0_MIN && !bad) bad = i + 1;
+
+        if (N > 0)
+            for (int j = 0; j < N; j++) {
+                double *a = dx + x_node_v(p, i, j);
+                const double *xv = x + x_node_v(p, i, j);
+                memcpy(dx + x_node_r(p, i, j), xv, 3 * sizeof(double));
+                a[0] = a[1] = 0.0;
+                a[2] = -p->g * mn;
+            }
+        for (int s = 0; s <= N; s++) {
+            /* segment s joins node s (0 = pulley) and node s+1 (N+1 = platform) */
+            const double *x0 = s == 0 ? A : x + x_node_r(p, i, s - 1);
+            const double *x1 = s == N ? rp : x + x_node_r(p, i, s);
+            static const double zero[3] = {0, 0, 0};
+            const double *v0 = s == 0 ? zero : x + x_node_v(p, i, s - 1);
+            const double *v1 = s == N ? vp : x + x_node_v(p, i, s);
+            double d[3], u[3] = {0, 0, 0}, len = 0.0, len_dot = 0.0;
+            for (int k = 0; k < 3; k++) {
+                d[k] = x1[k] - x0[k];
+                len += d[k] * d[k];
+            }
+            len = sqrt(len);
+            if (len > 1e-12)
+                for (int k = 0; k < 3; k++) {
+                    u[k] = d[k] / len;
+                    len_dot += u[k] * (v1[k] - v0[k]);
+                }
+            const double e = len - ls, e_dot = len_dot - ls_dot;
+            double f = 0.0, Tel = 0.0, fd = 0.0;
+            if (e > 0.0) {
+                Tel = p->EA * e / ls;
+                fd = p->c * e_dot;
+                f = Tel + fd;
+                if (f < 0.0) { /* a cable pushes nothing, not even through its damper */
+                    f = 0.0;
+                    fd = -Tel;
+                }
+                energy += 0.5 * p->EA * e * e / ls;
+            } else {
+                slack = 1;
+            }
+            if (f < Tlow) Tlow = f;
+            power_diss += fd * e_dot;
+            Qphi -= beta * (f + 0.5 * Tel * e / ls);
+            if (s > 0) {
+                double *a = dx + x_node_v(p, i, s - 1);
+                for (int k = 0; k < 3; k++) a[k] += f * u[k];
+            }
+            if (s < N) {
+                double *a = dx + x_node_v(p, i, s);
+                for (int k = 0; k < 3; k++) a[k] -= f * u[k];
+            } else {
+                for (int k = 0; k < 3; k++) Fp[k] -= f * u[k];
+            }
+            if (s == 0) {
+                f_first = f;
+                memcpy(u_first, u, sizeof u);
+            }
+            if (s == N) {
+                f_last = f;
+                memcpy(u_last, u, sizeof u);
+            }
+        }
+        if (N > 0) {
+            for (int j = 0; j < N; j++) {
+                double *a = dx + x_node_v(p, i, j);
+                const double *xr = x + x_node_r(p, i, j), *xv = x + x_node_v(p, i, j);
+                const double v2 = xv[0] * xv[0] + xv[1] * xv[1] + xv[2] * xv[2];
+                for (int k = 0; k < 3; k++) a[k] = (a[k] - mn_dot * xv[k]) / mn;
+                sum_depth += xr[2] - A[2];
+                sum_v2 += v2;
+                energy += 0.5 * mn * v2 + mn * p->g * (xr[2] - A[2]);
+            }
+            const double vp2 = vp[0] * vp[0] + vp[1] * vp[1] + vp[2] * vp[2];
+            sum_depth += 0.5 * (rp[2] - A[2]);
+            sum_v2 += 0.5 * vp2;
+            energy += 0.25 * mn * vp2 + 0.5 * mn * p->g * (rp[2] - A[2]);
+            mass += 0.5 * mn;
+            mass_dot += 0.5 * mn_dot;
+            /* gravity and kinetic terms of the reeled mass (d m_j / d phi = -rho beta) */
+            Qphi += p->rho * beta * p->g * sum_depth - 0.5 * p->rho * beta * sum_v2;
+        }
+        dx[X_PHI + i] = omega;
+        dx[X_OMEGA + i] = (tau[i] - p->C[i] * omega + Qphi) / p->A[i];
+        power_diss += p->C[i] * omega * omega;
+        energy += 0.5 * p->A[i] * omega * omega;
+        if (aux) {
+            const double mh = 0.5 * mn;
+            double up[3], dn[3];
+            for (int k = 0; k < 3; k++) {
+                up[k] = f_first * u_first[k];
+                dn[k] = -f_last * u_last[k];
+            }
+            up[2] -= mh * p->g;
+            dn[2] -= mh * p->g;
+            aux->T_pulley[i] = sqrt(up[0] * up[0] + up[1] * up[1] + up[2] * up[2]);
+            aux->T_platform[i] = sqrt(dn[0] * dn[0] + dn[1] * dn[1] + dn[2] * dn[2]);
+            aux->T_low[i] = Tlow;
+            aux->slack[i] = slack;
+            aux->L0[i] = L0;
+        }
+    }
+    Fp[2] -= mass * p->g;
+    for (int k = 0; k < 3; k++) {
+        dx[X_PR + k] = vp[k];
+        dx[X_PV + k] = (Fp[k] - mass_dot * vp[k]) / mass;
+    }
+    double power_motor = 0.0;
+    for (int i = 0; i < N_CABLES; i++) power_motor += tau[i] * x[X_OMEGA + i];
+    dx[X_MOTOR_WORK] = power_motor;
+    dx[X_EXTERNAL_WORK] = F[0] * vp[0] + F[1] * vp[1] + F[2] * vp[2];
+    dx[X_DISSIPATED] = power_diss;
+    if (aux)
+        aux->energy = energy + 0.5 * p->m * (vp[0] * vp[0] + vp[1] * vp[1] + vp[2] * vp[2]) +
+                      p->m * p->g * rp[2];
+    return bad;
+}
+
+/* ------------------------------------------------------------------ outputs */
+
+static double cable_sag(const ModelData *m, const Params *p, int i) {
+    const double *A = p->pulley[i];
+    double P[3], sag = 0.0;
+    for (int k = 0; k < 3; k++) P[k] = R(VR_PLATFORM_R(k));
+    const double hx = P[0] - A[0], hy = P[1] - A[1], h2 = hx * hx + hy * hy;
+    if (h2 < 1e-12) return 0.0;
+    for (int j = 0; j < p->N; j++) {
+        const double x = R(VR_CABLE_NODE_R(i, j, 0)), y = R(VR_CABLE_NODE_R(i, j, 1));
+        const double z = R(VR_CABLE_NODE_R(i, j, 2));
+        const double t = ((x - A[0]) * hx + (y - A[1]) * hy) / h2;
+        const double below = A[2] + t * (P[2] - A[2]) - z;
+        if (below > sag) sag = below;
+    }
+    return sag;
+}
+
+void model_outputs(ModelData *m) {
+    Params p;
+    double x[NX_MAX], dx[NX_MAX], tau[N_CABLES], F[3];
+    Aux aux;
+    load_params(m, &p);
+    read_inputs(m, &p, tau, F);
+    gather(m, &p, x);
+    rhs(&p, x, tau, F, dx, &aux);
+    for (int k = 0; k < 3; k++) R(VR_PLATFORM_A(k)) = dx[X_PV + k];
+    for (int i = 0; i < N_CABLES; i++) {
+        const double *A = p.pulley[i];
+        double L = 0.0;
+        for (int k = 0; k < 3; k++) {
+            const double d = R(VR_PLATFORM_R(k)) - A[k];
+            L += d * d;
+        }
+        R(VR_CABLE_L_CHORD(i)) = sqrt(L);
+        R(VR_CABLE_T_PLATFORM(i)) = aux.T_platform[i];
+        R(VR_CABLE_T_PULLEY(i)) = aux.T_pulley[i];
+        R(VR_CABLE_T_LOW(i)) = aux.T_low[i];
+        R(VR_CABLE_L0(i)) = aux.L0[i];
+        R(VR_CABLE_SAG(i)) = cable_sag(m, &p, i);
+        R(VR_MOTOR_TAU_APPLIED(i)) = tau[i];
+        R(VR_MOTOR_ALPHA(i)) = dx[X_OMEGA + i];
+        m->b[VR_CABLE_SLACK(i)] = aux.slack[i];
+        m->b[VR_MOTOR_SATURATED(i)] = tau[i] != R(VR_MOTOR_TAU(i));
+        for (int j = 0; j < p.N; j++)
+            for (int k = 0; k < 3; k++)
+                R(VR_CABLE_NODE_A(i, j, k)) = dx[x_node_v(&p, i, j) + k];
+    }
+    R(VR_ENERGY_MECHANICAL) = aux.energy;
+    R(VR_ENERGY_MOTOR_POWER) = dx[X_MOTOR_WORK];
+    R(VR_ENERGY_EXTERNAL_POWER) = dx[X_EXTERNAL_WORK];
+    R(VR_ENERGY_DISSIPATION_POWER) = dx[X_DISSIPATED];
+    R(VR_ENERGY_BALANCE) = aux.energy - R(VR_ENERGY_MOTOR_WORK) - R(VR_ENERGY_EXTERNAL_WORK) +
+                           R(VR_ENERGY_DISSIPATED);
+    m->outputs_valid = 1;
+}
+
+/* ------------------------------------------------------------------ parameter checks */
+
+int model_check_real(unsigned vr, double value, char *msg, size_t n) {
+    const char *name = REAL_NAMES[vr];
+    if (!isfinite(value)) {
+        snprintf(msg, n, "%s = %g is not a finite number", name, value);
+        return 1;
+    }
+    if (value < REAL_MIN[vr] || value > REAL_MAX[vr]) {
+        snprintf(msg, n, "%s = %g is outside its range [%g, %g]", name, value, REAL_MIN[vr],
+                 REAL_MAX[vr]);
+        return 1;
+    }
+    int positive = vr == VR_PLATFORM_M || vr == VR_CABLE_E || vr == VR_CABLE_D;
+    for (unsigned i = 0; i < N_CABLES; i++)
+        positive |= vr == VR_MOTOR_A(i) || vr == VR_MOTOR_N(i) || vr == VR_MOTOR_R_W(i);
+    if (positive && !(value > 0.0)) {
+        snprintf(msg, n, "%s = %g must be positive", name, value);
+        return 1;
+    }
+    return 0;
+}
+
+/* ------------------------------------------------------------------ statics */
+
+/* One cable in its vertical plane, computed from the platform end: horizontal distance D and
+ * rise Z from the platform to the pulley. Segment m (0 = at the platform) carries the tension
+ * vector (H, V0 + m w) with w = rho g l the node weight; the segments must close on the pulley.
+ * Unknowns: V0 and the segment unstretched length l, for a given H. */
+typedef struct {
+    double D, Z, EA, wl; /* wl = rho*g per unit length (0 for massless cables) */
+    int N;
+    double V0, l;        /* solution (and warm start) */
+} Chain;
+
+static void chain_residual(const Chain *c, double H, double V0, double l, double F[2],
+                           double J[2][2]) {
+    const double w = c->wl * l;
+    F[0] = -c->D;
+    F[1] = -c->Z;
+    J[0][0] = J[0][1] = J[1][0] = J[1][1] = 0.0;
+    for (int s = 0; s <= c->N; s++) {
+        const double V = V0 + s * w, T = sqrt(H * H + V * V), T3 = T * T * T;
+        const double dH_dV = -H * V / T3, dV_dV = H * H / T3 + 1.0 / c->EA;
+        F[0] += l * (H / T + H / c->EA);
+        F[1] += l * (V / T + V / c->EA);
+        J[0][0] += l * dH_dV;
+        J[1][0] += l * dV_dV;
+        J[0][1] += H / T + H / c->EA + l * dH_dV * s * c->wl;
+        J[1][1] += V / T + V / c->EA + l * dV_dV * s * c->wl;
+    }
+}
+
+/* Newton with backtracking; 0 = converged. */
+static int chain_solve(Chain *c, double H) {
+    if (!(H > 0.0)) return 1;
+    const double chord = sqrt(c->D * c->D + c->Z * c->Z);
+    double V0 = c->V0, l = c->l;
+    if (!(l > 0.0)) {
+        l = chord / (c->N + 1);
+        V0 = H * c->Z / c->D - 0.5 * c->wl * chord + 0.5 * c->wl * l;
+    }
+    double F[2], J[2][2];
+    chain_residual(c, H, V0, l, F, J);
+    double norm = hypot(F[0], F[1]);
+    for (int it = 0; it < 100; it++) {
+        if (norm < 1e-11 * chord) {
+            c->V0 = V0;
+            c->l = l;
+            return 0;
+        }
+        const double det = J[0][0] * J[1][1] - J[0][1] * J[1][0];
+        if (!(fabs(det) > 0.0) || !isfinite(det)) return 1;
+        const double dV = -(J[1][1] * F[0] - J[0][1] * F[1]) / det;
+        const double dl = -(-J[1][0] * F[0] + J[0][0] * F[1]) / det;
+        double step = 1.0;
+        for (int bt = 0; bt < 40; bt++, step *= 0.5) {
+            const double V1 = V0 + step * dV, l1 = l + step * dl;
+            if (!(l1 > 0.0)) continue;
+            double F1[2], J1[2][2];
+            chain_residual(c, H, V1, l1, F1, J1);
+            const double n1 = hypot(F1[0], F1[1]);
+            if (n1 < norm || n1 < 1e-11 * chord) {
+                V0 = V1;
+                l = l1;
+                norm = n1;
+                memcpy(F, F1, sizeof F);
+                memcpy(J, J1, sizeof J);
+                break;
+            }
+        }
+        if (step < 1e-10) return 1;
+    }
+    return 1;
+}
+
+typedef struct {
+    Params p;
+    double P[3], Fext[3];
+    double u[N_CABLES][2];  /* horizontal unit vectors platform -> pulley */
+    Chain chain[N_CABLES];
+    double Hp[N_CABLES], d[N_CABLES], q[N_CABLES];
+    double H[N_CABLES];     /* last evaluated distribution */
+    double margin;          /* smallest constraint margin (N) of the last evaluation */
+    int limiting;           /* cable that sets it */
+    const char *limit;      /* which constraint */
+} Statics;
+
+/* Vertical force balance residual at the platform for H = Hp + lambda d + mu q;
+ * sets *ok = 0 when some H_i <= 0 or a chain fails. */
+static double vertical_residual(Statics *st, double lambda, double mu, int *ok) {
+    double sum = st->Fext[2] - st->p.m * st->p.g;
+    *ok = 1;
+    for (int i = 0; i < N_CABLES; i++) {
+        Chain *c = &st->chain[i];
+        st->H[i] = st->Hp[i] + lambda * st->d[i] + mu * st->q[i];
+        if (chain_solve(c, st->H[i])) {
+            *ok = 0;
+            return NAN;
+        }
+        sum += c->V0 - 0.5 * c->wl * c->l; /* the force at the platform end, half node included */
+    }
+    return sum;
+}
+
+/* Solves the vertical balance for mu at a given lambda (bisection on the bracket where all
+ * H_i > 0); 0 = ok. */
+static int solve_mu(Statics *st, double lambda, double *mu_out) {
+    double lo = -INFINITY, hi = INFINITY;
+    for (int i = 0; i < N_CABLES; i++) {
+        const double base = st->Hp[i] + lambda * st->d[i];
+        const double hmin = 1e-9 * (st->p.Tmax > 0 ? st->p.Tmax : 1.0);
+        if (fabs(st->q[i]) < 1e-14) {
+            if (base <= hmin) return 1;
+            continue;
+        }
+        const double bound = (hmin - base) / st->q[i];
+        if (st->q[i] > 0 && bound > lo) lo = bound;
+        if (st->q[i] < 0 && bound < hi) hi = bound;
+    }
+    if (!(lo < hi)) return 1;
+    double scale = 0.0;
+    for (int i = 0; i < N_CABLES; i++) scale += st->Hp[i] * st->Hp[i];
+    scale = sqrt(scale) + st->p.m * st->p.g + 1.0;
+    if (!isfinite(lo)) lo = (isfinite(hi) ? hi : 0.0) - scale;
+    if (!isfinite(hi)) hi = lo + scale;
+    int ok;
+    double f_hi = vertical_residual(st, lambda, hi, &ok);
+    for (int grow = 0; (!ok || f_hi < 0.0) && grow < 60; grow++) {
+        hi = lo + 2.0 * (hi - lo);
+        f_hi = vertical_residual(st, lambda, hi, &ok);
+    }
+    if (!ok || f_hi < 0.0) return 1;
+    /* near lo some H_i -> 0: chains can fail there, which counts as "too little force" */
+    for (int it = 0; it < 200 && (hi - lo) > 1e-13 * (fabs(hi) + fabs(lo) + 1.0); it++) {
+        const double mid = 0.5 * (lo + hi);
+        const double f = vertical_residual(st, lambda, mid, &ok);
+        if (ok && f >= 0.0)
+            hi = mid;
+        else
+            lo = mid;
+    }
+    vertical_residual(st, lambda, hi, &ok);
+    *mu_out = hi;
+    return !ok;
+}
+
+/* Smallest margin (N) of all tension and torque limits at lambda; -INFINITY if no balance. */
+static double feasibility(Statics *st, double lambda) {
+    double mu;
+    st->margin = -INFINITY;
+    st->limiting = -1;
+    st->limit = "no equilibrium with taut cables";
+    if (solve_mu(st, lambda, &mu)) return -INFINITY;
+    double margin = INFINITY;
+    for (int i = 0; i < N_CABLES; i++) {
+        const Chain *c = &st->chain[i];
+        const double H = st->H[i], w = c->wl * c->l;
+        /* lowest tension: at the vertex if the cable dips below, else at the platform segment */
+        double Tlo = INFINITY;
+        for (int s = 0; s <= c->N; s++) {
+            const double V = c->V0 + s * w, T = sqrt(H * H + V * V);
+            if (T < Tlo) Tlo = T;
+        }
+        const double Vtop = c->V0 + c->N * w + 0.5 * w;
+        const double Ttop = sqrt(H * H + Vtop * Vtop);
+        const double tau = st->p.rwn[i] * Ttop;
+        const double cand[4] = {Tlo - st->p.Tmin, st->p.Tmax - Ttop,
+                                (st->p.tau_max[i] - tau) / st->p.rwn[i],
+                                (tau - st->p.tau_min[i]) / st->p.rwn[i]};
+        static const char *names[4] = {"tension below cable.T_min", "tension above cable.T_max",
+                                       "holding torque above motor.tau_max",
+                                       "holding torque below motor.tau_min"};
+        for (int n = 0; n < 4; n++)
+            if (cand[n] < margin) {
+                margin = cand[n];
+                st->limiting = i;
+                st->limit = names[n];
+            }
+    }
+    st->margin = margin;
+    return margin;
+}
+
+/* Massless null-space data: h (null vector of the 3x4 structure matrix) and the min-norm tension
+ * for a unit upward load; both as horizontal components. */
+static void null_space(Statics *st) {
+    double e[N_CABLES][3];
+    for (int i = 0; i < N_CABLES; i++) {
+        double L = 0.0;
+        for (int k = 0; k < 3; k++) {
+            e[i][k] = st->p.pulley[i][k] - st->P[k];
+            L += e[i][k] * e[i][k];
+        }
+        L = sqrt(L);
+        for (int k = 0; k < 3; k++) e[i][k] /= L;
+    }
+    /* h_i = (-1)^i det(W without column i) */
+    double h[N_CABLES], hn = 0.0;
+    for (int i = 0; i < N_CABLES; i++) {
+        int c[3], n = 0;
+        for (int j = 0; j < N_CABLES; j++)
+            if (j != i) c[n++] = j;
+        const double det = e[c[0]][0] * (e[c[1]][1] * e[c[2]][2] - e[c[2]][1] * e[c[1]][2]) -
+                           e[c[1]][0] * (e[c[0]][1] * e[c[2]][2] - e[c[2]][1] * e[c[0]][2]) +
+                           e[c[2]][0] * (e[c[0]][1] * e[c[1]][2] - e[c[1]][1] * e[c[0]][2]);
+        h[i] = (i % 2 ? -1.0 : 1.0) * det;
+        hn += h[i] * h[i];
+    }
+    hn = sqrt(hn);
+    /* min-norm T for f = (0,0,1): T = W^T (W W^T)^-1 f */
+    double M[3][3] = {{0}}, inv[3][3];
+    for (int a = 0; a < 3; a++)
+        for (int b = 0; b < 3; b++)
+            for (int i = 0; i < N_CABLES; i++) M[a][b] += e[i][a] * e[i][b];
+    const double det = M[0][0] * (M[1][1] * M[2][2] - M[1][2] * M[2][1]) -
+                       M[0][1] * (M[1][0] * M[2][2] - M[1][2] * M[2][0]) +
+                       M[0][2] * (M[1][0] * M[2][1] - M[1][1] * M[2][0]);
+    inv[0][2] = (M[0][1] * M[1][2] - M[0][2] * M[1][1]) / det;
+    inv[1][2] = (M[0][2] * M[1][0] - M[0][0] * M[1][2]) / det;
+    inv[2][2] = (M[0][0] * M[1][1] - M[0][1] * M[1][0]) / det;
+    double dn = 0.0, qn = 0.0;
+    for (int i = 0; i < N_CABLES; i++) {
+        const double cos_t = hypot(e[i][0], e[i][1]);
+        const double Tq = e[i][0] * inv[0][2] + e[i][1] * inv[1][2] + e[i][2] * inv[2][2];
+        st->d[i] = h[i] / hn * cos_t;
+        st->q[i] = Tq * cos_t;
+        dn += st->d[i] * st->d[i];
+    }
+    dn = sqrt(dn);
+    if (st->d[0] < 0.0) dn = -dn; /* raising lambda raises cable 1 */
+    for (int i = 0; i < N_CABLES; i++) st->d[i] /= dn;
+    /* make q orthogonal to d (both stay in the null space of the horizontal balance) */
+    double qd = 0.0;
+    for (int i = 0; i < N_CABLES; i++) qd += st->q[i] * st->d[i];
+    for (int i = 0; i < N_CABLES; i++) {
+        st->q[i] -= qd * st->d[i];
+        qn += st->q[i] * st->q[i];
+    }
+    qn = sqrt(qn);
+    for (int i = 0; i < N_CABLES; i++) st->q[i] /= qn;
+}
+
+/* Particular horizontal solution for the external horizontal force: min-norm Hp with
+ * sum Hp_i u_i = -F_h. */
+static void horizontal_particular(Statics *st) {
+    double M[2][2] = {{0}};
+    for (int i = 0; i < N_CABLES; i++)
+        for (int a = 0; a < 2; a++)
+            for (int b = 0; b < 2; b++) M[a][b] += st->u[i][a] * st->u[i][b];
+    const double det = M[0][0] * M[1][1] - M[0][1] * M[1][0];
+    const double f0 = -st->Fext[0], f1 = -st->Fext[1];
+    const double y0 = (M[1][1] * f0 - M[0][1] * f1) / det, y1 = (-M[1][0] * f0 + M[0][0] * f1) / det;
+    for (int i = 0; i < N_CABLES; i++) st->Hp[i] = st->u[i][0] * y0 + st->u[i][1] * y1;
+}
+
+static int inside_triangle(const double a[3], const double b[3], const double c[3],
+                           const double P[3]) {
+    const double d1 = (b[0] - a[0]) * (P[1] - a[1]) - (b[1] - a[1]) * (P[0] - a[0]);
+    const double d2 = (c[0] - b[0]) * (P[1] - b[1]) - (c[1] - b[1]) * (P[0] - b[0]);
+    const double d3 = (a[0] - c[0]) * (P[1] - c[1]) - (a[1] - c[1]) * (P[0] - c[0]);
+    return (d1 > 0 && d2 > 0 && d3 > 0) || (d1 < 0 && d2 < 0 && d3 < 0);
+}
+
+static void logf_(ModelLog log, void *ctx, int is_error, const char *fmt, ...)
+    __attribute__((format(printf, 4, 5)));
+
+static void logf_(ModelLog log, void *ctx, int is_error, const char *fmt, ...) {
+    char buf[1024];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(buf, sizeof buf, fmt, ap);
+    va_end(ap);
+    if (log) log(ctx, is_error, buf);
+}
+
+static int check_parameters(const ModelData *m, const Params *p, ModelLog log, void *ctx) {
+    char msg[512];
+    for (unsigned vr = 0; vr < N_REALS; vr++)
+        if ((REAL_KIND[vr] == KIND_PARAMETER || REAL_KIND[vr] == KIND_INPUT) &&
+            model_check_real(vr, m->r[vr], msg, sizeof msg)) {
+            logf_(log, ctx, 1, "%s", msg);
+            return 1;
+        }
+    if (p->N < 0 || p->N > N_MAX_NODES) {
+        logf_(log, ctx, 1, "N_nodes = %d is outside 0..%d", p->N, N_MAX_NODES);
+        return 1;
+    }
+    if (p->N > 0 && !(p->rho > 0.0)) {
+        logf_(log, ctx, 1,
+              "cable.rho = %g with N_nodes = %d: lumped nodes need mass; use N_nodes = 0 for "
+              "massless cables", p->rho, p->N);
+        return 1;
+    }
+    if (!(p->Tmin < p->Tmax)) {
+        logf_(log, ctx, 1, "cable.T_min = %g must be below cable.T_max = %g", p->Tmin, p->Tmax);
+        return 1;
+    }
+    for (int i = 0; i < N_CABLES; i++)
+        if (!(p->tau_min[i] < p->tau_max[i])) {
+            logf_(log, ctx, 1, "motor[%d].tau_min = %g must be below motor[%d].tau_max = %g",
+                  i + 1, p->tau_min[i], i + 1, p->tau_max[i]);
+            return 1;
+        }
+    return 0;
+}
+
+int model_initialize(ModelData *m, ModelLog log, void *ctx) {
+    Statics st;
+    memset(&st, 0, sizeof st);
+    R(VR_CABLE_EA) = R(VR_CABLE_E) * PI * R(VR_CABLE_D) * R(VR_CABLE_D) / 4.0;
+    load_params(m, &st.p);
+    if (check_parameters(m, &st.p, log, ctx)) return 1;
+    const Params *p = &st.p;
+    for (int k = 0; k < 3; k++) {
+        st.P[k] = R(VR_PLATFORM_R_START(k));
+        st.Fext[k] = R(VR_PLATFORM_F_EXT(k));
+    }
+    const double *P = st.P;
+    /* the start position must lie below every pulley and inside their horizontal hull */
+    int inside = 0;
+    for (int a = 0; a < N_CABLES && !inside; a++)
+        for (int b = a + 1; b < N_CABLES && !inside; b++)
+            for (int c = b + 1; c < N_CABLES && !inside; c++)
+                inside = inside_triangle(p->pulley[a], p->pulley[b], p->pulley[c], P);
+    if (!inside) {
+        logf_(log, ctx, 1,
+              "platform.r_start = [%g, %g, %g] lies outside the horizontal hull of the pulleys",
+              P[0], P[1], P[2]);
+        return 1;
+    }
+    for (int i = 0; i < N_CABLES; i++) {
+        const double dx = p->pulley[i][0] - P[0], dy = p->pulley[i][1] - P[1];
+        const double D = hypot(dx, dy), Z = p->pulley[i][2] - P[2];
+        if (!(Z > 1e-3) || !(D > 1e-3)) {
+            logf_(log, ctx, 1,
+                  "platform.r_start = [%g, %g, %g] must lie below pulley %d at [%g, %g, %g] "
+                  "and not straight under it",
+                  P[0], P[1], P[2], i + 1, p->pulley[i][0], p->pulley[i][1], p->pulley[i][2]);
+            return 1;
+        }
+        st.u[i][0] = dx / D;
+        st.u[i][1] = dy / D;
+        st.chain[i] = (Chain){D, Z, p->EA, p->N > 0 ? p->rho * p->g : 0.0, p->N, 0.0, 0.0};
+    }
+    null_space(&st);
+    horizontal_particular(&st);
+
+    /* the feasible interval of lambda: scan, then refine both ends by bisection */
+    double scale = p->m * p->g;
+    for (int i = 0; i < N_CABLES; i++)
+        scale += p->rho * p->g * hypot(st.chain[i].D, st.chain[i].Z) * (p->N > 0);
+    const int NS = 121;
+    double lam_best = 0.0, best = -INFINITY, span = 4.0 * scale;
+    for (int n = 0; n < NS; n++) {
+        const double lam = -span + 2.0 * span * n / (NS - 1);
+        const double f = feasibility(&st, lam);
+        if (f > best) {
+            best = f;
+            lam_best = lam;
+        }
+    }
+    /* golden-section refinement of the best margin around the best sample */
+    {
+        double a = lam_best - 2.0 * span / (NS - 1), b = lam_best + 2.0 * span / (NS - 1);
+        const double gr = 0.5 * (sqrt(5.0) - 1.0);
+        for (int it = 0; it < 80; it++) {
+            const double c1 = b - gr * (b - a), c2 = a + gr * (b - a);
+            if (feasibility(&st, c1) > feasibility(&st, c2))
+                b = c2;
+            else
+                a = c1;
+        }
+        const double f = feasibility(&st, 0.5 * (a + b));
+        if (f > best) {
+            best = f;
+            lam_best = 0.5 * (a + b);
+        }
+    }
+    feasibility(&st, lam_best);
+    if (!(best >= 0.0)) {
+        if (st.limiting >= 0)
+            logf_(log, ctx, 1,
+                  "no static equilibrium with feasible tensions at platform.r_start = [%g, %g, "
+                  "%g]: whatever the tension split, cable %d has %s by %.3g N at best",
+                  P[0], P[1], P[2], st.limiting + 1, st.limit, -best);
+        else
+            logf_(log, ctx, 1,
+                  "no static equilibrium at platform.r_start = [%g, %g, %g]: %s", P[0], P[1],
+                  P[2], st.limit);
+        return 1;
+    }
+    double ends[2];
+    for (int side = 0; side < 2; side++) {
+        double in = lam_best, out = lam_best + (side ? span : -span);
+        for (int grow = 0; feasibility(&st, out) >= 0.0 && grow < 30; grow++)
+            out = in + 2.0 * (out - in);
+        for (int it = 0; it < 80; it++) {
+            const double mid = 0.5 * (in + out);
+            if (feasibility(&st, mid) >= 0.0)
+                in = mid;
+            else
+                out = mid;
+        }
+        ends[side] = in;
+    }
+    /* 0 and 1 are the ends of the feasible interval, 0.5 the most robust point (largest
+     * smallest margin), linear in between on either side */
+    const double split = R(VR_TENSION_SPLIT);
+    const double lambda = split <= 0.5 ? ends[0] + 2.0 * split * (lam_best - ends[0])
+                                       : lam_best + (2.0 * split - 1.0) * (ends[1] - lam_best);
+    if (!(feasibility(&st, lambda) >= 0.0)) {
+        logf_(log, ctx, 1, "tension_split = %g gives no feasible equilibrium (%s, cable %d)",
+              split, st.limit, st.limiting + 1);
+        return 1;
+    }
+    logf_(log, ctx, 0,
+          "statics at [%g, %g, %g]: feasible null-space interval [%g, %g] N, most robust at %g, "
+          "lambda = %g, smallest margin %g N (cable %d, %s)",
+          P[0], P[1], P[2], ends[0], ends[1], lam_best, lambda, st.margin, st.limiting + 1,
+          st.limit);
+
+    /* states of the equilibrium */
+    memset(m->r + VR_CABLE_NODE_R(0, 0, 0), 0, sizeof(double) * N_CABLES * N_MAX_NODES * 3);
+    memset(m->r + VR_CABLE_NODE_V(0, 0, 0), 0, sizeof(double) * N_CABLES * N_MAX_NODES * 3);
+    for (int k = 0; k < 3; k++) {
+        R(VR_PLATFORM_R(k)) = P[k];
+        R(VR_PLATFORM_V(k)) = 0.0;
+    }
+    for (int i = 0; i < N_CABLES; i++) {
+        const Chain *c = &st.chain[i];
+        const double H = st.H[i], w = c->wl * c->l;
+        double pos[3] = {P[0], P[1], P[2]};
+        for (int s = 0; s < c->N; s++) { /* walk from the platform up to node 1 */
+            const double V = c->V0 + s * w, T = sqrt(H * H + V * V);
+            const double stretched = c->l * (1.0 + T / c->EA);
+            pos[0] += stretched * H / T * st.u[i][0];
+            pos[1] += stretched * H / T * st.u[i][1];
+            pos[2] += stretched * V / T;
+            for (int k = 0; k < 3; k++) R(VR_CABLE_NODE_R(i, c->N - 1 - s, k)) = pos[k];
+        }
+        R(VR_CABLE_L0_START(i)) = c->l * (c->N + 1);
+        R(VR_MOTOR_PHI(i)) = 0.0;
+        R(VR_MOTOR_OMEGA(i)) = 0.0;
+    }
+    R(VR_ENERGY_MOTOR_WORK) = R(VR_ENERGY_EXTERNAL_WORK) = R(VR_ENERGY_DISSIPATED) = 0.0;
+
+    /* holding torques: the torques that zero the motor accelerations at rest */
+    Params pp;
+    double x[NX_MAX], dx[NX_MAX], tau0[N_CABLES] = {0}, F[3];
+    load_params(m, &pp);
+    for (int k = 0; k < 3; k++) F[k] = st.Fext[k];
+    gather(m, &pp, x);
+    rhs(&pp, x, tau0, F, dx, NULL);
+    double worst = 0.0; /* largest platform or node acceleration: the residual of the statics */
+    for (int k = 0; k < 3; k++) worst = fmax(worst, fabs(dx[X_PV + k]));
+    for (int i = 0; i < N_CABLES; i++)
+        for (int j = 0; j < pp.N; j++)
+            for (int k = 0; k < 3; k++) worst = fmax(worst, fabs(dx[x_node_v(&pp, i, j) + k]));
+    for (int i = 0; i < N_CABLES; i++) {
+        const double hold = -pp.A[i] * dx[X_OMEGA + i];
+        R(VR_MOTOR_TAU_HOLD(i)) = hold;
+        if (hold > pp.tau_max[i] || hold < pp.tau_min[i]) {
+            logf_(log, ctx, 1,
+                  "holding torque of motor %d is %g N m, beyond [motor[%d].tau_min, "
+                  "motor[%d].tau_max] = [%g, %g]",
+                  i + 1, hold, i + 1, i + 1, pp.tau_min[i], pp.tau_max[i]);
+            return 1;
+        }
+    }
+    logf_(log, ctx, 0, "equilibrium residual: largest acceleration %g m/s2", worst);
+    m->initialized = 1;
+    model_outputs(m);
+    return 0;
+}
+
+/* ------------------------------------------------------------------ time integration */
+
+int model_derivatives(ModelData *m, char *msg, size_t n) {
+    Params p;
+    double x[NX_MAX], dx[NX_MAX], tau[N_CABLES], F[3];
+    load_params(m, &p);
+    read_inputs(m, &p, tau, F);
+    gather(m, &p, x);
+    const int bad = rhs(&p, x, tau, F, dx, NULL);
+    if (bad) {
+        snprintf(msg, n, "cable %d is reeled in completely (L0 < %g m) at t = %g", bad, L0_MIN,
+                 m->time);
+        return 1;
+    }
+    /* derivative variables (v and omega are states themselves); inactive slots get zero */
+    for (int k = 0; k < 3; k++) {
+        R(VR_PLATFORM_A(k)) = dx[X_PV + k];
+    }
+    for (int i = 0; i < N_CABLES; i++) {
+        R(VR_MOTOR_ALPHA(i)) = dx[X_OMEGA + i];
+        for (int j = 0; j < N_MAX_NODES; j++)
+            for (int k = 0; k < 3; k++)
+                R(VR_CABLE_NODE_A(i, j, k)) = j < p.N ? dx[x_node_v(&p, i, j) + k] : 0.0;
+    }
+    R(VR_ENERGY_MOTOR_POWER) = dx[X_MOTOR_WORK];
+    R(VR_ENERGY_EXTERNAL_POWER) = dx[X_EXTERNAL_WORK];
+    R(VR_ENERGY_DISSIPATION_POWER) = dx[X_DISSIPATED];
+    return 0;
+}
+
+/* Largest eigenvalue magnitude estimate of the linearized chain: sets the automatic step. */
+static double stiffest_rate(const Params *p, const double *x) {
+    double lam2 = 0.0, k_sum = 0.0;
+    for (int i = 0; i < N_CABLES; i++) {
+        const double L0 = p->L0_start[i] - p->rwn[i] * x[X_PHI + i];
+        const double ls = L0 / (p->N + 1), k = p->EA / ls;
+        if (p->N > 0) {
+            const double mn = p->rho * ls;
+            const double rate = 2.0 * sqrt(k / mn) + 4.0 * p->c / mn;
+            if (rate * rate > lam2) lam2 = rate * rate;
+        }
+        const double km = p->rwn[i] * p->rwn[i] * p->EA / L0 / p->A[i];
+        if (km > lam2) lam2 = km;
+        k_sum += p->EA / L0;
+    }
+    if (k_sum / p->m > lam2) lam2 = k_sum / p->m;
+    return sqrt(lam2);
+}
+
+static int state_ok(const Params *p, const double *x) {
+    const int nx = nx_of(p);
+    for (int n = 0; n < nx; n++)
+        if (!isfinite(x[n])) return 0;
+    for (int k = 0; k < 3; k++)
+        if (fabs(x[X_PV + k]) > V_ABSURD || fabs(x[X_PR + k]) > R_ABSURD) return 0;
+    for (int i = 0; i < N_CABLES; i++)
+        for (int j = 0; j < p->N; j++)
+            for (int k = 0; k < 3; k++)
+                if (fabs(x[x_node_v(p, i, j) + k]) > V_ABSURD ||
+                    fabs(x[x_node_r(p, i, j) + k]) > R_ABSURD)
+                    return 0;
+    return 1;
+}
+
+int model_do_step(ModelData *m, double h, char *msg, size_t n) {
+    Params p;
+    double x[NX_MAX], k1[NX_MAX], k2[NX_MAX], k3[NX_MAX], k4[NX_MAX], xt[NX_MAX];
+    double tau[N_CABLES], F[3];
+    load_params(m, &p);
+    read_inputs(m, &p, tau, F);
+    gather(m, &p, x);
+    const int nx = nx_of(&p);
+    double h_int = R(VR_H_INTERNAL);
+    if (!(h_int > 0.0)) h_int = 1.0 / stiffest_rate(&p, x);
+    const long nsub = (long)ceil(h / h_int - 1e-9);
+    if (nsub < 1 || nsub > 100000000L) {
+        snprintf(msg, n, "communication step %g s needs %ld internal steps of %g s", h, nsub,
+                 h_int);
+        return 1;
+    }
+    const double dt = h / (double)nsub;
+    for (long s = 0; s < nsub; s++) {
+        int bad = rhs(&p, x, tau, F, k1, NULL);
+        for (int q = 0; q < nx; q++) xt[q] = x[q] + 0.5 * dt * k1[q];
+        bad = bad ? bad : rhs(&p, xt, tau, F, k2, NULL);
+        for (int q = 0; q < nx; q++) xt[q] = x[q] + 0.5 * dt * k2[q];
+        bad = bad ? bad : rhs(&p, xt, tau, F, k3, NULL);
+        for (int q = 0; q < nx; q++) xt[q] = x[q] + dt * k3[q];
+        bad = bad ? bad : rhs(&p, xt, tau, F, k4, NULL);
+        if (bad) {
+            snprintf(msg, n, "cable %d is reeled in completely (L0 < %g m) at t = %.6g s", bad,
+                     L0_MIN, m->time + s * dt);
+            return 1;
+        }
+        for (int q = 0; q < nx; q++) xt[q] = x[q] + dt / 6.0 * (k1[q] + 2.0 * (k2[q] + k3[q]) + k4[q]);
+        if (!state_ok(&p, xt)) {
+            snprintf(msg, n,
+                     "the state diverged (non-finite value or a speed above %g m/s) at t = %.6g s "
+                     "with internal step %g s; reduce h_internal or add cable damping",
+                     V_ABSURD, m->time + (s + 1) * dt, dt);
+            return 1;
+        }
+        memcpy(x, xt, sizeof(double) * nx);
+    }
+    scatter(m, &p, x);
+    R(VR_SOLVER_H) = dt;
+    m->outputs_valid = 0;
+    return 0;
+}
+
+void model_reset(ModelData *m) {
+    memset(m, 0, sizeof *m);
+    for (unsigned vr = 0; vr < N_REALS; vr++) m->r[vr] = REAL_START[vr];
+    for (unsigned vr = 0; vr < N_INTEGERS; vr++) m->i[vr] = INTEGER_START[vr];
+}

@@ -1,0 +1,73 @@
+"""The project's FMUs: C sources, their variable table and the build.
+
+``plant_fmu()`` returns the path of the CablePlatform FMU, building it on first use and again
+whenever its sources change (the binary is never committed).
+"""
+
+from __future__ import annotations
+
+import fcntl
+import os
+from pathlib import Path
+
+from fmus.build import BuildError, build_fmu, source_digest
+
+__all__ = ["BuildError", "build_dir", "plant_fmu", "plant_source_fmu"]
+
+
+def build_dir() -> Path:
+    """Where built FMUs live: ``$CABLECAM_BUILD_DIR``, else ``fmus/_build`` in the checkout when
+    writable, else ``~/.cache/cablecam``."""
+    env = os.environ.get("CABLECAM_BUILD_DIR")
+    if env:
+        return Path(env)
+    local = Path(__file__).parent / "_build"
+    try:
+        local.mkdir(exist_ok=True)
+        if os.access(local, os.W_OK):
+            return local
+    except OSError:
+        pass
+    return Path.home() / ".cache" / "cablecam"
+
+
+def _cached(name: str, max_nodes: int | None, source_only: bool, rebuild: bool,
+            extra_flags: tuple[str, ...] = ()) -> Path:
+    out = build_dir()
+    out.mkdir(parents=True, exist_ok=True)
+    fmu = out / name
+    stamp = out / (name + ".digest")
+    digest = source_digest(max_nodes, extra_flags + (("source",) if source_only else ()))
+    with open(out / ".lock", "w") as lock:  # one builder at a time (tests, Dask workers)
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        fresh = fmu.exists() and stamp.exists() and stamp.read_text() == digest
+        if rebuild or not fresh:
+            build_fmu(out, max_nodes=max_nodes, source_only=source_only, name=name,
+                      extra_flags=extra_flags)
+            stamp.write_text(digest)
+    return fmu
+
+
+def plant_fmu(max_nodes: int | None = None, rebuild: bool = False,
+              extra_flags: tuple[str, ...] = (), tag: str = "") -> Path:
+    """Path of the binary CablePlatform FMU, built when missing or stale.
+
+    Parameters
+    ----------
+    max_nodes : int, optional
+        Node slots per cable compiled in (default 50, the table's maximum). Smaller values give
+        a variant with a smaller Model Exchange state vector (same physics), e.g. for CVode.
+    rebuild : bool
+        Build even when the cached FMU is up to date.
+    extra_flags : tuple of str
+        Extra C compiler flags (a sanitizer build, say); use with a distinct ``tag``.
+    tag : str
+        Suffix of the file name for variants.
+    """
+    suffix = (f"_n{max_nodes}" if max_nodes is not None else "") + (f"_{tag}" if tag else "")
+    return _cached(f"CablePlatform{suffix}.fmu", max_nodes, False, rebuild, extra_flags)
+
+
+def plant_source_fmu(rebuild: bool = False) -> Path:
+    """Path of the source-only CablePlatform FMU (compile it anywhere with ``fmpy compile``)."""
+    return _cached("CablePlatform-source.fmu", None, True, rebuild)
