@@ -112,9 +112,10 @@ class FmuSlave:
             self._fmu.instantiate(callbacks=self._callbacks, loggingOn=logging)
         except Exception as exc:
             raise FmuError(f"{name}: fmi2Instantiate failed: {self._log_text()}") from exc
-        self._get_real = self._fmu.fmi2GetReal
-        self._set_real = self._fmu.fmi2SetReal
-        self._do_step = self._fmu.fmi2DoStep
+        # raw ctypes functions (fmpy's methods raise on error; these return the status)
+        self._get_real = self.raw("fmi2GetReal")
+        self._set_real = self.raw("fmi2SetReal")
+        self._do_step = self.raw("fmi2DoStep")
         self.time = 0.0
         self._pending = dict(parameters or {})
         self._initialized = False
@@ -148,6 +149,16 @@ class FmuSlave:
             getattr(self._fmu, function)(*args)
         except FMICallException as exc:
             self._raise("fmi2" + function[0].upper() + function[1:], exc.status, mark)
+
+    def raw(self, function: str):
+        """The FMU's C function ``function`` (argument types set by fmpy); returns the status
+        instead of raising, for callers that check it themselves."""
+        return getattr(self._fmu.dll, function)
+
+    @property
+    def component(self) -> object:
+        """The ``fmi2Component`` of the instance."""
+        return self._fmu.component
 
     # -------------------------------------------------------------- variables
     def variable(self, name: str):
@@ -229,11 +240,11 @@ class FmuSlave:
 
     def get_state(self) -> object:
         """An FMU state (``fmi2GetFMUstate``) to roll back to."""
-        return self._fmu.getFMUState()
+        return self._fmu.getFMUstate()
 
     def set_state(self, state: object, time: float) -> None:
         """Restore an FMU state taken at ``time``."""
-        self._fmu.setFMUState(state)
+        self._fmu.setFMUstate(state)
         self.time = time
 
     def close(self) -> None:

@@ -1,0 +1,52 @@
+"""The ``cablecam`` command line (run as the console script a user types)."""
+
+from __future__ import annotations
+
+import contextlib
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from analysis.cli import main
+
+
+def _cablecam(*args: str) -> subprocess.CompletedProcess:
+    exe = shutil.which("cablecam")
+    cmd = [exe, *args] if exe else [sys.executable, "-m", "analysis.cli", *args]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+
+
+def test_statics_prints_the_equilibrium_and_hover_drift():
+    proc = _cablecam("statics", "--hover", "0.5")
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    assert lines[0].startswith("platform at [10, 10, 5] m")
+    rows = [ln.split() for ln in lines[3:7]]
+    assert [r[0] for r in rows] == ["1", "2", "3", "4"]
+    sags = [float(r[6]) for r in rows]
+    assert max(sags) > 4.0  # Table 1's heavy cables
+    drift = float(lines[-1].split()[-2])
+    assert drift < 1e-3
+
+
+def test_fmu_path_points_to_a_built_fmu(plant_path):
+    proc = _cablecam("fmu", "path")
+    assert proc.returncode == 0
+    assert proc.stdout.strip() == str(plant_path)
+
+
+@pytest.mark.parametrize(("args", "text"), [
+    (["statics", "--pose", "10,10"], "is not a position x,y,z"),
+    (["statics", "--pose", "60,10,5"], "outside the horizontal hull"),
+    (["statics", "--nodes", "99"], "N_nodes = 99 is outside 0..50"),
+    (["statics", "--rho", "-1"], "cable.rho = -1 is outside its range"),
+    (["statics", "--hover", "-2"], "hover time -2.0 s must be a non-negative number"),
+])
+def test_bad_arguments_give_a_clear_error(capsys, args, text):
+    # argparse rejects malformed values itself (exit 2); the rest come back from the FMU
+    parse_error = "10,10" in args
+    with pytest.raises(SystemExit) if parse_error else contextlib.nullcontext():
+        assert main(args) == 2
+    assert text in capsys.readouterr().err
