@@ -177,9 +177,8 @@ static int rhs(const Params *p, const double *x, const double tau[N_CABLES], con
                     fd = -Tel;
                 }
                 energy += 0.5 * p->EA * e * e / ls;
-            } else {
-                slack = 1;
             }
+            if (f <= 0.0) slack = 1;
             if (f < Tlow) Tlow = f;
             power_diss += fd * e_dot;
             Qphi -= beta * (f + 0.5 * Tel * e / ls);
@@ -882,6 +881,12 @@ int model_do_step(ModelData *m, double h, char *msg, size_t n) {
     read_inputs(m, &p, tau, F);
     gather(m, &p, x);
     const int nx = nx_of(&p);
+    for (int i = 0; i < N_CABLES; i++)
+        if (p.L0_start[i] - p.rwn[i] * x[X_PHI + i] < L0_MIN) {
+            snprintf(msg, n, "cable %d is reeled in completely (L0 < %g m) at t = %.6g s", i + 1,
+                     L0_MIN, m->time);
+            return 1;
+        }
     double h_int = R(VR_H_INTERNAL);
     if (!(h_int > 0.0)) h_int = 1.0 / stiffest_rate(&p, x);
     const long nsub = (long)ceil(h / h_int - 1e-9);
