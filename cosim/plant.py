@@ -11,22 +11,21 @@ import numpy as np
 
 from cosim.slave import FmuSlave
 from fmus import plant_fmu
-from fmus.table import load_table
+from fmus.table import load_table, names
 
 __all__ = ["CABLES", "Plant", "per_axis", "per_cable"]
 
 CABLES = load_table().dims["i"]
-_AXES = load_table().dims["k"]
 
 
 def per_cable(pattern: str) -> list[str]:
     """Scalar names of a per-cable signal: ``per_cable("cable[{i}].sag")``."""
-    return [pattern.format(i=i) for i in range(1, CABLES + 1)]
+    return names(pattern)
 
 
 def per_axis(pattern: str) -> list[str]:
     """Scalar names of a per-axis signal: ``per_axis("platform.r[{k}]")``."""
-    return [pattern.format(k=k) for k in range(1, _AXES + 1)]
+    return names(pattern)
 
 
 EQUILIBRIUM_SIGNALS = {

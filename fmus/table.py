@@ -189,6 +189,16 @@ def load_table(max_nodes: int | None = None, path: Path = TABLE_PATH) -> Table:
     return Table(raw["model"], dims, tuple(groups), tuple(variables))
 
 
+def names(pattern: str) -> list[str]:
+    """Scalar names of an indexed pattern in table order: ``names("cable[{i}].sag")`` gives
+    ``cable[1].sag`` .. ``cable[4].sag`` (letters i = cable, k = axis, j = node)."""
+    dims = load_table().dims
+    size = {"i": dims["i"], "k": dims["k"], "j": dims["max_nodes"]}
+    letters = list(dict.fromkeys(_INDEX.findall(pattern)))
+    return [pattern.format(**dict(zip(letters, idx, strict=True)))
+            for idx in itertools.product(*(range(1, size[c] + 1) for c in letters))]
+
+
 def defaults() -> dict[str, Any]:
     """Start values of all parameters and inputs, keyed by scalar name (Table 1 and the rest)."""
     return {v.name: v.start for v in load_table().variables if v.start is not None}
