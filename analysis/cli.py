@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 
@@ -31,6 +33,40 @@ def _cmd_fmu(args: argparse.Namespace) -> int:
         path = plant_source_fmu() if args.source else plant_fmu()
     print(path)
     return 0
+
+
+def _cmd_workspace(args: argparse.Namespace) -> int:
+    from analysis.workspace import save_workspace_figure, wrench_feasible_workspace
+    from cosim.robot import CameraRobot
+
+    robot = CameraRobot.paper()
+    if args.rho is not None:
+        robot = robot.replace(cable_rho=args.rho)
+    ws = wrench_feasible_workspace(robot, acceleration=args.acceleration,
+                                   cable_weight=args.cable_weight)
+    out = _writable_dir(args.out)
+    png = save_workspace_figure(ws, out / "workspace.png")
+    static, dynamic = ws.fraction()
+    (out / "workspace.json").write_text(json.dumps({
+        "acceleration_bound_m_s2": ws.acceleration, "cable_weight": args.cable_weight,
+        "static_fraction": static, "dynamic_fraction": dynamic,
+        "grid_m": {"x": [ws.x[0], ws.x[-1], len(ws.x)], "y": [ws.y[0], ws.y[-1], len(ws.y)],
+                   "z": [ws.z[0], ws.z[-1], len(ws.z)]}}, indent=2))
+    print(f"feasible fraction of the grid: static {static:.3f}, with |a_k| <= "
+          f"{ws.acceleration:g} m/s^2 {dynamic:.3f}; figure {png}")
+    return 0
+
+
+def _writable_dir(path: str) -> Path:
+    out = Path(path)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".cablecam-write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise ValueError(f"output directory {out} cannot be written: {exc.strerror}") from exc
+    return out
 
 
 def _cmd_statics(args: argparse.Namespace) -> int:
@@ -64,6 +100,15 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--hover", type=float, default=0.0, metavar="SECONDS",
                     help="also hold the platform there for this long and report the drift")
     st.set_defaults(func=_cmd_statics)
+
+    ws = sub.add_parser("workspace", help="wrench-feasible workspace on a grid, with a figure")
+    ws.add_argument("--acceleration", type=float, default=2.0,
+                    help="bound on each acceleration component, m/s^2 (default 2)")
+    ws.add_argument("--rho", type=float, default=None, help="cable density kg/m")
+    ws.add_argument("--cable-weight", action="store_true",
+                    help="include the heavy-cable correction in the statics")
+    ws.add_argument("--out", default="out/workspace", help="output directory")
+    ws.set_defaults(func=_cmd_workspace)
     return parser
 
 

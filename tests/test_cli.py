@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import json
 import shutil
 import subprocess
 import sys
@@ -37,12 +38,22 @@ def test_fmu_path_points_to_a_built_fmu(plant_path):
     assert proc.stdout.strip() == str(plant_path)
 
 
+def test_workspace_writes_figure_and_fractions(tmp_path):
+    proc = _cablecam("workspace", "--acceleration", "1.5", "--out", str(tmp_path))
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads((tmp_path / "workspace.json").read_text())
+    assert 0 < data["dynamic_fraction"] < data["static_fraction"] < 1
+    assert (tmp_path / "workspace.png").stat().st_size > 10_000
+
+
 @pytest.mark.parametrize(("args", "text"), [
     (["statics", "--pose", "10,10"], "is not a position x,y,z"),
     (["statics", "--pose", "60,10,5"], "outside the horizontal hull"),
     (["statics", "--nodes", "99"], "N_nodes = 99 is outside 0..50"),
     (["statics", "--rho", "-1"], "cable.rho = -1 is outside its range"),
     (["statics", "--hover", "-2"], "hover time -2.0 s must be a non-negative number"),
+    (["workspace", "--out", "/proc/cablecam"], "cannot be written"),
+    (["workspace", "--acceleration", "-1"], "acceleration bound -1.0 must be non-negative"),
 ])
 def test_bad_arguments_give_a_clear_error(capsys, args, text):
     # argparse rejects malformed values itself (exit 2); the rest come back from the FMU
