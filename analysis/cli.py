@@ -57,6 +57,26 @@ def _cmd_workspace(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_durations(args: argparse.Namespace) -> int:
+    from cosim.robot import CameraRobot
+    from cosim.time_scaling import shortest_durations
+    from cosim.trajectory import PLANNERS, paper_triangle
+
+    robot = CameraRobot.paper()
+    if args.rho is not None:
+        robot = robot.replace(cable_rho=args.rho)
+    waypoints, durations = paper_triangle()
+    print(f"shortest feasible edge durations of the paper triangle (paper: "
+          f"{', '.join(f'{d:g}' for d in durations)} s), cable weight "
+          f"{'on' if args.cable_weight else 'off'}, rho = {robot.cable_rho:g} kg/m")
+    for method in PLANNERS:
+        edges = shortest_durations(robot, waypoints, method, cable_weight=args.cable_weight)
+        cells = [f"{e.duration:6.3f} s ({e.limit} of cable {e.cable} vs {e.against})"
+                 if np.isfinite(e.duration) else e.limit for e in edges]
+        print(f"{method:>10}: " + " | ".join(cells))
+    return 0
+
+
 def _writable_dir(path: str) -> Path:
     out = Path(path)
     try:
@@ -109,6 +129,13 @@ def build_parser() -> argparse.ArgumentParser:
                     help="include the heavy-cable correction in the statics")
     ws.add_argument("--out", default="out/workspace", help="output directory")
     ws.set_defaults(func=_cmd_workspace)
+
+    du = sub.add_parser("durations", help="shortest feasible edge durations of the paper "
+                        "triangle per planner (tension and torque limits)")
+    du.add_argument("--rho", type=float, default=None, help="cable density kg/m")
+    du.add_argument("--no-cable-weight", dest="cable_weight", action="store_false",
+                    help="leave out the heavy-cable correction")
+    du.set_defaults(func=_cmd_durations)
     return parser
 
 

@@ -46,6 +46,15 @@ def test_workspace_writes_figure_and_fractions(tmp_path):
     assert (tmp_path / "workspace.png").stat().st_size > 10_000
 
 
+def test_durations_table_lists_every_planner():
+    proc = _cablecam("durations", "--rho", "0.0456")
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    assert [ln.split(":")[0].strip() for ln in lines[1:]] == [
+        "none", "parabolic", "cubic", "quintic", "septic"]
+    assert "velocity jumps" in lines[1] and "T_min" in lines[4]
+
+
 @pytest.mark.parametrize(("args", "text"), [
     (["statics", "--pose", "10,10"], "is not a position x,y,z"),
     (["statics", "--pose", "60,10,5"], "outside the horizontal hull"),
