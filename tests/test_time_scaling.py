@@ -64,7 +64,7 @@ def test_torque_limit_binds_for_weak_motors():
     weak = ROBOT.replace(tau_max=np.full(4, 2.5), tau_min=np.full(4, -2.5))
     waypoints, _ = paper_triangle()
     limits = shortest_durations(weak, waypoints, "quintic", cable_weight=False)
-    assert any(e.limit.startswith("tau") for e in limits)
+    assert all("tau" in e.limit + e.against for e in limits)
     strong = shortest_durations(ROBOT, waypoints, "quintic", cable_weight=False)
     assert all(w.duration > s.duration for w, s in zip(limits, strong, strict=True))
 
