@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from analysis.statics import equilibrium_report, format_report
-from cosim.slave import FmuError
+from cosim.fmu_slave import FmuError
 from fmus import BuildError, plant_fmu, plant_source_fmu
 
 

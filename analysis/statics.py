@@ -75,7 +75,7 @@ def equilibrium_report(pose: tuple[float, float, float] | None = None, rho: floa
             plant.hold()
             drift = 0.0
             for _ in range(round(hover_s / step)):
-                plant.do_step(step)
+                plant.advance(step)
                 drift = max(drift, float(np.linalg.norm(plant.r.get() - r0)))
             report.drift_m = drift
     return report

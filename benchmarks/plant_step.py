@@ -31,7 +31,7 @@ def preallocated(n_nodes: int, steps: int, rho: float | None) -> tuple[float, fl
         start = time.perf_counter()
         for _ in range(steps):
             plant.tau.set(hold)
-            plant.do_step(1e-3)
+            plant.advance(1e-3)
             read.get()
         elapsed = time.perf_counter() - start
         return elapsed / steps * 1e6, plant.get(["solver.h"])[0]

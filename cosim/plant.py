@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.slave import FmuSlave
+from cosim.fmu_slave import FmuSlave
 from fmus import plant_fmu
 from fmus.table import load_table, names
 

@@ -45,7 +45,7 @@ def run_torques(plant: Plant, seconds: float, dtau: Callable[[float], np.ndarray
     t = 0.0
     for _ in range(round(seconds / h)):
         plant.tau.set(hold + dtau(t))
-        plant.do_step(h)
+        plant.advance(h)
         t += h
         rows.append(access.get().copy())
     return np.array(rows)

@@ -68,7 +68,7 @@ def test_co_simulation_matches_model_exchange_under_cvode():
         for level in levels:
             plant.tau.set(level)
             for _ in range(round(t_hold / h)):
-                plant.do_step(h)
+                plant.advance(h)
             cs.append(plant.r.get().copy())
     cs = np.array(cs)
     rows = []  # a jump is two rows at bit-identical times, or fmpy sees a steep ramp
@@ -116,7 +116,7 @@ def test_automatic_step_follows_the_stiffest_mode(make_plant):
     light = make_plant({"N_nodes": 10, "cable.rho": 0.0456})
     for p in (heavy, light):
         p.hold()
-        p.do_step(1e-3)
+        p.advance(1e-3)
     h_heavy, h_light = heavy.get(["solver.h"])[0], light.get(["solver.h"])[0]
     # 10x lighter nodes: sqrt(10) faster modes, so the step shrinks (1 ms -> 0.5 ms here)
     assert h_light < h_heavy <= 1e-3
@@ -126,13 +126,12 @@ def test_fmu_state_rollback_and_serialization_are_exact(make_plant):
     plant = make_plant({"N_nodes": 5})
     plant.hold()
     for _ in range(200):
-        plant.do_step(1e-3)
-    state = plant.get_state()
-    t0 = plant.time
+        plant.advance(1e-3)
+    state, t0 = plant.get_state()
     pushed = plant.tau.get() + 0.3
     plant.tau.set(pushed)
     for _ in range(300):
-        plant.do_step(1e-3)
+        plant.advance(1e-3)
     first = plant.r.get().copy()
     assert np.linalg.norm(first - [10, 10, 5]) > 1e-3
     fmu = plant._fmu
@@ -141,7 +140,7 @@ def test_fmu_state_rollback_and_serialization_are_exact(make_plant):
     plant.set_state(restored, t0)  # inputs are part of the FMU state
     plant.tau.set(pushed)
     for _ in range(300):
-        plant.do_step(1e-3)
+        plant.advance(1e-3)
     assert np.array_equal(first, plant.r.get())
     fmu.freeFMUstate(state)
     fmu.freeFMUstate(restored)

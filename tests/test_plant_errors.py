@@ -51,7 +51,7 @@ def test_divergence_stops_the_step_with_time_and_keeps_outputs_finite(make_plant
     plant.tau.set(plant.hold() + 0.5)
     with pytest.raises(FmuError, match=r"diverged .* at t = ") as err:
         for _ in range(500):
-            plant.do_step(0.02)
+            plant.advance(0.02)
     assert "h_internal" in str(err.value)
     outputs = plant.get(["platform.r[1]", "platform.v[3]", "cable[1].T_platform",
                          "energy.mechanical"])
