@@ -164,9 +164,13 @@ class _Recorder:
                 reals.setdefault(slave, []).append((col, port.name))
             else:
                 self.other.append((col, system.slaves[slave], port.name))
-        self.readers = [(np.array([c for c, _ in cols]),
-                         system.slaves[s].real_reader([v for _, v in cols]))
-                        for s, cols in reals.items()]
+        self.readers = []
+        for s, cols in reals.items():
+            idx = [c for c, _ in cols]
+            contiguous = idx == list(range(idx[0], idx[0] + len(idx)))
+            self.readers.append((slice(idx[0], idx[0] + len(idx)) if contiguous
+                                 else np.array(idx),
+                                 system.slaves[s].real_reader([v for _, v in cols])))
         self.data = np.zeros((rows, len(self.names)))
         self.time = np.zeros(rows)
         self.count = 0
