@@ -77,6 +77,43 @@ def _cmd_durations(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_run(args: argparse.Namespace) -> int:
+    from analysis.run import parse_durations, parse_waypoints, run_and_write
+    from cosim.scenarios import LoopOptions
+
+    opts = LoopOptions(planner=args.planner, dob=args.dob, psi=args.psi, nodes=args.nodes,
+                       step=args.step, cable_density=args.cable_density, measure=args.measure,
+                       gust=args.gust, noise=args.noise)
+    if args.waypoints:
+        opts.waypoints = parse_waypoints(args.waypoints)
+        if not args.durations:
+            raise ValueError("--waypoints needs --durations (one per edge)")
+    if args.durations:
+        opts.durations = parse_durations(args.durations, len(opts.waypoints) - 1)
+    out = _writable_dir(args.out)
+    run, m = run_and_write(opts, out)
+    tp = ", ".join("n/a" if x is None else f"{x:.4f}" for x in m["turning_point_errors_m"])
+    print(f"{args.planner}, observer {'on' if args.dob else 'off'}, rho {args.cable_density:g} "
+          f"kg/m: mean error {m['mean_error_m']:.4f} m, max {m['max_error_m']:.4f} m, turning "
+          f"points {tp} m; wall {m['wall_time_s']:.1f} s for {m['sim_time_s']:.1f} s; "
+          f"written to {out}")
+    if run.error:
+        print(f"cablecam run: the run failed part-way: {run.error}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from analysis.reproduce import reproduce
+
+    out = _writable_dir(args.out)
+    densities = tuple(float(v) for v in args.densities.split(","))
+    planners = tuple(args.planners.split(","))
+    reproduce(out, densities=densities, planners=planners)
+    print(f"report written to {out / 'report.md'}")
+    return 0
+
+
 def _writable_dir(path: str) -> Path:
     out = Path(path)
     try:
@@ -136,6 +173,31 @@ def build_parser() -> argparse.ArgumentParser:
     du.add_argument("--no-cable-weight", dest="cable_weight", action="store_false",
                     help="leave out the heavy-cable correction")
     du.set_defaults(func=_cmd_durations)
+
+    from cosim.trajectory import PLANNERS
+
+    rn = sub.add_parser("run", help="run one closed loop (the paper's triangle by default)")
+    rn.add_argument("--planner", choices=PLANNERS, default="quintic")
+    rn.add_argument("--dob", action=argparse.BooleanOptionalAction, default=True,
+                    help="disturbance observer on (default) or off")
+    rn.add_argument("--psi", type=float, default=0.05, help="observer time constant (s)")
+    rn.add_argument("--nodes", type=int, default=10, help="lumped nodes per cable")
+    rn.add_argument("--step", type=float, default=1e-3, help="communication step (s)")
+    rn.add_argument("--waypoints", help='"x,y,z;x,y,z;..." from start to end')
+    rn.add_argument("--durations", help='"10,5,5": one duration per edge')
+    rn.add_argument("--cable-density", type=float, default=0.456, metavar="KG_PER_M")
+    rn.add_argument("--measure", choices=("tracker", "winch"), default="tracker")
+    rn.add_argument("--gust", type=float, default=0.0, metavar="N", help="gust amplitude")
+    rn.add_argument("--noise", type=float, default=0.0, metavar="RAD_PER_S",
+                    help="motor-speed noise standard deviation")
+    rn.add_argument("--out", default="out/run", help="output directory")
+    rn.set_defaults(func=_cmd_run)
+
+    rp = sub.add_parser("reproduce", help="the paper's experiment matrix and report.md")
+    rp.add_argument("--out", default="out/reproduce", help="output directory")
+    rp.add_argument("--densities", default="0.0456,0.456", help="cable densities, kg/m")
+    rp.add_argument("--planners", default=",".join(PLANNERS), help="planners to run")
+    rp.set_defaults(func=_cmd_reproduce)
     return parser
 
 

@@ -1,0 +1,186 @@
+"""Ready-made closed loops: the paper's triangle and variants.
+
+Data flow per communication step (default 1 ms):
+trajectory -> (X_d, V_d, A_d) -> controller -> tau_1, T_cmd -> observer -> u = tau_1 + tau_2
+-> [torque disturbance] -> plant FMU -> (X, V, phi, omega [+ noise], tau_applied) -> controller,
+observer; a gust drives the plant's external force.
+
+Choices documented here (DESIGN.md asks for them):
+- cable damping 20 N s/m per segment, not Table 1's 0.2: the printed value leaves the
+  cable-stretch modes (9-12 Hz) almost undamped and a real rope has about 2 % modal damping;
+- the controller's model is nominal and rigid (Table 1, point mass, straight cables) with the
+  heavy-cable weight correction in its feed-forward;
+- the plant starts in its own heavy-cable equilibrium at the first waypoint; the controller's
+  tension choice starts from the plant's holding tensions (so no internal-tension jump at t = 0);
+- platform loop bandwidth 3 rad/s (critically damped); winch damping 0.02 N m s/rad without the
+  observer (a PD on the platform alone, with winch inertia and elastic cables between, diverges:
+  measured 10.8 m mean error with saturation) and 0 with it: the observer makes each drive
+  follow the commanded winch motion, and damping toward the measured platform speed would then
+  tie the winch to the platform and take away the control authority (measured: 4x worse).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from cosim.control.feedforward import FeedForwardController
+from cosim.control.observer import DisturbanceObserver
+from cosim.disturbances import Gust, SpeedNoise, TorqueDisturbance
+from cosim.fmu_slave import FmuSlave
+from cosim.master import Master, SimulationError
+from cosim.plant import Plant, per_axis, per_cable
+from cosim.reference import TrajectorySlave
+from cosim.robot import CameraRobot
+from cosim.system import System
+from cosim.trajectory import paper_triangle, plan
+from fmus import plant_fmu
+
+__all__ = ["LoopOptions", "LoopRun", "build_closed_loop", "run_closed_loop"]
+
+_PAPER_WAYPOINTS, _PAPER_DURATIONS = paper_triangle()
+
+
+@dataclass
+class LoopOptions:
+    """Everything that defines one closed-loop run (defaults: the paper's scenario)."""
+
+    planner: str = "quintic"
+    dob: bool = True
+    psi: float = 0.05
+    nodes: int = 10
+    step: float = 1e-3
+    waypoints: np.ndarray = field(default_factory=lambda: _PAPER_WAYPOINTS.copy())
+    durations: np.ndarray = field(default_factory=lambda: _PAPER_DURATIONS.copy())
+    cable_density: float = 0.456
+    measure: str = "tracker"
+    gust: float = 0.0
+    noise: float = 0.0
+    torque_disturbance: float = 0.0
+    cable_damping: float = 20.0
+    bandwidth: float = 3.0
+    winch_damping: float | None = None
+    cable_weight_feedforward: bool = True
+    platform_psi: float = 0.0
+    plant_parameters: dict = field(default_factory=dict)
+    seed: int = 0
+
+    def as_dict(self) -> dict:
+        """JSON-friendly form."""
+        d = asdict(self)
+        d["waypoints"] = np.asarray(self.waypoints).tolist()
+        d["durations"] = np.asarray(self.durations).tolist()
+        return d
+
+
+@dataclass
+class LoopRun:
+    """The outcome of :func:`run_closed_loop`."""
+
+    options: LoopOptions
+    result: np.ndarray
+    wall_time_s: float
+    error: str | None = None
+    holding_torques: np.ndarray | None = None
+
+
+RECORD_PLANT = (per_axis("platform.r[{k}]") + per_axis("platform.v[{k}]")
+                + per_axis("platform.a[{k}]")
+                + [n for q in ("T_platform", "T_pulley", "T_low", "L0", "L_chord", "sag", "slack")
+                   for n in per_cable(f"cable[{{i}}].{q}")]
+                + [n for q in ("phi", "omega", "tau_applied", "saturated")
+                   for n in per_cable(f"motor[{{i}}].{q}")])
+
+
+def _plant_parameters(opts: LoopOptions) -> dict:
+    params = {"N_nodes": int(opts.nodes), "cable.rho": float(opts.cable_density),
+              "cable.c": float(opts.cable_damping),
+              **dict(zip(per_axis("platform.r_start[{k}]"),
+                         map(float, np.asarray(opts.waypoints)[0]), strict=True))}
+    params.update(opts.plant_parameters)
+    return params
+
+
+def build_closed_loop(opts: LoopOptions) -> tuple[System, list[str], dict]:
+    """The closed loop of ``opts`` as a :class:`System`, the names to record, and facts about
+    the initial equilibrium."""
+    params = _plant_parameters(opts)
+    with Plant(params) as probe:  # the plant's own heavy-cable equilibrium at the start
+        probe.initialize()
+        eq = probe.equilibrium()
+    nominal = CameraRobot.paper().replace(cable_rho=float(opts.cable_density),
+                                          start=np.asarray(opts.waypoints[0], dtype=float))
+    trajectory = plan(opts.waypoints, opts.durations, opts.planner)
+    system = System()
+    plant = system.add("plant", FmuSlave(plant_fmu(), name="plant", parameters={
+        **params, **dict(zip(per_cable("motor[{i}].tau"), map(float, eq["tau_hold"]),
+                             strict=True))}))
+    system.add("traj", TrajectorySlave(trajectory))
+    ctrl = system.add("ctrl", FeedForwardController(
+        nominal, bandwidth=opts.bandwidth,
+        winch_damping=(opts.winch_damping if opts.winch_damping is not None
+                       else (0.0 if opts.dob else 0.02)),
+        cable_weight=opts.cable_weight_feedforward, measure=opts.measure, L0_start=eq["L0"],
+        platform_psi=opts.platform_psi or None, step=opts.step))
+    ctrl.T_prev = eq["tau_hold"] / nominal.lever - (
+        nominal.cable_weight_offsets(nominal.start) if opts.cable_weight_feedforward else 0.0)
+    system.add("obs", DisturbanceObserver(nominal, psi=opts.psi, step=opts.step,
+                                          enabled=opts.dob))
+    for key in ("X_d", "V_d", "A_d"):
+        for k in (1, 2, 3):
+            system.connect(f"traj.{key}[{k}]", f"ctrl.{key}[{k}]")
+    for k in (1, 2, 3):
+        system.connect(f"plant.platform.r[{k}]", f"ctrl.X[{k}]")
+        system.connect(f"plant.platform.v[{k}]", f"ctrl.V[{k}]")
+        system.connect(f"ctrl.X_est[{k}]", f"obs.X[{k}]")
+    speed_source = "plant.motor[{i}].omega"
+    if opts.noise > 0:
+        system.add("noise", SpeedNoise(opts.noise, seed=opts.seed))
+        for i in range(1, 5):
+            system.connect(f"plant.motor[{i}].omega", f"noise.omega_in[{i}]")
+        speed_source = "noise.omega[{i}]"
+    torque_target = "plant.motor[{i}].tau"
+    if opts.torque_disturbance:
+        system.add("dist", TorqueDisturbance(opts.torque_disturbance,
+                                             start=float(np.sum(opts.durations)) / 4))
+        for i in range(1, 5):
+            system.connect(f"dist.tau[{i}]", f"plant.motor[{i}].tau")
+        torque_target = "dist.tau_in[{i}]"
+    for i in range(1, 5):
+        system.connect(f"plant.motor[{i}].phi", f"ctrl.phi[{i}]")
+        system.connect(speed_source.format(i=i), f"ctrl.omega[{i}]")
+        system.connect(speed_source.format(i=i), f"obs.omega[{i}]")
+        system.connect(f"ctrl.tau[{i}]", f"obs.tau1[{i}]")
+        system.connect(f"ctrl.T_cmd[{i}]", f"obs.T_cmd[{i}]")
+        system.connect(f"obs.tau[{i}]", torque_target.format(i=i))
+    if opts.gust:
+        system.add("gust", Gust(opts.gust, start=float(np.sum(opts.durations[:1])) - 2.0))
+        for k in (1, 2, 3):
+            system.connect(f"gust.F[{k}]", f"plant.platform.F_ext[{k}]")
+    record = ([f"plant.{n}" for n in RECORD_PLANT]
+              + [f"traj.{key}[{k}]" for key in ("X_d", "V_d", "A_d", "J_d") for k in (1, 2, 3)]
+              + [f"ctrl.X_est[{k}]" for k in (1, 2, 3)]
+              + [f"ctrl.T_cmd[{i}]" for i in range(1, 5)]
+              + [f"obs.{q}[{i}]" for q in ("tau", "tau2", "d_hat") for i in range(1, 5)])
+    del plant
+    return system, record, {"equilibrium": eq}
+
+
+def run_closed_loop(opts: LoopOptions, csv_path: str | None = None) -> LoopRun:
+    """Build and run the loop of ``opts``; a failing run returns what it recorded with the
+    error text instead of raising."""
+    system, record, facts = build_closed_loop(opts)
+    start = time.perf_counter()
+    try:
+        stop = float(np.sum(opts.durations))
+        result = Master(system, opts.step).run(stop, record=record, csv_path=csv_path,
+                                               progress=False)
+        error = None
+    except SimulationError as exc:
+        result, error = exc.result, str(exc)
+    finally:
+        system.close()
+    return LoopRun(opts, result, time.perf_counter() - start, error,
+                   facts["equilibrium"]["tau_hold"])
