@@ -105,7 +105,7 @@ def _report(metrics: dict, densities, planners, times: dict, figures: list[Path]
             out: Path) -> str:
     lines = ["# cablecam: the paper's experiments, reproduced", "",
              "Triangle p1 -> p2 -> p3 -> p1 (10/5/5 s), 1 ms communication step, plant FMU with "
-             "10 nodes per cable, cable damping 20 N s/m, tracker measurement, psi = 50 ms. "
+             "10 nodes per cable, cable damping 20 N s/m, tracker measurement, psi = 0.1 s. "
              "Errors are |X - X_d| of the true platform position.", ""]
     head = ("| run | turning errors (m) | mean (m) | max (m) | final (m) | T min (N) | "
             "T max (N) | max |tau| (N m) | max dT/step (N) | slack % | done |")

@@ -12,11 +12,18 @@ Choices documented here (DESIGN.md asks for them):
   heavy-cable weight correction in its feed-forward;
 - the plant starts in its own heavy-cable equilibrium at the first waypoint; the controller's
   tension choice starts from the plant's holding tensions (so no internal-tension jump at t = 0);
-- platform loop bandwidth 3 rad/s (critically damped); winch damping 0.02 N m s/rad without the
-  observer (a PD on the platform alone, with winch inertia and elastic cables between, diverges:
-  measured 10.8 m mean error with saturation) and 0 with it: the observer makes each drive
-  follow the commanded winch motion, and damping toward the measured platform speed would then
-  tie the winch to the platform and take away the control authority (measured: 4x worse).
+- platform loop bandwidth 6 rad/s (critically damped; light-cable triangle, quintic, no
+  observer: mean error 24 / 12 / 4 mm at 3 / 6 / 10 rad/s, but from 7 rad/s on the loop without
+  transition planning saturates and loses its cables, so 6 is the default);
+- winch damping 0.02 N m s/rad without the observer (a PD on the platform alone, with winch
+  inertia and elastic cables between, diverges: 10.8 m mean error with saturation) and 0.005
+  with it: the observer makes each drive follow the commanded winch motion, and damping toward
+  the measured platform speed then ties the winch to the platform and takes away control
+  authority (0.02 with the observer: 4x worse error), while none at all leaves the loop on the
+  edge of stability;
+- observer psi = 0.1 s: on the light-cable triangle psi = 0.02 s diverged, 0.05 s gave
+  slack moments and 0.2 s (with no winch damping) diverged; the robust range is issue 6's
+  analysis.
 """
 
 from __future__ import annotations
@@ -49,7 +56,7 @@ class LoopOptions:
 
     planner: str = "quintic"
     dob: bool = True
-    psi: float = 0.05
+    psi: float = 0.1
     nodes: int = 10
     step: float = 1e-3
     waypoints: np.ndarray = field(default_factory=lambda: _PAPER_WAYPOINTS.copy())
@@ -60,7 +67,7 @@ class LoopOptions:
     noise: float = 0.0
     torque_disturbance: float = 0.0
     cable_damping: float = 20.0
-    bandwidth: float = 3.0
+    bandwidth: float = 6.0
     winch_damping: float | None = None
     cable_weight_feedforward: bool = True
     platform_psi: float = 0.0
@@ -121,7 +128,7 @@ def build_closed_loop(opts: LoopOptions) -> tuple[System, list[str], dict]:
     ctrl = system.add("ctrl", FeedForwardController(
         nominal, bandwidth=opts.bandwidth,
         winch_damping=(opts.winch_damping if opts.winch_damping is not None
-                       else (0.0 if opts.dob else 0.02)),
+                       else (0.005 if opts.dob else 0.02)),
         cable_weight=opts.cable_weight_feedforward, measure=opts.measure, L0_start=eq["L0"],
         platform_psi=opts.platform_psi or None, step=opts.step))
     ctrl.T_prev = eq["tau_hold"] / nominal.lever - (

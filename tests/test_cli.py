@@ -55,6 +55,39 @@ def test_durations_table_lists_every_planner():
     assert "velocity jumps" in lines[1] and "T_min" in lines[4]
 
 
+def test_run_writes_timeseries_metrics_and_figures(tmp_path):
+    proc = _cablecam("run", "--planner", "quintic", "--no-dob", "--nodes", "4",
+                     "--cable-density", "0.0456", "--waypoints", "10,10,5;14,13,6",
+                     "--durations", "3", "--out", str(tmp_path))
+    assert proc.returncode == 0, proc.stderr
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    for key in ("planner", "dob", "turning_point_errors_m", "final_error_m", "mean_error_m",
+                "max_error_m", "mean_error_estimate_m", "tension_min_N", "tension_max_N",
+                "torque_max_abs_Nm", "max_tension_step_N", "max_jerk_mps3", "sim_time_s",
+                "wall_time_s"):
+        assert key in metrics
+    assert metrics["sim_time_s"] == pytest.approx(3.0) and metrics["mean_error_m"] < 0.05
+    header = (tmp_path / "timeseries.csv").read_text().splitlines()[0]
+    assert header.startswith('"time","plant.platform.r[1]"') and '"traj.X_d[1]"' in header
+    assert {"cables.png", "motion.png", "tracking.png", "observer.png"} <= {
+        p.name for p in tmp_path.iterdir()}
+
+
+@pytest.mark.parametrize(("args", "text"), [
+    (["run", "--waypoints", "10,10;20,20,5", "--durations", "5"], "waypoint 1 '10,10' is not"),
+    (["run", "--waypoints", "10,10,5;20,20,5", "--durations", "5,5"],
+     "gives 2 values for 1 edges"),
+    (["run", "--waypoints", "10,10,5;20,20,5", "--durations", "-5"], "must be positive"),
+    (["run", "--waypoints", "10,10,5;20,20,5"], "--waypoints needs --durations"),
+    (["run", "--waypoints", "10,10,5;30,25,10", "--durations", "0.5", "--out", "/tmp/cc-bad"],
+     "leaves the wrench-feasible workspace at t = "),
+    (["run", "--psi", "0.001"], "shorter than two communication steps"),
+])
+def test_run_refuses_bad_input_before_running(capsys, args, text):
+    assert main(args) == 2
+    assert text in capsys.readouterr().err
+
+
 @pytest.mark.parametrize(("args", "text"), [
     (["statics", "--pose", "10,10"], "is not a position x,y,z"),
     (["statics", "--pose", "60,10,5"], "outside the horizontal hull"),

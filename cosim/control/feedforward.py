@@ -63,7 +63,7 @@ class FeedForwardController(PySlave):
         Unstretched lengths at phi = 0 (the plant's initial equilibrium), for ``winch``.
     """
 
-    def __init__(self, robot: CameraRobot, bandwidth: float = 2.0, winch_damping: float = 0.02,
+    def __init__(self, robot: CameraRobot, bandwidth: float = 6.0, winch_damping: float = 0.02,
                  cable_weight: bool = True, measure: str = "tracker",
                  L0_start: np.ndarray | None = None, platform_psi: float | None = None,
                  step: float = 1e-3) -> None:
@@ -121,7 +121,14 @@ class FeedForwardController(PySlave):
             d_hat = self._q_pos(X) - self._q_force(self.robot.mass * self._a_prev)
             a = a - d_hat / self.robot.mass
             self._a_prev = a
-        dist = r.distribute_tensions(X, r.required_wrench(a), method="closest",
+        wrench = r.required_wrench(a)
+        if self.cable_weight:
+            # the cables' inertia (the paper's P(X) M_c term of eq. 5): a cable fixed at its
+            # pulley and dragged by the platform moves with a linear velocity profile, so a
+            # third of its mass accelerates with the platform
+            L, _ = r.inverse_kinematics(X)
+            wrench = wrench + r.cable_rho * L.sum() / 3.0 * a
+        dist = r.distribute_tensions(X, wrench, method="closest",
                                      previous=self.T_prev if self.T_prev is not None
                                      else np.zeros(4),
                                      cable_weight=self.cable_weight, raise_on_infeasible=False)

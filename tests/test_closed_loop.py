@@ -1,0 +1,105 @@
+"""The closed loop on the real plant FMU: the paper's directions, asserted where reached and
+pinned where not (see the closing note and cablecam reproduce's report).
+
+Light cables (0.0456 kg/m, a real 3 mm rope) unless a test says otherwise; every run is the
+paper's 20 s triangle (or a second triangle with other speeds), 1 ms step, 10 nodes per cable.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+import pytest
+
+from analysis.metrics import loop_metrics
+from cosim.scenarios import LoopOptions, run_closed_loop
+
+LIGHT = 0.0456
+OTHER = {"waypoints": np.array([[15.0, 8.0, 4.0], [28.0, 20.0, 12.0], [12.0, 22.0, 8.0],
+                                [15.0, 8.0, 4.0]]), "durations": np.array([6.0, 6.0, 6.0])}
+
+CASES = {
+    "none": LoopOptions(planner="none", dob=False, cable_density=LIGHT),
+    "parabolic": LoopOptions(planner="parabolic", dob=False, cable_density=LIGHT),
+    "cubic": LoopOptions(planner="cubic", dob=False, cable_density=LIGHT),
+    "quintic": LoopOptions(planner="quintic", dob=False, cable_density=LIGHT),
+    "quintic+dob": LoopOptions(planner="quintic", dob=True, cable_density=LIGHT),
+    "torque": LoopOptions(dob=False, cable_density=LIGHT, torque_disturbance=1.0),
+    "torque+dob": LoopOptions(dob=True, cable_density=LIGHT, torque_disturbance=1.0),
+    "other none": LoopOptions(planner="none", dob=False, cable_density=LIGHT, **OTHER),
+    "other quintic": LoopOptions(planner="quintic", dob=False, cable_density=LIGHT, **OTHER),
+    "other torque": LoopOptions(dob=False, cable_density=LIGHT, torque_disturbance=1.0,
+                                **OTHER),
+    "other torque+dob": LoopOptions(dob=True, cable_density=LIGHT, torque_disturbance=1.0,
+                                    **OTHER),
+    "heavy quintic": LoopOptions(planner="quintic", dob=False, cable_density=0.456),
+}
+
+
+def _metrics(opts: LoopOptions) -> dict:
+    return loop_metrics(run_closed_loop(opts))
+
+
+@pytest.fixture(scope="module")
+def m() -> dict[str, dict]:
+    with ProcessPoolExecutor(max_workers=2) as pool:
+        return dict(zip(CASES, pool.map(_metrics, CASES.values()), strict=True))
+
+
+def test_every_run_completes(m):
+    assert all(v["completed"] for v in m.values()), {k: v["error"] for k, v in m.items()}
+
+
+@pytest.mark.parametrize("prefix", ["", "other "])
+def test_quintic_cuts_turning_point_errors_at_least_5x(m, prefix):
+    none = np.array(m[f"{prefix}none"]["turning_point_errors_m"])
+    quintic = np.array(m[f"{prefix}quintic"]["turning_point_errors_m"])
+    assert np.all(none >= 5 * quintic), (none, quintic)
+
+
+@pytest.mark.parametrize("prefix", ["", "other "])
+def test_observer_rejects_a_torque_disturbance_at_least_3x(m, prefix):
+    assert m[f"{prefix}torque"]["mean_error_m"] >= 3 * m[f"{prefix}torque+dob"]["mean_error_m"]
+
+
+def test_observer_does_not_cut_the_model_mismatch_error(m):
+    """Pinned, not the paper's 4x: with only model mismatch the drives already deliver the
+    commanded tension and the error comes from the cables' own dynamics on the platform side,
+    which a drive-level observer cannot see (the paper reports 0.16 -> 0.04 m)."""
+    ratio = m["quintic"]["mean_error_m"] / m["quintic+dob"]["mean_error_m"]
+    assert 0.5 < ratio < 3.0
+
+
+def test_quintic_keeps_tensions_and_torques_within_limits(m):
+    q = m["quintic"]
+    assert 10.0 <= q["tension_min_N"] and q["tension_max_N"] <= 3000.0
+    assert q["torque_max_abs_Nm"] <= 15.8
+    assert q["slack_fraction"] == 0.0 and q["saturation_fraction"] == 0.0
+
+
+def test_observer_lets_interior_cable_segments_go_slack(m):
+    """Pinned, against the target: with the observer the smallest segment tension along some
+    cable reaches 0 N (slack chatter of interior segments: the compensation's higher-frequency
+    content excites the cable-stretch modes), while the platform-end tensions stay positive and
+    the torques within limits; without the observer the minimum stays near 50 N."""
+    q = m["quintic+dob"]
+    assert q["tension_min_N"] < 10.0 < m["quintic"]["tension_min_N"]
+    assert q["tension_max_N"] <= 3000.0 and q["torque_max_abs_Nm"] <= 15.8
+
+
+def test_parabolic_and_cubic_show_larger_tension_steps_than_quintic(m):
+    q = m["quintic"]["max_tension_step_N"]
+    assert m["parabolic"]["max_tension_step_N"] > q
+    assert m["cubic"]["max_tension_step_N"] > q
+
+
+def test_quintic_tracks_the_light_triangle_to_centimetres(m):
+    q = m["quintic"]  # measured 12 mm mean, 49 mm max
+    assert q["mean_error_m"] < 0.025 and q["max_error_m"] < 0.1
+
+
+def test_printed_heavy_cables_track_far_worse(m):
+    """Table 1's 0.456 kg/m: pinned behaviour, decimetres instead of centimetres (sag of
+    metres, a rigid feed-forward off by up to 20 % in tension)."""
+    assert m["heavy quintic"]["mean_error_m"] > 10 * m["quintic"]["mean_error_m"]
