@@ -180,7 +180,7 @@ def build_parser() -> argparse.ArgumentParser:
     rn.add_argument("--planner", choices=PLANNERS, default="quintic")
     rn.add_argument("--dob", action=argparse.BooleanOptionalAction, default=True,
                     help="disturbance observer on (default) or off")
-    rn.add_argument("--psi", type=float, default=0.1, help="observer time constant (s)")
+    rn.add_argument("--psi", type=float, default=0.3, help="observer time constant (s)")
     rn.add_argument("--nodes", type=int, default=10, help="lumped nodes per cable")
     rn.add_argument("--step", type=float, default=1e-3, help="communication step (s)")
     rn.add_argument("--waypoints", help='"x,y,z;x,y,z;..." from start to end')

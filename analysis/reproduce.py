@@ -1,9 +1,10 @@
 """The paper's experiment matrix and a report of our numbers beside the paper's.
 
-Runs (both cable densities): every planner with the hybrid controller (feed-forward + observer),
-quintic without the observer; and, for the light cables, quintic with and without the observer
-under the disturbances the observer exists for (a 1 N m torque disturbance at every motor, and
-a gust with speed-measurement noise).
+Runs (both cable densities): every planner with the PD modified feed-forward controller, and
+quintic with the observer added (the hybrid controller); for the light cables, quintic with and
+without the observer under the disturbances the observer exists for (a 1 N m torque disturbance
+at every motor, and a gust with speed-measurement noise). The planners are compared with the
+robust PD feed-forward controller; the observer is judged on quintic.
 """
 
 from __future__ import annotations
@@ -35,9 +36,9 @@ def experiment_matrix(densities: tuple[float, ...] = DENSITIES,
     runs = {}
     for rho in densities:
         for p in planners:
-            runs[f"{p} dob rho={rho:g}"] = LoopOptions(planner=p, dob=True, cable_density=rho)
-        runs[f"quintic nodob rho={rho:g}"] = LoopOptions(planner="quintic", dob=False,
-                                                         cable_density=rho)
+            runs[f"{p} nodob rho={rho:g}"] = LoopOptions(planner=p, dob=False, cable_density=rho)
+        runs[f"quintic dob rho={rho:g}"] = LoopOptions(planner="quintic", dob=True,
+                                                       cable_density=rho)
     light = min(densities)
     for dob in (True, False):
         tag = "dob" if dob else "nodob"
@@ -79,10 +80,11 @@ def reproduce(out: Path, densities: tuple[float, ...] = DENSITIES,
     figures = []
     for rho in densities:
         tag = f"rho={rho:g}"
-        order = [runs[f"{p} dob {tag}"] for p in planners]
+        order = [runs[f"{p} nodob {tag}"] for p in planners]
         figures.append(compare_planners(order, out / f"fig5_planners_{tag}.png"))
         if "none" in planners and "quintic" in planners:
-            figures.append(compare_tracking([runs[f"none dob {tag}"], runs[f"quintic dob {tag}"]],
+            figures.append(compare_tracking([runs[f"none nodob {tag}"],
+                                             runs[f"quintic nodob {tag}"]],
                                             ["without transition planning", "quintic"],
                                             out / f"fig7_tracking_{tag}.png"))
         if "quintic" in planners:
@@ -105,8 +107,8 @@ def _report(metrics: dict, densities, planners, times: dict, figures: list[Path]
             out: Path) -> str:
     lines = ["# cablecam: the paper's experiments, reproduced", "",
              "Triangle p1 -> p2 -> p3 -> p1 (10/5/5 s), 1 ms communication step, plant FMU with "
-             "10 nodes per cable, cable damping 20 N s/m, tracker measurement, psi = 0.1 s. "
-             "Errors are |X - X_d| of the true platform position.", ""]
+             "10 nodes per cable, cable damping 20 N s/m, tracker measurement, psi = 0.3 s, "
+             "platform loop 6 rad/s. Errors are |X - X_d| of the true platform position.", ""]
     head = ("| run | turning errors (m) | mean (m) | max (m) | final (m) | T min (N) | "
             "T max (N) | max |tau| (N m) | max dT/step (N) | slack % | done |")
     lines += [head, "|" + "---|" * 11]
@@ -122,8 +124,8 @@ def _report(metrics: dict, densities, planners, times: dict, figures: list[Path]
         tag = f"rho={rho:g}"
         lines.append(f"### Cable density {rho:g} kg/m")
         if {"none", "quintic"} <= set(planners):
-            none = metrics[f"none dob {tag}"]["turning_point_errors_m"]
-            quin = metrics[f"quintic dob {tag}"]["turning_point_errors_m"]
+            none = metrics[f"none nodob {tag}"]["turning_point_errors_m"]
+            quin = metrics[f"quintic nodob {tag}"]["turning_point_errors_m"]
             ratio = [a / b for a, b in zip(none, quin, strict=True) if a and b]
             lines.append(f"- Turning-point errors without transition planning "
                          f"{', '.join(_fmt(x) for x in none)} m (paper "
@@ -134,8 +136,10 @@ def _report(metrics: dict, densities, planners, times: dict, figures: list[Path]
         if "quintic" in planners:
             a = metrics[f"quintic nodob {tag}"]["mean_error_m"]
             b = metrics[f"quintic dob {tag}"]["mean_error_m"]
+            slack = 100 * metrics[f"quintic dob {tag}"]["slack_fraction"]
             lines.append(f"- Mean error without the observer {a:.4f} m, with it {b:.4f} m "
-                         f"(paper 0.16 vs 0.04 m): ratio {a / b:.2f}.")
+                         f"(paper 0.16 vs 0.04 m): ratio {a / b:.2f}; with the observer some "
+                         f"segment is slack {slack:.1f} % of the time.")
         lines.append("")
     light = min(densities)
     for dist in ("torque", "gust+noise"):
@@ -153,6 +157,11 @@ def _report(metrics: dict, densities, planners, times: dict, figures: list[Path]
               "platform side of the cables (their swing and inertia), which a drive-level "
               "observer cannot see, so it does not cut the true error there. Against the "
               "disturbances it exists for (torque disturbance, drive mismatch) it does.",
+              "- With psi of 0.05-0.1 s our observer let interior cable segments chatter slack "
+              "(its compensation reaches the cable-stretch modes); at psi = 0.3 s every segment "
+              "stays taut on the light cables. With Table 1's heavy cables the observer still "
+              "makes the error worse (sag and swing of 6-7 m cables are far from the nominal "
+              "drive load); its robust psi range is open (issue 6).",
               "- Table 1's 0.456 kg/m cables sag by metres (5.7/7.3 m at p1 on the long cables): "
               "the rigid feed-forward with a parabolic weight correction is off by up to 20 % in "
               "tension, so the errors are decimetres to metres; a real 3 mm steel rope "

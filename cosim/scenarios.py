@@ -15,15 +15,12 @@ Choices documented here (DESIGN.md asks for them):
 - platform loop bandwidth 6 rad/s (critically damped; light-cable triangle, quintic, no
   observer: mean error 24 / 12 / 4 mm at 3 / 6 / 10 rad/s, but from 7 rad/s on the loop without
   transition planning saturates and loses its cables, so 6 is the default);
-- winch damping 0.02 N m s/rad without the observer (a PD on the platform alone, with winch
-  inertia and elastic cables between, diverges: 10.8 m mean error with saturation) and 0.005
-  with it: the observer makes each drive follow the commanded winch motion, and damping toward
-  the measured platform speed then ties the winch to the platform and takes away control
-  authority (0.02 with the observer: 4x worse error), while none at all leaves the loop on the
-  edge of stability;
-- observer psi = 0.1 s: on the light-cable triangle psi = 0.02 s diverged, 0.05 s gave
-  slack moments and 0.2 s (with no winch damping) diverged; the robust range is issue 6's
-  analysis.
+- winch damping 0.02 N m s/rad (a PD on the platform alone, with winch inertia and elastic
+  cables between, diverges: 10.8 m mean error with saturation without it);
+- observer psi = 0.3 s (Q bandwidth about 5.5 rad/s, below the cable-stretch modes). On the
+  light-cable triangle psi = 0.02 s diverged, 0.05-0.1 s let interior cable segments chatter
+  slack (14-17 % of the time at 6 rad/s), 0.3 s keeps every segment taut and still rejects a
+  1 N m torque disturbance 5x; 1 s rejects it less. The robust range is issue 6's analysis.
 """
 
 from __future__ import annotations
@@ -56,7 +53,7 @@ class LoopOptions:
 
     planner: str = "quintic"
     dob: bool = True
-    psi: float = 0.1
+    psi: float = 0.3
     nodes: int = 10
     step: float = 1e-3
     waypoints: np.ndarray = field(default_factory=lambda: _PAPER_WAYPOINTS.copy())
@@ -127,8 +124,7 @@ def build_closed_loop(opts: LoopOptions) -> tuple[System, list[str], dict]:
     system.add("traj", TrajectorySlave(trajectory))
     ctrl = system.add("ctrl", FeedForwardController(
         nominal, bandwidth=opts.bandwidth,
-        winch_damping=(opts.winch_damping if opts.winch_damping is not None
-                       else (0.005 if opts.dob else 0.02)),
+        winch_damping=0.02 if opts.winch_damping is None else opts.winch_damping,
         cable_weight=opts.cable_weight_feedforward, measure=opts.measure, L0_start=eq["L0"],
         platform_psi=opts.platform_psi or None, step=opts.step))
     ctrl.T_prev = eq["tau_hold"] / nominal.lever - (

@@ -73,6 +73,21 @@ def test_run_writes_timeseries_metrics_and_figures(tmp_path):
         p.name for p in tmp_path.iterdir()}
 
 
+def test_reproduce_writes_the_report(tmp_path):
+    """A reduced matrix (one planner, the light cables) to keep the suite short; the full one
+    is the README's `cablecam reproduce`."""
+    proc = _cablecam("reproduce", "--planners", "quintic", "--densities", "0.0456",
+                     "--out", str(tmp_path))
+    assert proc.returncode == 0, proc.stderr
+    report = (tmp_path / "report.md").read_text()
+    assert "| quintic nodob rho=0.0456 |" in report and "| quintic dob rho=0.0456 |" in report
+    assert "paper 0.16 vs 0.04 m" in report and "0.33 s" in report
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["quintic nodob torque rho=0.0456"]["mean_error_m"] > 3 * summary[
+        "quintic dob torque rho=0.0456"]["mean_error_m"]
+    assert (tmp_path / "fig8_dob_rho=0.0456.png").exists()
+
+
 @pytest.mark.parametrize(("args", "text"), [
     (["run", "--waypoints", "10,10;20,20,5", "--durations", "5"], "waypoint 1 '10,10' is not"),
     (["run", "--waypoints", "10,10,5;20,20,5", "--durations", "5,5"],

@@ -78,14 +78,11 @@ def test_quintic_keeps_tensions_and_torques_within_limits(m):
     assert q["slack_fraction"] == 0.0 and q["saturation_fraction"] == 0.0
 
 
-def test_observer_lets_interior_cable_segments_go_slack(m):
-    """Pinned, against the target: with the observer the smallest segment tension along some
-    cable reaches 0 N (slack chatter of interior segments: the compensation's higher-frequency
-    content excites the cable-stretch modes), while the platform-end tensions stay positive and
-    the torques within limits; without the observer the minimum stays near 50 N."""
+def test_quintic_with_observer_keeps_tensions_and_torques_within_limits(m):
     q = m["quintic+dob"]
-    assert q["tension_min_N"] < 10.0 < m["quintic"]["tension_min_N"]
-    assert q["tension_max_N"] <= 3000.0 and q["torque_max_abs_Nm"] <= 15.8
+    assert 10.0 <= q["tension_min_N"] and q["tension_max_N"] <= 3000.0
+    assert q["torque_max_abs_Nm"] <= 15.8
+    assert q["slack_fraction"] == 0.0 and q["saturation_fraction"] == 0.0
 
 
 def test_parabolic_and_cubic_show_larger_tension_steps_than_quintic(m):

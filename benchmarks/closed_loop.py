@@ -1,0 +1,50 @@
+"""Wall time of the paper's 20 s closed loop (real-time factor) and the share of the plant FMU,
+each Python slave and the master (connections, recording, ordering) per step.
+
+Run: ``python benchmarks/closed_loop.py [--density 0.456] [--dob/--no-dob]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from cosim.master import Master
+from cosim.scenarios import LoopOptions, build_closed_loop
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--density", type=float, default=0.456)
+    parser.add_argument("--dob", action=argparse.BooleanOptionalAction, default=True)
+    args = parser.parse_args()
+    opts = LoopOptions(dob=args.dob, cable_density=args.density)
+    system, record, _ = build_closed_loop(opts)
+    spent = dict.fromkeys(system.slaves, 0.0)
+    for name, slave in system.slaves.items():
+        step = slave.do_step
+
+        def timed(t, h, step=step, name=name):
+            start = time.perf_counter()
+            step(t, h)
+            spent[name] += time.perf_counter() - start
+
+        slave.do_step = timed
+    stop = float(np.sum(opts.durations))
+    start = time.perf_counter()
+    Master(system, opts.step).run(stop, record=record, progress=False)
+    wall = time.perf_counter() - start
+    system.close()
+    steps = round(stop / opts.step)
+    print(f"paper loop, rho {args.density:g} kg/m, observer {'on' if args.dob else 'off'}: "
+          f"{wall:.2f} s wall for {stop:g} s simulated, real-time factor {stop / wall:.2f} "
+          f"({wall / steps * 1e6:.1f} us per 1 ms step)")
+    master = wall - sum(spent.values())
+    for name, seconds in [*spent.items(), ("master", master)]:
+        print(f"  {name:>6}: {seconds / steps * 1e6:7.1f} us/step  {100 * seconds / wall:5.1f} %")
+
+
+if __name__ == "__main__":
+    main()
