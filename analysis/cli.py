@@ -114,6 +114,22 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_dob_design(args: argparse.Namespace) -> int:
+    from analysis.dob_design import dob_design
+
+    out = _writable_dir(args.out)
+    psis = None
+    if args.psi:
+        psis = [float(p) for p in args.psi]
+        if not all(p > 0 for p in psis):
+            raise ValueError(f"--psi values {args.psi} must be positive (seconds)")
+    report = dob_design(out, psis=psis, pose=None if args.pose is None else np.array(args.pose),
+                        rho=args.cable_density, with_fmu=not args.no_fmu)
+    print(f"psi range {report['psi_range_s']} s, recommended {report['recommended_psi_s']} s; "
+          f"written to {out}")
+    return 0
+
+
 def _writable_dir(path: str) -> Path:
     out = Path(path)
     try:
@@ -198,6 +214,15 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--densities", default="0.0456,0.456", help="cable densities, kg/m")
     rp.add_argument("--planners", default=",".join(PLANNERS), help="planners to run")
     rp.set_defaults(func=_cmd_reproduce)
+
+    dd = sub.add_parser("dob-design", help="frequency-domain observer design: ||Delta Q||inf "
+                        "over practical drive models, the psi range, dob.json and figures")
+    dd.add_argument("--psi", nargs="+", help="psi values to evaluate (s); default a sweep")
+    dd.add_argument("--pose", type=_vector, default=None, help="x,y,z for the FMU model")
+    dd.add_argument("--cable-density", type=float, default=0.456, metavar="KG_PER_M")
+    dd.add_argument("--no-fmu", action="store_true", help="leave out the FMU-linearized models")
+    dd.add_argument("--out", default="out/dob", help="output directory")
+    dd.set_defaults(func=_cmd_dob_design)
     return parser
 
 

@@ -1,0 +1,95 @@
+"""The observer design report: ||Delta Q||inf over a family of practical drive models (parametric,
+sampling delay, and the plant FMU linearized at a pose), the psi range, figures, dob.json."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import control as ct
+import numpy as np
+
+from analysis.qfilter import bode_figure, q_facts, q_tf
+from analysis.robust import delta, drive_family, nominal_drive, psi_sweep, siso_response
+from cosim.robot import CameraRobot
+
+__all__ = ["dob_design"]
+
+
+def _fmu_models(pose: np.ndarray | None, rho: float, damping: float) -> dict[str, ct.LTI]:
+    """Torque-i -> speed-i models of the plant FMU linearized at ``pose`` (all four motors)."""
+    from analysis.linearize import linearize_plant
+
+    params = {"cable.rho": rho, "cable.c": damping}
+    if pose is not None:
+        params.update({f"platform.r_start[{k + 1}]": float(pose[k]) for k in range(3)})
+    lin = linearize_plant(params)
+    return {f"FMU motor {i}": lin.siso(i) for i in range(1, 5)}
+
+
+def dob_design(out: Path, psis: list[float] | None = None, pose: np.ndarray | None = None,
+               rho: float = 0.456, damping: float = 20.0, step: float = 1e-3,
+               with_fmu: bool = True) -> dict:
+    """Write ``dob.json`` and the figures into ``out``; return the report dictionary."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    robot = CameraRobot.paper().replace(cable_rho=rho)
+    gn = nominal_drive(robot)
+    family = drive_family(robot, step=step)
+    if with_fmu:
+        family.update({k: v * ct.tf(*ct.pade(1.5 * step, 3))
+                       for k, v in _fmu_models(pose, rho, damping).items()})
+    grid = np.array(sorted(psis)) if psis else np.logspace(-3, 0, 31)
+    sweep = psi_sweep(family, gn, grid, step)
+    report = {"psi_s": sweep["psi_s"], "hinf_norm_DeltaQ": sweep["worst_norm"],
+              "hinf_norm_DeltaQ_sampled": sweep["worst_norm_sampled"],
+              "robustly_stable": sweep["robustly_stable"], "psi_range_s": sweep["psi_range_s"],
+              "recommended_psi_s": sweep["recommended_psi_s"],
+              "noise_to_torque_gain_Nms": sweep["noise_to_torque_gain_Nms"],
+              "family": list(family), "pose_m": None if pose is None else list(map(float, pose)),
+              "cable_density_kg_m": rho, "step_s": step,
+              "q_facts_at_recommended": None}
+    if sweep["recommended_psi_s"]:
+        f = q_facts(q_tf(sweep["recommended_psi_s"]))
+        report["q_facts_at_recommended"] = {"peak": f.peak, "peak_rad_s": f.peak_frequency,
+                                            "bandwidth_3db_rad_s": f.bandwidth_3db}
+    (out / "dob.json").write_text(json.dumps(report, indent=2))
+    _figures(out, family, gn, grid, sweep)
+    return report
+
+
+def _figures(out: Path, family: dict, gn: ct.LTI, grid: np.ndarray, sweep: dict) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    psi = sweep["recommended_psi_s"] or float(grid[len(grid) // 2])
+    w = np.logspace(-1, 4, 600)
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    q = q_tf(psi)
+    for name, gp in family.items():
+        d = delta(gp, gn)
+        ax.loglog(w, np.abs(siso_response(d, w) * siso_response(q, w)), lw=0.8, label=name)
+    ax.axhline(1.0, color="k", lw=1.2)
+    ax.set_xlabel("frequency (rad/s)")
+    ax.set_ylabel(f"|Delta Q| at psi = {psi:.3g} s")
+    ax.legend(fontsize=6, ncol=2)
+    fig.tight_layout()
+    fig.savefig(out / "delta_q.png", dpi=100)
+    plt.close(fig)
+    bode_figure([grid[0], psi, grid[-1]], out / "bode_q.png")
+    fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+    ax[0].semilogx(grid, sweep["worst_norm"], label="continuous")
+    ax[0].semilogx(grid, sweep["worst_norm_sampled"], "--", label="Tustin-sampled")
+    ax[0].axhline(1.0, color="k", lw=0.8)
+    ax[0].set_xlabel("psi (s)")
+    ax[0].set_ylabel("worst ||Delta Q||inf")
+    ax[0].set_yscale("log")
+    ax[0].legend()
+    ax[1].loglog(grid, sweep["noise_to_torque_gain_Nms"])
+    ax[1].set_xlabel("psi (s)")
+    ax[1].set_ylabel("speed-noise to torque gain (N m s/rad)")
+    fig.tight_layout()
+    fig.savefig(out / "psi_sweep.png", dpi=100)
+    plt.close(fig)
