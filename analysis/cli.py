@@ -125,8 +125,9 @@ def _cmd_dob_design(args: argparse.Namespace) -> int:
             raise ValueError(f"--psi values {args.psi} must be positive (seconds)")
     report = dob_design(out, psis=psis, pose=None if args.pose is None else np.array(args.pose),
                         rho=args.cable_density, with_fmu=not args.no_fmu)
-    print(f"psi range {report['psi_range_s']} s, recommended {report['recommended_psi_s']} s; "
-          f"written to {out}")
+    print(f"psi range {report['psi_range_s']} s, recommended {report['recommended_psi_s']} s "
+          f"(parametric drive models alone: {report['psi_range_parametric_s']} s, "
+          f"{report['recommended_psi_parametric_s']} s); written to {out}")
     return 0
 
 

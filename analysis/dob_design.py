@@ -10,13 +10,14 @@ import control as ct
 import numpy as np
 
 from analysis.qfilter import bode_figure, q_facts, q_tf
-from analysis.robust import delta, drive_family, nominal_drive, psi_sweep, siso_response
+from analysis.robust import ModalModel, drive_family, nominal_drive, psi_sweep, siso_response
 from cosim.robot import CameraRobot
 
 __all__ = ["dob_design"]
 
 
-def _fmu_models(pose: np.ndarray | None, rho: float, damping: float) -> dict[str, ct.LTI]:
+def _fmu_models(pose: np.ndarray | None, rho: float, damping: float,
+                step: float) -> dict[str, ModalModel]:
     """Torque-i -> speed-i models of the plant FMU linearized at ``pose`` (all four motors)."""
     from analysis.linearize import linearize_plant
 
@@ -24,27 +25,38 @@ def _fmu_models(pose: np.ndarray | None, rho: float, damping: float) -> dict[str
     if pose is not None:
         params.update({f"platform.r_start[{k + 1}]": float(pose[k]) for k in range(3)})
     lin = linearize_plant(params)
-    return {f"FMU motor {i}": lin.siso(i) for i in range(1, 5)}
+    return {f"FMU motor {i}": ModalModel.from_state_space(lin.siso(i), delay=1.5 * step)
+            for i in range(1, 5)}
 
 
 def dob_design(out: Path, psis: list[float] | None = None, pose: np.ndarray | None = None,
                rho: float = 0.456, damping: float = 20.0, step: float = 1e-3,
                with_fmu: bool = True) -> dict:
-    """Write ``dob.json`` and the figures into ``out``; return the report dictionary."""
+    """Write ``dob.json`` and the figures into ``out``; return the report dictionary.
+
+    The family holds the parametric drive models and, with ``with_fmu``, the plant FMU
+    linearized at ``pose`` (torque i -> speed i, with the cables and platform on the winch).
+    The ``*_parametric`` entries give the range of the parametric family alone: the FMU models
+    carry the lightly damped cable resonances, for which the small-gain condition (sufficient,
+    not necessary) fails at every psi.
+    """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     robot = CameraRobot.paper().replace(cable_rho=rho)
     gn = nominal_drive(robot)
     family = drive_family(robot, step=step)
     if with_fmu:
-        family.update({k: v * ct.tf(*ct.pade(1.5 * step, 3))
-                       for k, v in _fmu_models(pose, rho, damping).items()})
+        family.update(_fmu_models(pose, rho, damping, step))
     grid = np.array(sorted(psis)) if psis else np.logspace(-3, 0, 31)
-    sweep = psi_sweep(family, gn, grid, step)
+    parametric = psi_sweep(drive_family(robot, step=step), gn, grid, step)
+    sweep = psi_sweep(family, gn, grid, step) if with_fmu else parametric
     report = {"psi_s": sweep["psi_s"], "hinf_norm_DeltaQ": sweep["worst_norm"],
               "hinf_norm_DeltaQ_sampled": sweep["worst_norm_sampled"],
               "robustly_stable": sweep["robustly_stable"], "psi_range_s": sweep["psi_range_s"],
               "recommended_psi_s": sweep["recommended_psi_s"],
+              "psi_range_parametric_s": parametric["psi_range_s"],
+              "recommended_psi_parametric_s": parametric["recommended_psi_s"],
+              "hinf_norm_DeltaQ_parametric": parametric["worst_norm"],
               "noise_to_torque_gain_Nms": sweep["noise_to_torque_gain_Nms"],
               "family": list(family), "pose_m": None if pose is None else list(map(float, pose)),
               "cable_density_kg_m": rho, "step_s": step,
@@ -69,8 +81,8 @@ def _figures(out: Path, family: dict, gn: ct.LTI, grid: np.ndarray, sweep: dict)
     fig, ax = plt.subplots(figsize=(7, 4.5))
     q = q_tf(psi)
     for name, gp in family.items():
-        d = delta(gp, gn)
-        ax.loglog(w, np.abs(siso_response(d, w) * siso_response(q, w)), lw=0.8, label=name)
+        dq = (siso_response(gp, w) / siso_response(gn, w) - 1) * siso_response(q, w)
+        ax.loglog(w, np.abs(dq), lw=0.8, label=name)
     ax.axhline(1.0, color="k", lw=1.2)
     ax.set_xlabel("frequency (rad/s)")
     ax.set_ylabel(f"|Delta Q| at psi = {psi:.3g} s")

@@ -43,7 +43,44 @@ def delta(gp: ct.LTI, gn: ct.LTI) -> ct.LTI:
 
 def siso_response(sys: ct.LTI, w: np.ndarray) -> np.ndarray:
     """Frequency response of a SISO system on the grid w (rad/s), vectorised."""
+    if isinstance(sys, ModalModel):
+        return sys.response(w)
     return np.asarray(sys(1j * np.asarray(w), squeeze=True)).reshape(-1)
+
+
+@dataclass(frozen=True)
+class ModalModel:
+    """A large SISO model (the plant FMU linearized: hundreds of lightly damped cable modes)
+    kept as poles and residues, G(s) = sum r_k / (s - p_k) + d, times an exact delay.
+
+    Transfer-function polynomials of that order are numerically useless and a dense-grid
+    evaluation of (j w I - A)^-1 is too slow, so the response goes through the eigenvectors;
+    the grid for norms includes every modal frequency so no resonance peak is stepped over.
+    """
+
+    poles: np.ndarray
+    residues: np.ndarray
+    d: float = 0.0
+    delay: float = 0.0
+
+    @classmethod
+    def from_state_space(cls, sys: ct.StateSpace, delay: float = 0.0) -> ModalModel:
+        lam, V = np.linalg.eig(np.asarray(sys.A))
+        left = np.linalg.solve(V, np.asarray(sys.B)).ravel()
+        right = (np.asarray(sys.C) @ V).ravel()
+        return cls(lam, right * left, float(np.asarray(sys.D).ravel()[0]), delay)
+
+    def response(self, w: np.ndarray) -> np.ndarray:
+        s = 1j * np.asarray(w, dtype=float)
+        g = (self.residues[None, :] / (s[:, None] - self.poles[None, :])).sum(axis=1) + self.d
+        return g * np.exp(-s * self.delay)
+
+    def modal_frequencies(self) -> np.ndarray:
+        return np.unique(np.abs(self.poles.imag[self.poles.imag > 0]))
+
+    def stable(self, tol: float = 1e-8) -> bool:
+        """Stable, counting numerically-zero real parts of undamped cable modes as stable."""
+        return bool(np.all(self.poles.real <= tol * np.abs(self.poles).max()))
 
 
 def _stable(sys: ct.LTI, tol: float = 1e-9) -> bool:
@@ -74,8 +111,21 @@ class RobustResult:
     robustly_stable: bool
 
 
-def robust_stability(gp: ct.LTI, gn: ct.LTI, psi: float) -> RobustResult:
-    """||Delta Q||inf < 1 with Delta and Q stable (strict verdict)."""
+def _modal_robust(gp: ModalModel, gn: ct.LTI, psi: float) -> RobustResult:
+    q = q_tf(psi)
+    w = np.unique(np.concatenate([np.logspace(-3, 5, 20001), gp.modal_frequencies()]))
+    dq = (siso_response(gp, w) / siso_response(gn, w) - 1) * siso_response(q, w)
+    n = int(np.argmax(np.abs(dq)))
+    norm = float(np.abs(dq[n]))
+    stable = gp.stable()
+    return RobustResult(psi, norm, norm, float(w[n]), stable, True, bool(stable and norm < 1))
+
+
+def robust_stability(gp: ct.LTI | ModalModel, gn: ct.LTI, psi: float) -> RobustResult:
+    """||Delta Q||inf < 1 with Delta and Q stable (strict verdict). For a :class:`ModalModel`
+    the norm is the maximum on a grid that contains every modal frequency."""
+    if isinstance(gp, ModalModel):
+        return _modal_robust(gp, gn, psi)
     d = delta(gp, gn)
     q = q_tf(psi)
     dq = ct.minreal(d * q, verbose=False)
@@ -111,9 +161,13 @@ def discrete_norm(gp: ct.LTI, gn: ct.LTI, psi: float, step: float) -> float:
     runs (the sampled loop's version of eq. 12)."""
     b, a = tustin(*q_filter(psi), step)
     w = np.logspace(-2, np.log10(np.pi / step * 0.999), 4000)
+    if isinstance(gp, ModalModel):
+        w = np.unique(np.concatenate([w, gp.modal_frequencies()[gp.modal_frequencies()
+                                                               < np.pi / step]]))
     z = np.exp(1j * w * step)
     qd = np.polyval(b[::-1], 1 / z) / np.polyval(a[::-1], 1 / z)  # b, a in powers of z^-1
-    return float(np.abs(siso_response(delta(gp, gn), w) * qd).max())
+    d = siso_response(gp, w) / siso_response(gn, w) - 1
+    return float(np.abs(d * qd).max())
 
 
 def psi_sweep(family: dict[str, ct.LTI], gn: ct.LTI, psis: np.ndarray, step: float,

@@ -104,3 +104,16 @@ def test_dob_design_command_writes_the_report(tmp_path):
     assert data["robustly_stable"] == [True, True, False]
     assert {"delta_q.png", "bode_q.png", "psi_sweep.png"} <= {p.name for p in tmp_path.iterdir()}
     assert main(["dob-design", "--no-fmu", "--psi", "-1", "--out", str(tmp_path)]) == 2
+
+
+def test_fmu_linearized_drive_fails_the_small_gain_test_at_every_psi(tmp_path):
+    """Pinned: with the cables and platform on the winch (the plant FMU linearized at p1,
+    0.0456 kg/m) |Delta| is large at the lightly damped cable resonances, so the sufficient
+    condition ||Delta Q||inf < 1 holds for no psi, while the real closed loop at psi = 0.3 s
+    runs stably (tests/test_closed_loop.py): the small-gain test is very conservative here."""
+    from analysis.dob_design import dob_design
+
+    report = dob_design(tmp_path, psis=[0.01, 0.1, 0.3, 1.0], rho=0.0456)
+    assert not any(report["robustly_stable"]) and report["psi_range_s"] is None
+    assert min(report["hinf_norm_DeltaQ"]) > 1.0
+    assert report["psi_range_parametric_s"] is not None
