@@ -127,7 +127,8 @@ def _cmd_dob_design(args: argparse.Namespace) -> int:
                         rho=args.cable_density, with_fmu=not args.no_fmu)
     print(f"psi range {report['psi_range_s']} s, recommended {report['recommended_psi_s']} s "
           f"(parametric drive models alone: {report['psi_range_parametric_s']} s, "
-          f"{report['recommended_psi_parametric_s']} s); written to {out}")
+          f"{report['recommended_psi_parametric_s']} s; eigenvalues of the real observer loop "
+          f"stable for psi in {report['psi_range_eigen_s']} s); written to {out}")
     return 0
 
 

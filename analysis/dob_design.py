@@ -10,44 +10,65 @@ import control as ct
 import numpy as np
 
 from analysis.qfilter import bode_figure, q_facts, q_tf
-from analysis.robust import ModalModel, drive_family, nominal_drive, psi_sweep, siso_response
+from analysis.robust import (
+    ModalModel,
+    drive_family,
+    nominal_drive,
+    observer_loop_eigenvalues,
+    psi_sweep,
+    siso_response,
+)
 from cosim.robot import CameraRobot
 
 __all__ = ["dob_design"]
 
 
-def _fmu_models(pose: np.ndarray | None, rho: float, damping: float,
-                step: float) -> dict[str, ModalModel]:
-    """Torque-i -> speed-i models of the plant FMU linearized at ``pose`` (all four motors)."""
+def _linearized(pose: np.ndarray | None, rho: float, damping: float):
     from analysis.linearize import linearize_plant
 
     params = {"cable.rho": rho, "cable.c": damping}
     if pose is not None:
         params.update({f"platform.r_start[{k + 1}]": float(pose[k]) for k in range(3)})
-    lin = linearize_plant(params)
+    return linearize_plant(params)
+
+
+def _fmu_models(lin, step: float) -> dict[str, ModalModel]:
+    """Torque-i -> speed-i models of the linearized plant FMU (all four motors)."""
     return {f"FMU motor {i}": ModalModel.from_state_space(lin.siso(i), delay=1.5 * step)
             for i in range(1, 5)}
 
 
 def dob_design(out: Path, psis: list[float] | None = None, pose: np.ndarray | None = None,
                rho: float = 0.456, damping: float = 20.0, step: float = 1e-3,
-               with_fmu: bool = True) -> dict:
+               with_fmu: bool = True, winch_damping: float = 0.02) -> dict:
     """Write ``dob.json`` and the figures into ``out``; return the report dictionary.
 
     The family holds the parametric drive models and, with ``with_fmu``, the plant FMU
     linearized at ``pose`` (torque i -> speed i, with the cables and platform on the winch).
     The ``*_parametric`` entries give the range of the parametric family alone: the FMU models
     carry the lightly damped cable resonances, for which the small-gain condition (sufficient,
-    not necessary) fails at every psi.
+    not necessary) fails at every psi. The ``eigen_*`` entries are the exact check on the same
+    linearized plant: the eigenvalues of the drive observers closed around it (with the
+    controller's winch damping and the null-space projection); ``psi_range_eigen_s`` is where
+    they all lie in the left half-plane.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     robot = CameraRobot.paper().replace(cable_rho=rho)
     gn = nominal_drive(robot)
     family = drive_family(robot, step=step)
-    if with_fmu:
-        family.update(_fmu_models(pose, rho, damping, step))
+    lin = _linearized(pose, rho, damping) if with_fmu else None
+    if lin is not None:
+        family.update(_fmu_models(lin, step))
     grid = np.array(sorted(psis)) if psis else np.logspace(-3, 0, 31)
+    eigen = None
+    if lin is not None:
+        X = robot.start if pose is None else np.asarray(pose, dtype=float)
+        h = robot.null_vector(X)
+        scale = float(np.abs(lin.poles()).max())
+        eigen = [float(observer_loop_eigenvalues(lin.A, lin.B, lin.C, robot, p, winch_damping,
+                                                 h).real.max()) for p in grid]
+        eigen_ok = [e <= 1e-8 * scale for e in eigen]
     parametric = psi_sweep(drive_family(robot, step=step), gn, grid, step)
     sweep = psi_sweep(family, gn, grid, step) if with_fmu else parametric
     report = {"psi_s": sweep["psi_s"], "hinf_norm_DeltaQ": sweep["worst_norm"],
@@ -57,6 +78,11 @@ def dob_design(out: Path, psis: list[float] | None = None, pose: np.ndarray | No
               "psi_range_parametric_s": parametric["psi_range_s"],
               "recommended_psi_parametric_s": parametric["recommended_psi_s"],
               "hinf_norm_DeltaQ_parametric": parametric["worst_norm"],
+              "eigen_max_real_1_s": eigen,
+              "eigen_stable": None if eigen is None else eigen_ok,
+              "psi_range_eigen_s": None if eigen is None or not any(eigen_ok) else
+              [float(grid[np.array(eigen_ok)].min()), float(grid[np.array(eigen_ok)].max())],
+              "winch_damping_Nms": winch_damping,
               "noise_to_torque_gain_Nms": sweep["noise_to_torque_gain_Nms"],
               "family": list(family), "pose_m": None if pose is None else list(map(float, pose)),
               "cable_density_kg_m": rho, "step_s": step,

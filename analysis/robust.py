@@ -15,7 +15,7 @@ import control as ct
 import numpy as np
 
 from analysis.qfilter import q_tf
-from cosim.control.filters import q_filter, tustin
+from cosim.control.filters import q_filter, q_over_gn, tustin
 from cosim.robot import CameraRobot
 
 __all__ = [
@@ -197,3 +197,41 @@ def psi_sweep(family: dict[str, ct.LTI], gn: ct.LTI, psis: np.ndarray, step: flo
             "one_minus_q_at_disturbance": one_minus_q.tolist(),
             "noise_to_torque_gain_Nms": noise, "robustly_stable": ok.tolist(),
             "psi_range_s": rng, "recommended_psi_s": rec}
+
+
+def observer_loop_eigenvalues(A: np.ndarray, B: np.ndarray, C: np.ndarray, robot: CameraRobot,
+                              psi: float, winch_damping: float = 0.02,
+                              null_vector: np.ndarray | None = None) -> np.ndarray:
+    """Eigenvalues of the real loop: the linearized plant (torques -> motor speeds; A, B, C)
+    with the four drive observers closed around it (continuous Q and Q/Gn per motor, the
+    controller's winch damping -winch_damping * omega, the null-space projection when
+    ``null_vector`` is given; the outer platform loop frozen).
+
+    u = P (Q u - (Q/Gn) omega) - K_w omega: the exact counterpart of the small-gain test on the
+    same plant, so the two can be compared (the small-gain test is only sufficient).
+    """
+    q = ct.ss(q_tf(psi))
+    blocks = []
+    for i in range(4):
+        qg = ct.ss(ct.tf(*q_over_gn(psi, robot.motor_A[i], robot.motor_C[i])))
+        blocks.append((q, qg))
+    n, nq, ng = A.shape[0], q.nstates, blocks[0][1].nstates
+    P = np.eye(4) if null_vector is None else np.eye(4) - np.outer(null_vector, null_vector)
+    N = n + 4 * (nq + ng)
+    M = np.zeros((N, N))
+    # u = P (Cq zq - Cg zg) - Kw C x   (both filters strictly proper: no algebraic loop)
+    Ku = np.zeros((4, N))
+    Ku[:, :n] = -winch_damping * C
+    for i, (qi, gi) in enumerate(blocks):
+        a, b = n + i * nq, n + 4 * nq + i * ng
+        Ku[:, a:a + nq] += np.outer(P[:, i], np.asarray(qi.C).ravel())
+        Ku[:, b:b + ng] -= np.outer(P[:, i], np.asarray(gi.C).ravel())
+    M[:n, :n] = A
+    M[:n] += B @ Ku
+    for i, (qi, gi) in enumerate(blocks):
+        a, b = n + i * nq, n + 4 * nq + i * ng
+        M[a:a + nq, a:a + nq] += np.asarray(qi.A)
+        M[a:a + nq] += np.outer(np.asarray(qi.B).ravel(), Ku[i])
+        M[b:b + ng, b:b + ng] += np.asarray(gi.A)
+        M[b:b + ng, :n] += np.outer(np.asarray(gi.B).ravel(), C[i])
+    return np.linalg.eigvals(M)

@@ -25,6 +25,8 @@ CASES = {
     "cubic": LoopOptions(planner="cubic", dob=False, cable_density=LIGHT),
     "quintic": LoopOptions(planner="quintic", dob=False, cable_density=LIGHT),
     "quintic+dob": LoopOptions(planner="quintic", dob=True, cable_density=LIGHT),
+    "quintic+dob psi=0.05": LoopOptions(planner="quintic", dob=True, psi=0.05,
+                                        cable_density=LIGHT),
     "torque": LoopOptions(dob=False, cable_density=LIGHT, torque_disturbance=1.0),
     "torque+dob": LoopOptions(dob=True, cable_density=LIGHT, torque_disturbance=1.0),
     "other none": LoopOptions(planner="none", dob=False, cable_density=LIGHT, **OTHER),
@@ -83,6 +85,14 @@ def test_quintic_with_observer_keeps_tensions_and_torques_within_limits(m):
     assert 10.0 <= q["tension_min_N"] and q["tension_max_N"] <= 3000.0
     assert q["torque_max_abs_Nm"] <= 15.8
     assert q["slack_fraction"] == 0.0 and q["saturation_fraction"] == 0.0
+
+
+def test_psi_outside_the_eigenvalue_range_shows_the_predicted_trouble(m):
+    """cablecam dob-design's eigenvalue check of the observer loop on the linearized FMU says
+    psi = 0.05 s is unstable (0.3 s stable): in the run the cables chatter slack."""
+    bad, good = m["quintic+dob psi=0.05"], m["quintic+dob"]
+    assert bad["slack_fraction"] > 0.01 and bad["tension_min_N"] < 10.0
+    assert good["slack_fraction"] == 0.0
 
 
 def test_parabolic_and_cubic_show_larger_tension_steps_than_quintic(m):

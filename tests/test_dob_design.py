@@ -113,7 +113,11 @@ def test_fmu_linearized_drive_fails_the_small_gain_test_at_every_psi(tmp_path):
     runs stably (tests/test_closed_loop.py): the small-gain test is very conservative here."""
     from analysis.dob_design import dob_design
 
-    report = dob_design(tmp_path, psis=[0.01, 0.1, 0.3, 1.0], rho=0.0456)
+    report = dob_design(tmp_path, psis=[0.01, 0.05, 0.1, 0.3, 1.0], rho=0.0456)
     assert not any(report["robustly_stable"]) and report["psi_range_s"] is None
     assert min(report["hinf_norm_DeltaQ"]) > 1.0
     assert report["psi_range_parametric_s"] is not None
+    # the exact eigenvalue check of the same loop: unstable up to 0.1 s, stable from 0.3 s,
+    # as the closed-loop runs showed (slack chatter at 0.05-0.1 s, taut at 0.3 s)
+    assert report["eigen_stable"] == [False, False, False, True, True]
+    assert report["psi_range_eigen_s"] == [0.3, 1.0]
