@@ -49,8 +49,9 @@ def dob_design(out: Path, psis: list[float] | None = None, pose: np.ndarray | No
     carry the lightly damped cable resonances, for which the small-gain condition (sufficient,
     not necessary) fails at every psi. The ``eigen_*`` entries are the exact check on the same
     linearized plant: the eigenvalues of the drive observers closed around it (with the
-    controller's winch damping and the null-space projection); ``psi_range_eigen_s`` is where
-    they all lie in the left half-plane.
+    controller's winch damping, the null-space projection and the 1.5-step sampling delay as a
+    Pade); ``psi_range_eigen_s`` is the contiguous range of psi, up to the largest stable one,
+    where they all lie in the left half-plane.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -67,7 +68,8 @@ def dob_design(out: Path, psis: list[float] | None = None, pose: np.ndarray | No
         h = robot.null_vector(X)
         scale = float(np.abs(lin.poles()).max())
         eigen = [float(observer_loop_eigenvalues(lin.A, lin.B, lin.C, robot, p, winch_damping,
-                                                 h).real.max()) for p in grid]
+                                                 h, delay=1.5 * step).real.max())
+                 for p in grid]
         eigen_ok = [e <= 1e-8 * scale for e in eigen]
     parametric = psi_sweep(drive_family(robot, step=step), gn, grid, step)
     sweep = psi_sweep(family, gn, grid, step) if with_fmu else parametric
@@ -80,8 +82,7 @@ def dob_design(out: Path, psis: list[float] | None = None, pose: np.ndarray | No
               "hinf_norm_DeltaQ_parametric": parametric["worst_norm"],
               "eigen_max_real_1_s": eigen,
               "eigen_stable": None if eigen is None else eigen_ok,
-              "psi_range_eigen_s": None if eigen is None or not any(eigen_ok) else
-              [float(grid[np.array(eigen_ok)].min()), float(grid[np.array(eigen_ok)].max())],
+              "psi_range_eigen_s": None if eigen is None else _top_interval(grid, eigen_ok),
               "winch_damping_Nms": winch_damping,
               "noise_to_torque_gain_Nms": sweep["noise_to_torque_gain_Nms"],
               "family": list(family), "pose_m": None if pose is None else list(map(float, pose)),
@@ -94,6 +95,18 @@ def dob_design(out: Path, psis: list[float] | None = None, pose: np.ndarray | No
     (out / "dob.json").write_text(json.dumps(report, indent=2))
     _figures(out, family, gn, grid, sweep)
     return report
+
+
+def _top_interval(grid: np.ndarray, ok: list[bool]) -> list[float] | None:
+    """The contiguous run of stable psi values that reaches the largest stable one."""
+    idx = [i for i, v in enumerate(ok) if v]
+    if not idx:
+        return None
+    hi = idx[-1]
+    lo = hi
+    while lo > 0 and ok[lo - 1]:
+        lo -= 1
+    return [float(grid[lo]), float(grid[hi])]
 
 
 def _figures(out: Path, family: dict, gn: ct.LTI, grid: np.ndarray, sweep: dict) -> None:

@@ -201,15 +201,28 @@ def psi_sweep(family: dict[str, ct.LTI], gn: ct.LTI, psis: np.ndarray, step: flo
 
 def observer_loop_eigenvalues(A: np.ndarray, B: np.ndarray, C: np.ndarray, robot: CameraRobot,
                               psi: float, winch_damping: float = 0.02,
-                              null_vector: np.ndarray | None = None) -> np.ndarray:
+                              null_vector: np.ndarray | None = None,
+                              delay: float = 0.0) -> np.ndarray:
     """Eigenvalues of the real loop: the linearized plant (torques -> motor speeds; A, B, C)
     with the four drive observers closed around it (continuous Q and Q/Gn per motor, the
     controller's winch damping -winch_damping * omega, the null-space projection when
     ``null_vector`` is given; the outer platform loop frozen).
 
     u = P (Q u - (Q/Gn) omega) - K_w omega: the exact counterpart of the small-gain test on the
-    same plant, so the two can be compared (the small-gain test is only sufficient).
+    same plant, so the two can be compared (the small-gain test is only sufficient). ``delay``
+    (s) puts a 3rd-order Pade delay between the torque command and the plant (the sampled
+    loop's 1.5 communication steps).
     """
+    if delay > 0:
+        pade = ct.ss(ct.tf(*ct.pade(delay, 3)))
+        nd = pade.nstates
+        Ad, Bd = np.kron(np.eye(4), np.asarray(pade.A)), np.kron(np.eye(4), np.asarray(pade.B))
+        Cd, Dd = np.kron(np.eye(4), np.asarray(pade.C)), float(np.asarray(pade.D).ravel()[0])
+        # augmented plant: x' = [x; w], w the delay states driven by the command
+        n0 = A.shape[0]
+        A = np.block([[A, B @ Cd], [np.zeros((4 * nd, n0)), Ad]])
+        B = np.vstack([B * Dd, Bd])
+        C = np.hstack([C, np.zeros((C.shape[0], 4 * nd))])
     q = ct.ss(q_tf(psi))
     blocks = []
     for i in range(4):

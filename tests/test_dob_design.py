@@ -121,3 +121,6 @@ def test_fmu_linearized_drive_fails_the_small_gain_test_at_every_psi(tmp_path):
     # as the closed-loop runs showed (slack chatter at 0.05-0.1 s, taut at 0.3 s)
     assert report["eigen_stable"] == [False, False, False, True, True]
     assert report["psi_range_eigen_s"] == [0.3, 1.0]
+    heavy = dob_design(tmp_path / "heavy", psis=[0.1, 0.3, 1.0], rho=0.456)
+    # Table 1's cables: still unstable at 0.3 s (the closed loop there: 10.6 % slack)
+    assert heavy["eigen_stable"] == [False, False, True]
