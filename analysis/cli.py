@@ -198,7 +198,9 @@ def build_parser() -> argparse.ArgumentParser:
     rn.add_argument("--planner", choices=PLANNERS, default="quintic")
     rn.add_argument("--dob", action=argparse.BooleanOptionalAction, default=True,
                     help="disturbance observer on (default) or off")
-    rn.add_argument("--psi", type=float, default=0.3, help="observer time constant (s)")
+    rn.add_argument("--psi", type=float, default=None,
+                    help="observer time constant (s); default 0.3 s for light cables and 1.0 s "
+                    "for Table 1's (the eigenvalue check of cablecam dob-design)")
     rn.add_argument("--nodes", type=int, default=10, help="lumped nodes per cable")
     rn.add_argument("--step", type=float, default=1e-3, help="communication step (s)")
     rn.add_argument("--waypoints", help='"x,y,z;x,y,z;..." from start to end')

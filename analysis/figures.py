@@ -12,7 +12,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from analysis.metrics import tracking_error
-from cosim.scenarios import LoopRun
+from cosim.scenarios import LoopRun, observer_psi
 
 __all__ = ["compare_planners", "compare_tracking", "run_figures"]
 
@@ -73,7 +73,8 @@ def run_figures(run: LoopRun, out: Path) -> list[Path]:
     ax[1].plot(t, _series(run, "obs.tau2[{}]", 4))
     ax[1].set_ylabel("compensation tau_2 (N m)")
     ax[1].set_xlabel("t (s)")
-    fig.suptitle(f"observer (psi = {run.options.psi:g} s, {'on' if run.options.dob else 'off'})")
+    fig.suptitle(f"observer (psi = {observer_psi(run.options):g} s, "
+                 f"{'on' if run.options.dob else 'off'})")
     paths.append(_save(fig, out / "observer.png"))
     return paths
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cosim.scenarios import LoopRun
+from cosim.scenarios import LoopRun, observer_psi
 
 __all__ = ["loop_metrics", "tracking_error"]
 
@@ -42,7 +42,7 @@ def loop_metrics(run: LoopRun) -> dict:
     slack = _stack(r, "plant.cable[{}].slack", 4).astype(bool)
     sat = _stack(r, "plant.motor[{}].saturated", 4).astype(bool)
     return {
-        "planner": opts.planner, "dob": bool(opts.dob), "psi_s": opts.psi,
+        "planner": opts.planner, "dob": bool(opts.dob), "psi_s": observer_psi(opts),
         "cable_density_kg_m": opts.cable_density, "measure": opts.measure,
         "nodes": opts.nodes, "step_s": opts.step, "gust_N": opts.gust, "noise_rad_s": opts.noise,
         "torque_disturbance_Nm": opts.torque_disturbance,

@@ -107,7 +107,9 @@ def _report(metrics: dict, densities, planners, times: dict, figures: list[Path]
             out: Path) -> str:
     lines = ["# cablecam: the paper's experiments, reproduced", "",
              "Triangle p1 -> p2 -> p3 -> p1 (10/5/5 s), 1 ms communication step, plant FMU with "
-             "10 nodes per cable, cable damping 20 N s/m, tracker measurement, psi = 0.3 s, "
+             "10 nodes per cable, cable damping 20 N s/m, tracker measurement, observer psi "
+             "0.3 s (light) / 1.0 s (Table 1) from the eigenvalue check of `cablecam "
+             "dob-design`, "
              "platform loop 6 rad/s. Errors are |X - X_d| of the true platform position.", ""]
     head = ("| run | turning errors (m) | mean (m) | max (m) | final (m) | T min (N) | "
             "T max (N) | max |tau| (N m) | max dT/step (N) | slack % | done |")
@@ -159,9 +161,10 @@ def _report(metrics: dict, densities, planners, times: dict, figures: list[Path]
               "disturbances it exists for (torque disturbance, drive mismatch) it does.",
               "- With psi of 0.05-0.1 s our observer let interior cable segments chatter slack "
               "(its compensation reaches the cable-stretch modes); at psi = 0.3 s every segment "
-              "stays taut on the light cables. With Table 1's heavy cables the observer still "
-              "makes the error worse (sag and swing of 6-7 m cables are far from the nominal "
-              "drive load); its robust psi range is open (issue 6).",
+              "stays taut on the light cables, as the eigenvalue check of the observer loop on "
+              "the FMU-linearized plant predicts. With Table 1's heavy cables that check needs "
+              "psi >= 0.63 s, and even at 1 s the observer makes the error worse than without "
+              "it (large-signal effects of 6-7 m of sag).",
               "- Table 1's 0.456 kg/m cables sag by metres (5.7/7.3 m at p1 on the long cables): "
               "the rigid feed-forward with a parabolic weight correction is off by up to 20 % in "
               "tension, so the errors are decimetres to metres; a real 3 mm steel rope "

@@ -17,10 +17,11 @@ Choices documented here (DESIGN.md asks for them):
   transition planning saturates and loses its cables, so 6 is the default);
 - winch damping 0.02 N m s/rad (a PD on the platform alone, with winch inertia and elastic
   cables between, diverges: 10.8 m mean error with saturation without it);
-- observer psi = 0.3 s (Q bandwidth about 5.5 rad/s, below the cable-stretch modes). On the
-  light-cable triangle psi = 0.02 s diverged, 0.05-0.1 s let interior cable segments chatter
-  slack (14-17 % of the time at 6 rad/s), 0.3 s keeps every segment taut and still rejects a
-  1 N m torque disturbance 5x; 1 s rejects it less. The robust range is issue 6's analysis.
+- observer psi from the eigenvalue check of the observer loop on the FMU-linearized plant at p1
+  (`cablecam dob-design`): 0.3 s for light cables (stable from 0.2 s; in the runs 0.02 s
+  diverged, 0.05-0.1 s let interior segments chatter slack, 0.3 s keeps every segment taut and
+  rejects a 1 N m torque disturbance 5x) and 1.0 s for Table 1's 0.456 kg/m (stable from
+  0.63 s only), chosen when ``psi`` is None.
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ from cosim.system import System
 from cosim.trajectory import paper_triangle, plan
 from fmus import plant_fmu
 
-__all__ = ["LoopOptions", "LoopRun", "build_closed_loop", "run_closed_loop"]
+__all__ = ["LoopOptions", "LoopRun", "build_closed_loop", "observer_psi", "run_closed_loop"]
 
 _PAPER_WAYPOINTS, _PAPER_DURATIONS = paper_triangle()
 
@@ -53,7 +54,7 @@ class LoopOptions:
 
     planner: str = "quintic"
     dob: bool = True
-    psi: float = 0.3
+    psi: float | None = None
     nodes: int = 10
     step: float = 1e-3
     waypoints: np.ndarray = field(default_factory=lambda: _PAPER_WAYPOINTS.copy())
@@ -98,6 +99,13 @@ RECORD_PLANT = (per_axis("platform.r[{k}]") + per_axis("platform.v[{k}]")
                    for n in per_cable(f"motor[{{i}}].{q}")])
 
 
+def observer_psi(opts: LoopOptions) -> float:
+    """The observer's psi: the option, or the eigenvalue-checked default for the density."""
+    if opts.psi is not None:
+        return float(opts.psi)
+    return 0.3 if opts.cable_density < 0.2 else 1.0
+
+
 def _plant_parameters(opts: LoopOptions) -> dict:
     params = {"N_nodes": int(opts.nodes), "cable.rho": float(opts.cable_density),
               "cable.c": float(opts.cable_damping),
@@ -129,7 +137,7 @@ def build_closed_loop(opts: LoopOptions) -> tuple[System, list[str], dict]:
         platform_psi=opts.platform_psi or None, step=opts.step))
     ctrl.T_prev = eq["tau_hold"] / nominal.lever - (
         nominal.cable_weight_offsets(nominal.start) if opts.cable_weight_feedforward else 0.0)
-    system.add("obs", DisturbanceObserver(nominal, psi=opts.psi, step=opts.step,
+    system.add("obs", DisturbanceObserver(nominal, psi=observer_psi(opts), step=opts.step,
                                           enabled=opts.dob))
     for key in ("X_d", "V_d", "A_d"):
         for k in (1, 2, 3):
