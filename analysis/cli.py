@@ -123,12 +123,20 @@ def _cmd_dob_design(args: argparse.Namespace) -> int:
         psis = [float(p) for p in args.psi]
         if not all(p > 0 for p in psis):
             raise ValueError(f"--psi values {args.psi} must be positive (seconds)")
+    poses = None
+    if args.poses:
+        from analysis.run import parse_waypoints
+
+        poses = parse_waypoints(args.poses) if ";" in args.poses else np.array(
+            [_vector(args.poses)])
     report = dob_design(out, psis=psis, pose=None if args.pose is None else np.array(args.pose),
-                        rho=args.cable_density, with_fmu=not args.no_fmu)
-    print(f"psi range {report['psi_range_s']} s, recommended {report['recommended_psi_s']} s "
-          f"(parametric drive models alone: {report['psi_range_parametric_s']} s, "
-          f"{report['recommended_psi_parametric_s']} s; eigenvalues of the real observer loop "
-          f"stable for psi in {report['psi_range_eigen_s']} s); written to {out}")
+                        rho=args.cable_density, with_fmu=not args.no_fmu, poses=poses)
+    print(f"psi range {report['psi_range_s']} s, recommended {report['recommended_psi_s']} s: "
+          f"{report['recommended_psi_reason']}. Small-gain test (eq. 12): "
+          f"{report['psi_range_small_gain_s']} s with the FMU models, "
+          f"{report['psi_range_parametric_s']} s for the parametric drive models alone; "
+          f"continuous observer loop stable for psi in {report['psi_range_eigen_s']} s; "
+          f"written to {out}")
     return 0
 
 
@@ -223,10 +231,17 @@ def build_parser() -> argparse.ArgumentParser:
                         "over practical drive models, the psi range, dob.json and figures")
     dd.add_argument("--psi", nargs="+", help="psi values to evaluate (s); default a sweep")
     dd.add_argument("--pose", type=_vector, default=None, help="x,y,z for the FMU model")
+    dd.add_argument("--poses", default=None, metavar='"x,y,z;..."',
+                    help="operating points of the loop eigenvalue check (default the paper's "
+                    "triangle p1, p2, p3, or --pose)")
     dd.add_argument("--cable-density", type=float, default=0.456, metavar="KG_PER_M")
     dd.add_argument("--no-fmu", action="store_true", help="leave out the FMU-linearized models")
     dd.add_argument("--out", default="out/dob", help="output directory")
     dd.set_defaults(func=_cmd_dob_design)
+
+    from analysis.export_ssp import add_command as add_export_ssp
+
+    add_export_ssp(sub)
     return parser
 
 

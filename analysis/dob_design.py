@@ -40,7 +40,8 @@ def _fmu_models(lin, step: float) -> dict[str, ModalModel]:
 
 def dob_design(out: Path, psis: list[float] | None = None, pose: np.ndarray | None = None,
                rho: float = 0.456, damping: float = 20.0, step: float = 1e-3,
-               with_fmu: bool = True, winch_damping: float = 0.02) -> dict:
+               with_fmu: bool = True, winch_damping: float = 0.02,
+               poses: np.ndarray | None = None) -> dict:
     """Write ``dob.json`` and the figures into ``out``; return the report dictionary.
 
     The family holds the parametric drive models and, with ``with_fmu``, the plant FMU
@@ -52,6 +53,16 @@ def dob_design(out: Path, psis: list[float] | None = None, pose: np.ndarray | No
     controller's winch damping, the null-space projection and the 1.5-step sampling delay as a
     Pade); ``psi_range_eigen_s`` is the contiguous range of psi, up to the largest stable one,
     where they all lie in the left half-plane.
+
+    The decisive check (``psi_range_s``, ``recommended_psi_s``) is the sampled loop exactly as
+    it runs (:mod:`analysis.sampled_loop`: plant FMU linearized and ZOH-sampled, the controller
+    and observer slaves linearized through their own step, Gauss-Seidel order), with the
+    platform's PD loop closed, at every operating point of ``poses`` (default the paper's
+    triangle p1, p2, p3; ``pose`` alone gives one): the psi for which its growth rate is below
+    :data:`analysis.sampled_loop.GROWTH_TOLERANCE` everywhere. The small-gain verdicts stay in
+    ``robustly_stable`` / ``psi_range_small_gain_s``. The full-loop small-gain condition
+    (Gp the drive with the PD loop closed) needs that loop stable without the observer:
+    ``pd_loop_growth_rate_1_s`` > 0 means Delta is unstable and the condition fails at every psi.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -73,10 +84,20 @@ def dob_design(out: Path, psis: list[float] | None = None, pose: np.ndarray | No
         eigen_ok = [e <= 1e-8 * scale for e in eigen]
     parametric = psi_sweep(drive_family(robot, step=step), gn, grid, step)
     sweep = psi_sweep(family, gn, grid, step) if with_fmu else parametric
+    loops = None
+    if with_fmu:
+        points = (np.asarray(poses, dtype=float) if poses is not None else
+                  np.atleast_2d(pose) if pose is not None else _triangle_poses())
+        loops = _sampled_loops(points, rho, damping, step, winch_damping, grid)
     report = {"psi_s": sweep["psi_s"], "hinf_norm_DeltaQ": sweep["worst_norm"],
               "hinf_norm_DeltaQ_sampled": sweep["worst_norm_sampled"],
-              "robustly_stable": sweep["robustly_stable"], "psi_range_s": sweep["psi_range_s"],
-              "recommended_psi_s": sweep["recommended_psi_s"],
+              "robustly_stable": sweep["robustly_stable"],
+              "psi_range_small_gain_s": sweep["psi_range_s"],
+              "recommended_psi_small_gain_s": sweep["recommended_psi_s"],
+              **(loops or {"psi_range_s": sweep["psi_range_s"],
+                           "recommended_psi_s": sweep["recommended_psi_s"],
+                           "recommended_psi_reason": "small-gain test over the parametric "
+                           "drive models (no FMU models asked for)"}),
               "psi_range_parametric_s": parametric["psi_range_s"],
               "recommended_psi_parametric_s": parametric["recommended_psi_s"],
               "hinf_norm_DeltaQ_parametric": parametric["worst_norm"],
@@ -88,13 +109,69 @@ def dob_design(out: Path, psis: list[float] | None = None, pose: np.ndarray | No
               "family": list(family), "pose_m": None if pose is None else list(map(float, pose)),
               "cable_density_kg_m": rho, "step_s": step,
               "q_facts_at_recommended": None}
-    if sweep["recommended_psi_s"]:
-        f = q_facts(q_tf(sweep["recommended_psi_s"]))
+    if report["recommended_psi_s"]:
+        f = q_facts(q_tf(report["recommended_psi_s"]))
         report["q_facts_at_recommended"] = {"peak": f.peak, "peak_rad_s": f.peak_frequency,
                                             "bandwidth_3db_rad_s": f.bandwidth_3db}
     (out / "dob.json").write_text(json.dumps(report, indent=2))
     _figures(out, family, gn, grid, sweep)
     return report
+
+
+def _triangle_poses() -> np.ndarray:
+    from cosim.trajectory import paper_triangle
+
+    waypoints, _ = paper_triangle()
+    return np.unique(waypoints, axis=0)
+
+
+def _sampled_loops(poses: np.ndarray, rho: float, damping: float, step: float,
+                   winch_damping: float, grid: np.ndarray) -> dict:
+    """Growth rates of the sampled loop at each pose; the stable psi range over all poses
+    and the recommendation with its reason."""
+    from analysis.sampled_loop import GROWTH_TOLERANCE, growth_rates, operating_point
+    from cosim.scenarios import LoopOptions
+
+    per_pose = []
+    for pose in poses:
+        opts = LoopOptions(cable_density=rho, cable_damping=damping, step=step,
+                           winch_damping=winch_damping)
+        rates = growth_rates(operating_point(pose, opts), list(grid))
+        per_pose.append({"pose_m": [float(v) for v in pose], **rates})
+    full = np.max([p["full"] for p in per_pose], axis=0)
+    observer = np.max([p["observer"] for p in per_pose], axis=0)
+    ok = [bool(v <= GROWTH_TOLERANCE) for v in full]
+    rng = _top_interval(grid, ok)
+    if rng is not None:
+        lo, hi = np.log(rng[0]), np.log(rng[1])
+        centre = grid[np.argmin(np.abs(np.log(grid) - (lo + hi) / 2))]
+        rec, reason = float(centre), (
+            f"the middle (in log psi) of the range where the sampled full loop (PD closed) is "
+            f"stable at all {len(poses)} poses")
+    else:
+        n = int(np.argmin(full))
+        rec, reason = float(grid[n]), (
+            f"no psi makes the sampled full loop stable at every pose; this one grows slowest "
+            f"(worst {full[n]:.3g} 1/s, doubling time {np.log(2) / full[n]:.0f} s, against "
+            f"{max(p['pd_only'] for p in per_pose):.3g} 1/s without the observer)")
+    pd = max(p["pd_only"] for p in per_pose)
+    return {"psi_range_s": rng, "recommended_psi_s": rec, "recommended_psi_reason": reason,
+            "psi_range_basis": "eigenvalues of the sampled full loop (plant FMU, controller "
+                               "and observer slaves linearized, ZOH, Gauss-Seidel order)",
+            "full_loop_growth_rate_1_s": full.tolist(),
+            "observer_loop_growth_rate_1_s": observer.tolist(),
+            "psi_range_observer_loop_s": _top_interval(
+                grid, [bool(v <= GROWTH_TOLERANCE) for v in observer]),
+            "pd_loop_growth_rate_1_s": float(pd),
+            # Gp with the PD loop closed has the PD loop's poles: unstable -> Delta unstable
+            "full_loop_small_gain_holds": False if pd > GROWTH_TOLERANCE else None,
+            "full_loop_small_gain_reason": (
+                f"the PD loop alone is unstable (growth {pd:.3g} 1/s), so Delta of the drive "
+                "with the PD closed is unstable and ||Delta Q||inf < 1 cannot certify any psi"
+                if pd > GROWTH_TOLERANCE else "not evaluated: the PD loop alone is stable "
+                "here; the eigenvalues above are the exact answer"),
+            "growth_tolerance_1_s": GROWTH_TOLERANCE,
+            "operating_points": per_pose}
 
 
 def _top_interval(grid: np.ndarray, ok: list[bool]) -> list[float] | None:

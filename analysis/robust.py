@@ -16,6 +16,7 @@ import numpy as np
 
 from analysis.qfilter import q_tf
 from cosim.control.filters import q_filter, q_over_gn, tustin
+from cosim.control.observer import DRIVE_INERTIA_RANGE
 from cosim.robot import CameraRobot
 
 __all__ = [
@@ -135,7 +136,8 @@ def robust_stability(gp: ct.LTI | ModalModel, gn: ct.LTI, psi: float) -> RobustR
 
 
 def drive_family(robot: CameraRobot | None = None, motor: int = 0, step: float = 1e-3,
-                 inertia: tuple[float, ...] = (0.8, 1.0, 1.25),
+                 inertia: tuple[float, ...] = (DRIVE_INERTIA_RANGE[0], 1.0,
+                                               DRIVE_INERTIA_RANGE[1]),
                  friction: tuple[float, ...] = (0.7, 1.0, 1.5),
                  reflected_inertia: float = 0.0, delay_steps: float = 1.5,
                  lag: float = 0.0) -> dict[str, ct.LTI]:

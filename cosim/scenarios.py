@@ -43,7 +43,15 @@ from cosim.system import System
 from cosim.trajectory import paper_triangle, plan
 from fmus import plant_fmu
 
-__all__ = ["LoopOptions", "LoopRun", "build_closed_loop", "observer_psi", "run_closed_loop"]
+__all__ = [
+    "LoopOptions",
+    "LoopRun",
+    "build_closed_loop",
+    "control_slaves",
+    "observer_psi",
+    "plant_parameters",
+    "run_closed_loop",
+]
 
 _PAPER_WAYPOINTS, _PAPER_DURATIONS = paper_triangle()
 
@@ -106,7 +114,8 @@ def observer_psi(opts: LoopOptions) -> float:
     return 0.3 if opts.cable_density < 0.2 else 1.0
 
 
-def _plant_parameters(opts: LoopOptions) -> dict:
+def plant_parameters(opts: LoopOptions) -> dict:
+    """The plant FMU's start values for ``opts`` (nodes, cable density and damping, start)."""
     params = {"N_nodes": int(opts.nodes), "cable.rho": float(opts.cable_density),
               "cable.c": float(opts.cable_damping),
               **dict(zip(per_axis("platform.r_start[{k}]"),
@@ -115,30 +124,41 @@ def _plant_parameters(opts: LoopOptions) -> dict:
     return params
 
 
+def control_slaves(opts: LoopOptions, equilibrium: dict,
+                   start: np.ndarray | None = None) -> tuple[FeedForwardController,
+                                                             DisturbanceObserver]:
+    """The controller and observer slaves of ``opts`` for a plant starting in ``equilibrium``
+    (the plant's ``Plant.equilibrium()`` at ``start``, default the first waypoint): nominal
+    model, gains, the initial tension choice from the plant's holding torques."""
+    start = np.asarray(opts.waypoints[0] if start is None else start, dtype=float)
+    nominal = CameraRobot.paper().replace(cable_rho=float(opts.cable_density), start=start)
+    ctrl = FeedForwardController(
+        nominal, bandwidth=opts.bandwidth,
+        winch_damping=0.02 if opts.winch_damping is None else opts.winch_damping,
+        cable_weight=opts.cable_weight_feedforward, measure=opts.measure,
+        L0_start=equilibrium["L0"], platform_psi=opts.platform_psi or None, step=opts.step)
+    ctrl.T_prev = equilibrium["tau_hold"] / nominal.lever - (
+        nominal.cable_weight_offsets(start) if opts.cable_weight_feedforward else 0.0)
+    obs = DisturbanceObserver(nominal, psi=observer_psi(opts), step=opts.step, enabled=opts.dob)
+    return ctrl, obs
+
+
 def build_closed_loop(opts: LoopOptions) -> tuple[System, list[str], dict]:
     """The closed loop of ``opts`` as a :class:`System`, the names to record, and facts about
     the initial equilibrium."""
-    params = _plant_parameters(opts)
+    params = plant_parameters(opts)
     with Plant(params) as probe:  # the plant's own heavy-cable equilibrium at the start
         probe.initialize()
         eq = probe.equilibrium()
-    nominal = CameraRobot.paper().replace(cable_rho=float(opts.cable_density),
-                                          start=np.asarray(opts.waypoints[0], dtype=float))
     trajectory = plan(opts.waypoints, opts.durations, opts.planner)
     system = System()
     plant = system.add("plant", FmuSlave(plant_fmu(), name="plant", parameters={
         **params, **dict(zip(per_cable("motor[{i}].tau"), map(float, eq["tau_hold"]),
                              strict=True))}))
     system.add("traj", TrajectorySlave(trajectory))
-    ctrl = system.add("ctrl", FeedForwardController(
-        nominal, bandwidth=opts.bandwidth,
-        winch_damping=0.02 if opts.winch_damping is None else opts.winch_damping,
-        cable_weight=opts.cable_weight_feedforward, measure=opts.measure, L0_start=eq["L0"],
-        platform_psi=opts.platform_psi or None, step=opts.step))
-    ctrl.T_prev = eq["tau_hold"] / nominal.lever - (
-        nominal.cable_weight_offsets(nominal.start) if opts.cable_weight_feedforward else 0.0)
-    system.add("obs", DisturbanceObserver(nominal, psi=observer_psi(opts), step=opts.step,
-                                          enabled=opts.dob))
+    ctrl, obs = control_slaves(opts, eq)
+    system.add("ctrl", ctrl)
+    system.add("obs", obs)
     for key in ("X_d", "V_d", "A_d"):
         for k in (1, 2, 3):
             system.connect(f"traj.{key}[{k}]", f"ctrl.{key}[{k}]")

@@ -24,8 +24,9 @@ from fmus.table import Table, Variable, dependency_indices, load_table
 SOURCE_DIR = Path(__file__).with_name("CablePlatform")
 C_SOURCES = ("model.c", "fmi2.c", "variables.c")
 C_HEADERS = ("model.h", "variables.h")
+# -pthread: the glue's instance registry is guarded by a mutex
 CFLAGS = ("-std=c11", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-fvisibility=hidden",
-          "-fPIC")
+          "-fPIC", "-pthread")
 
 # SI base-unit exponents of every unit the table uses (for <UnitDefinitions>).
 UNITS: dict[str, dict[str, int]] = {
@@ -327,10 +328,13 @@ def build_fmu(out_dir: Path, max_nodes: int | None = None, source_only: bool = F
             suffix = {"Windows": ".dll", "Darwin": ".dylib"}.get(platform.system(), ".so")
             compile_binary(root / "sources", binaries / f"{ident}{suffix}",
                            extra_flags=extra_flags)
-        partial = Path(tmp) / fmu.name
-        _zip(root, partial)
-        os.replace(partial, fmu) if partial.stat().st_dev == out_dir.stat().st_dev \
-            else shutil.move(partial, fmu)
+        # zip beside the target and rename: readers never see a half-written FMU
+        partial = out_dir / f".{fmu.name}.{os.getpid()}.partial"
+        try:
+            _zip(root, partial)
+            os.replace(partial, fmu)
+        finally:
+            partial.unlink(missing_ok=True)
     return fmu
 
 

@@ -96,7 +96,7 @@ def test_reproduce_writes_the_report(tmp_path):
     (["run", "--waypoints", "10,10,5;20,20,5"], "--waypoints needs --durations"),
     (["run", "--waypoints", "10,10,5;30,25,10", "--durations", "0.5", "--out", "/tmp/cc-bad"],
      "leaves the wrench-feasible workspace at t = "),
-    (["run", "--psi", "0.001"], "shorter than two communication steps"),
+    (["run", "--psi", "0.0004"], "makes the observer unstable at the communication step"),
 ])
 def test_run_refuses_bad_input_before_running(capsys, args, text):
     assert main(args) == 2

@@ -12,7 +12,11 @@ from cosim import Plant
 from cosim.control.estimation import WinchEstimator
 from cosim.control.feedforward import FeedForwardController, critical_gains
 from cosim.control.filters import DiscreteFilter, q_filter, q_over_gn, tustin
-from cosim.control.observer import DisturbanceObserver
+from cosim.control.observer import (
+    DisturbanceObserver,
+    sampled_observer_radius,
+    smallest_stable_psi,
+)
 from cosim.robot import CameraRobot
 
 ROBOT = CameraRobot.paper()
@@ -92,9 +96,32 @@ def test_observer_estimates_a_load_deviation_and_projects_out_the_null_space():
     assert abs(h @ tau2) < 1e-9 and abs(h @ d_hat) > 0.1
 
 
-def test_observer_refuses_a_psi_too_short_for_the_step():
-    with pytest.raises(ValueError, match="shorter than two communication steps"):
-        DisturbanceObserver(ROBOT, psi=1e-3, step=1e-3)
+@pytest.mark.parametrize(("k", "psi"), [(0.8, 5e-4), (0.5, 5e-4), (0.3, 1e-3), (1.25, 0.3)])
+def test_sampled_observer_radius_matches_python_control(k, psi):
+    """The observer's own loop (ZOH drive, Tustin Q on the last torque, Tustin Q/Gn on the
+    speed) against python-control's discrete feedback of the same blocks."""
+    import control as ct
+
+    from cosim.control.filters import q_filter, q_over_gn, tustin
+
+    h, A, C = 1e-3, ROBOT.motor_A[0], ROBOT.motor_C[0]
+    qd = ct.ss(ct.tf(*tustin(*q_filter(psi), h), dt=h))
+    fd = ct.ss(ct.tf(*tustin(*q_over_gn(psi, A, C), h), dt=h))
+    gd = ct.ss(ct.c2d(ct.tf([1.0], [k * A, C]), h, "zoh"))
+    delay = ct.ss(ct.tf([1.0], [1.0, 0.0], dt=h))
+    loop = ct.feedback(1, fd * gd - qd * delay)
+    expected = np.abs(np.linalg.eigvals(ct.ss(loop).A)).max()
+    assert sampled_observer_radius(psi, h, k * A, C, A, C) == pytest.approx(expected, rel=1e-8)
+
+
+def test_observer_refuses_a_psi_that_makes_it_unstable():
+    psi_min = smallest_stable_psi(1e-3, ROBOT)
+    assert 3e-4 < psi_min < 1e-3  # about half a step at 1 ms
+    with pytest.raises(ValueError, match=r"makes the observer unstable .* use psi >= "):
+        DisturbanceObserver(ROBOT, psi=0.9 * psi_min, step=1e-3)
+    DisturbanceObserver(ROBOT, psi=1.1 * psi_min, step=1e-3)
+    # the threshold scales with the step
+    assert smallest_stable_psi(1e-2, ROBOT) == pytest.approx(10 * psi_min, rel=0.05)
 
 
 def test_controller_at_rest_commands_the_static_tensions():

@@ -114,13 +114,25 @@ def test_fmu_linearized_drive_fails_the_small_gain_test_at_every_psi(tmp_path):
     from analysis.dob_design import dob_design
 
     report = dob_design(tmp_path, psis=[0.01, 0.05, 0.1, 0.3, 1.0], rho=0.0456)
-    assert not any(report["robustly_stable"]) and report["psi_range_s"] is None
+    assert not any(report["robustly_stable"]) and report["psi_range_small_gain_s"] is None
     assert min(report["hinf_norm_DeltaQ"]) > 1.0
     assert report["psi_range_parametric_s"] is not None
     # the exact eigenvalue check of the same loop: unstable up to 0.1 s, stable from 0.3 s,
     # as the closed-loop runs showed (slack chatter at 0.05-0.1 s, taut at 0.3 s)
     assert report["eigen_stable"] == [False, False, False, True, True]
     assert report["psi_range_eigen_s"] == [0.3, 1.0]
-    heavy = dob_design(tmp_path / "heavy", psis=[0.1, 0.3, 1.0], rho=0.456)
+    # the sampled full loop (PD closed) at p1, p2, p3: the PD loop alone grows slowly
+    # (about 0.1 1/s near 3 rad/s), so the full-loop small-gain condition cannot hold; the
+    # observer removes that growth only between the two ends of psi
+    assert len(report["operating_points"]) == 3
+    assert report["pd_loop_growth_rate_1_s"] > 0.05
+    assert report["full_loop_small_gain_holds"] is False
+    full = report["full_loop_growth_rate_1_s"]
+    assert full[2] > 0.1 and full[4] > 0.05 and full[3] < 0.01
+    assert report["recommended_psi_s"] == 0.3
+    heavy = dob_design(tmp_path / "heavy", psis=[0.1, 0.3, 1.0], rho=0.456,
+                       poses=np.array([[10.0, 10.0, 5.0]]))
     # Table 1's cables: still unstable at 0.3 s (the closed loop there: 10.6 % slack)
     assert heavy["eigen_stable"] == [False, False, True]
+    # with the PD closed, 0.3 s grows slowest at p1 (0.0024 1/s vs 0.025 1/s at 1.0 s)
+    assert heavy["recommended_psi_s"] == 0.3 and heavy["psi_range_s"] is None

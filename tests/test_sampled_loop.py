@@ -1,0 +1,83 @@
+"""The sampled loop linearized as it runs (analysis/sampled_loop.py) against independent
+references: scipy's ZOH and, above all, the nonlinear co-simulation itself."""
+
+from __future__ import annotations
+
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+import pytest
+from scipy.signal import butter, cont2discrete, sosfiltfilt
+
+from analysis.sampled_loop import (
+    growth_rates,
+    loop_matrix,
+    loop_verdict,
+    operating_point,
+    zoh,
+)
+from cosim.scenarios import LoopOptions, run_closed_loop
+
+P1 = np.array([10.0, 10.0, 5.0])
+# at rest at p1 (a 1 mm reference edge), light cables, 3 nodes (the linearization's too);
+# a small torque step at t = 3 s kicks the loop
+REST = {"waypoints": np.array([P1, P1 + np.array([0.001, 0.0, 0.0])]),
+        "durations": np.array([12.0]), "cable_density": 0.0456, "nodes": 3,
+        "torque_disturbance": 0.05}
+
+
+def test_zoh_matches_scipy():
+    rng = np.random.default_rng(3)
+    A, B = rng.normal(size=(5, 5)), rng.normal(size=(5, 2))
+    Ad, Bd = zoh(A, B, 0.01)
+    ref = cont2discrete((A, B, np.eye(5), np.zeros((5, 2))), 0.01, method="zoh")
+    np.testing.assert_allclose(Ad, ref[0], rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(Bd, ref[1], rtol=1e-12, atol=1e-14)
+
+
+def test_verdict_sets_aside_the_tension_memory_mode():
+    M = np.diag([1.0, 0.5, -0.9])
+    v = loop_verdict(M, memory_modes=1)
+    assert v.memory_modes == 1 and v.spectral_radius == pytest.approx(0.9) and v.stable
+    assert not loop_verdict(np.diag([1.0, 1.01]), memory_modes=1).stable
+
+
+def _run(opts: LoopOptions) -> tuple[np.ndarray, np.ndarray]:
+    run = run_closed_loop(opts)
+    assert run.error is None, run.error
+    r = run.result
+    return r["time"], np.stack([r[f"plant.platform.r[{k}]"] for k in (1, 2, 3)], axis=1)
+
+
+def _envelope_growth(t: np.ndarray, x: np.ndarray) -> tuple[float, float]:
+    """Growth rate (1/s) of the 1.5-6 rad/s band of the platform motion over 5-12 s, and its
+    frequency (rad/s) from the zero crossings."""
+    sos = butter(2, [1.5 / (2 * np.pi), 6.0 / (2 * np.pi)], btype="band", fs=1 / (t[1] - t[0]),
+                 output="sos")
+    y = sosfiltfilt(sos, x - x.mean(axis=0), axis=0)
+    k = int(np.argmax(np.abs(y[t > 5]).max(axis=0)))  # the axis that moves most
+    peaks = [np.abs(y[(t >= a) & (t < a + 1.0), k]).max() for a in np.arange(5.0, 11.0, 1.0)]
+    rate = np.polyfit(np.arange(len(peaks)), np.log(peaks), 1)[0]
+    band = y[(t > 5) & (t < 11.5), k]
+    crossings = np.count_nonzero(np.diff(np.sign(band)) != 0)
+    return float(rate), float(np.pi * crossings / 6.5)
+
+
+def test_eigenvalues_predict_the_co_simulation():
+    """Linearized at rest at p1, the PD loop alone has a slowly growing mode near 3 rad/s and
+    the observer at psi = 0.3 s removes it; the nonlinear co-simulation shows both."""
+    point = operating_point(P1, LoopOptions(**REST, dob=False))
+    rates = growth_rates(point, [0.3])
+    assert 0.05 < rates["pd_only"] < 0.25
+    assert rates["full"][0] < 1e-3
+    z = np.linalg.eigvals(loop_matrix(point, dob=False))
+    mode = z[np.argmax(np.abs(z) * (np.abs(z - 1) > 1e-7))]
+    predicted_w = abs(np.angle(mode)) / point.options.step
+    with ProcessPoolExecutor(2) as pool:
+        pd_run, dob_run = pool.map(_run, [LoopOptions(**REST, dob=False),
+                                          LoopOptions(**REST, dob=True, psi=0.3)])
+    rate_pd, w_pd = _envelope_growth(*pd_run)
+    rate_dob, _ = _envelope_growth(*dob_run)
+    assert rate_pd == pytest.approx(rates["pd_only"], abs=0.06)
+    assert w_pd == pytest.approx(predicted_w, rel=0.15)
+    assert rate_dob < 0.03 < rate_pd
