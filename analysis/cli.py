@@ -105,10 +105,21 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from analysis.reproduce import reproduce
+    from cosim.trajectory import PLANNERS
 
+    try:
+        densities = tuple(float(v) for v in args.densities.split(","))
+    except ValueError:
+        raise ValueError(f"--densities {args.densities!r} must be cable densities in kg/m "
+                         "separated by commas, e.g. 0.0456,0.456") from None
+    if not all(np.isfinite(d) and d >= 0 for d in densities):
+        raise ValueError(f"--densities {args.densities!r}: every density must be >= 0 kg/m")
+    planners = tuple(p.strip() for p in args.planners.split(","))
+    unknown = [p for p in planners if p not in PLANNERS]
+    if unknown:
+        raise ValueError(f"--planners: unknown planner(s) {unknown}; choose from "
+                         f"{', '.join(PLANNERS)}")
     out = _writable_dir(args.out)
-    densities = tuple(float(v) for v in args.densities.split(","))
-    planners = tuple(args.planners.split(","))
     reproduce(out, densities=densities, planners=planners)
     print(f"report written to {out / 'report.md'}")
     return 0
@@ -127,8 +138,12 @@ def _cmd_dob_design(args: argparse.Namespace) -> int:
     if args.poses:
         from analysis.run import parse_waypoints
 
-        poses = parse_waypoints(args.poses) if ";" in args.poses else np.array(
-            [_vector(args.poses)])
+        try:
+            poses = parse_waypoints(args.poses + ";" + args.poses) if ";" not in args.poses \
+                else parse_waypoints(args.poses)
+        except ValueError as exc:
+            raise ValueError(f"--poses: {exc}".replace("waypoint", "pose")) from None
+        poses = np.unique(poses, axis=0)
     report = dob_design(out, psis=psis, pose=None if args.pose is None else np.array(args.pose),
                         rho=args.cable_density, with_fmu=not args.no_fmu, poses=poses)
     print(f"psi range {report['psi_range_s']} s, recommended {report['recommended_psi_s']} s: "

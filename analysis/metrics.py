@@ -63,5 +63,7 @@ def loop_metrics(run: LoopRun) -> dict:
         "sim_time_s": float(t[-1] - t[0]),
         "wall_time_s": float(run.wall_time_s),
         "completed": run.error is None,
+        "status": "completed" if run.error is None else "failed",
+        "failed_at_s": None if run.error is None else float(t[-1]),
         "error": run.error,
     }

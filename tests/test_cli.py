@@ -8,6 +8,7 @@ import shutil
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from analysis.cli import main
@@ -88,8 +89,41 @@ def test_reproduce_writes_the_report(tmp_path):
     assert (tmp_path / "fig8_dob_rho=0.0456.png").exists()
 
 
+def test_a_run_that_fails_part_way_keeps_what_it_recorded(tmp_path):
+    """Nothing lost: light cables with 20 nodes need a smaller internal step than 1 ms, so the
+    plant diverges after about 0.09 s; the rows before it and a metrics file saying where and
+    why are on disk."""
+    from analysis.run import run_and_write
+    from cosim.scenarios import LoopOptions
+
+    opts = LoopOptions(cable_density=0.0456, nodes=20, plant_parameters={"h_internal": 1e-3},
+                       waypoints=np.array([[10.0, 10.0, 5.0], [11.0, 10.0, 5.0]]),
+                       durations=np.array([3.0]))
+    run, _ = run_and_write(opts, tmp_path)
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["status"] == "failed" and not metrics["completed"]
+    assert 0.01 < metrics["failed_at_s"] < 3.0
+    assert "plant" in metrics["error"] and "diverged" in metrics["error"]
+    rows = (tmp_path / "timeseries.csv").read_text().splitlines()
+    assert len(rows) - 1 == len(run.result) > 10
+    assert float(rows[-1].split(",")[0]) == pytest.approx(metrics["failed_at_s"])
+    assert metrics["mean_error_m"] < 0.05  # the metrics of what was recorded
+
+
 @pytest.mark.parametrize(("args", "text"), [
     (["run", "--waypoints", "10,10;20,20,5", "--durations", "5"], "waypoint 1 '10,10' is not"),
+    (["run", "--waypoints", "10,10,5;20,20,5", "--durations", "a,b"],
+     "must be numbers separated by commas"),
+    (["run", "--step", "0"], "must be a positive communication step"),
+    (["run", "--nodes", "99", "--out", "/tmp/cc-bad"], "N_nodes = 99 is outside 0..50"),
+    (["run", "--cable-density", "-1", "--out", "/tmp/cc-bad"],
+     "cable.rho = -1 is outside its range"),
+    (["run", "--out", "/proc/cablecam"], "cannot be written"),
+    (["reproduce", "--planners", "quintic,foo"], "unknown planner(s) ['foo']; choose from"),
+    (["reproduce", "--densities", "abc"], "must be cable densities in kg/m"),
+    (["dob-design", "--poses", "1,2", "--no-fmu"], "pose 1 '1,2' is not x,y,z"),
+    (["export-ssp", "--waypoints", "10,10,5;11,10,5", "--durations", "1,2"],
+     "gives 2 values for 1 edges"),
     (["run", "--waypoints", "10,10,5;20,20,5", "--durations", "5,5"],
      "gives 2 values for 1 edges"),
     (["run", "--waypoints", "10,10,5;20,20,5", "--durations", "-5"], "must be positive"),
