@@ -22,7 +22,7 @@ from analysis.metrics import loop_metrics
 from cosim.scenarios import LoopOptions, LoopRun, run_closed_loop
 from cosim.trajectory import PLANNERS, paper_triangle, plan
 
-__all__ = ["PAPER", "experiment_matrix", "reproduce"]
+__all__ = ["PAPER", "experiment_matrix", "planner_times", "reproduce"]
 
 PAPER = {"turning_none_m": (0.1138, 0.1111), "turning_quintic_m": (0.0129, 0.0159),
          "mean_without_dob_m": 0.16, "mean_with_dob_m": 0.04,
@@ -53,7 +53,7 @@ def _run(opts: LoopOptions) -> LoopRun:
     return run_closed_loop(opts)
 
 
-def _planner_times() -> dict[str, float]:
+def planner_times() -> dict[str, float]:
     """Time to plan the triangle and sample it at 1 kHz (s), per planner."""
     waypoints, durations = paper_triangle()
     t = np.arange(0.0, float(np.sum(durations)) + 5e-4, 1e-3)
@@ -94,7 +94,7 @@ def reproduce(out: Path, densities: tuple[float, ...] = DENSITIES,
     light = min(densities)
     for name in (f"quintic dob torque rho={light:g}",):
         figures += run_figures(runs[name], out / "fig6_9_quintic_dob_torque")
-    report = _report(metrics, densities, planners, _planner_times(), figures, out)
+    report = _report(metrics, densities, planners, planner_times(), figures, out)
     (out / "report.md").write_text(report)
     return metrics
 

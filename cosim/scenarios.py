@@ -27,6 +27,7 @@ Choices documented here (DESIGN.md asks for them):
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -199,10 +200,13 @@ def build_closed_loop(opts: LoopOptions) -> tuple[System, list[str], dict]:
     return system, record, {"equilibrium": eq}
 
 
-def run_closed_loop(opts: LoopOptions, csv_path: str | None = None) -> LoopRun:
+def run_closed_loop(opts: LoopOptions, csv_path: str | None = None,
+                    extra_record: Sequence[str] = ()) -> LoopRun:
     """Build and run the loop of ``opts``; a failing run returns what it recorded with the
-    error text instead of raising."""
+    error text instead of raising. ``extra_record`` adds variables (``slave.variable``) to
+    the default record."""
     system, record, facts = build_closed_loop(opts)
+    record = record + [n for n in extra_record if n not in record]
     start = time.perf_counter()
     try:
         stop = float(np.sum(opts.durations))

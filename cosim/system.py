@@ -12,6 +12,10 @@ from cosim.slave import Port, Slave
 __all__ = ["Connection", "ConnectionError", "System"]
 
 
+def _an(word: str) -> str:
+    return f"{'an' if word[:1] in 'aeiou' else 'a'} {word}"
+
+
 class ConnectionError(ValueError):
     """A connection or parameter refers to a wrong variable (name, causality, type, unit)."""
 
@@ -69,10 +73,10 @@ class System:
         src_slave, src = self.resolve(source)
         dst_slave, dst = self.resolve(target)
         if src.causality != "output":
-            raise ConnectionError(f"{source} is a {src.causality}, not an output: only outputs "
+            raise ConnectionError(f"{source} is {_an(src.causality)}, not an output: only outputs "
                                   "can drive a connection")
         if dst.causality != "input":
-            raise ConnectionError(f"{target} is a {dst.causality}, not an input: only inputs "
+            raise ConnectionError(f"{target} is {_an(dst.causality)}, not an input: only inputs "
                                   "can be driven by a connection")
         if src.type != dst.type:
             raise ConnectionError(f"{source} is {src.type} but {target} is {dst.type}")
@@ -90,7 +94,7 @@ class System:
         """Give a parameter or input its value (applied at initialization)."""
         slave_name, port = self.resolve(full_name)
         if port.causality not in ("parameter", "input"):
-            raise ConnectionError(f"{full_name} is a {port.causality}; only parameters and "
+            raise ConnectionError(f"{full_name} is {_an(port.causality)}; only parameters and "
                                   "inputs can be set")
         self.values[slave_name][port.name] = value
         self.slaves[slave_name].set({port.name: value})
@@ -136,13 +140,13 @@ class System:
             if not isinstance(slave, FmuSlave):
                 raise ValueError(f"slave {slave_name!r} is not an FMU and cannot go into an SSP "
                                  "(export Python slaves as FMUs first)")
-            path = slave.path.resolve()
-            source = next((s for s, p in files.items() if p == path), None)
+            fmu_path = slave.path.resolve()
+            source = next((s for s, p in files.items() if p == fmu_path), None)
             if source is None:
-                source = f"resources/{path.name}"
+                source = f"resources/{fmu_path.name}"
                 if source in files:
-                    source = f"resources/{slave_name}_{path.name}"
-                files[source] = path
+                    source = f"resources/{slave_name}_{fmu_path.name}"
+                files[source] = fmu_path
             comps.append(SspComponent(slave_name, source, dict(self.values[slave_name])))
         conns = tuple(SspConnection(c.source, c.source_var, c.target, c.target_var)
                       for c in self.connections)

@@ -207,7 +207,7 @@ def test_connection_checks(plant_path):
         system.connect("plant.platform.r[l]", "ctrl.x")
     with pytest.raises(KeyError, match=r"no slave 'plnt'.*did you mean plant"):
         system.connect("plnt.platform.r[1]", "ctrl.x")
-    with pytest.raises(ConnectionError, match=r"motor\[1\].tau is a input, not an output"):
+    with pytest.raises(ConnectionError, match=r"motor\[1\].tau is an input, not an output"):
         system.connect("plant.motor[1].tau", "ctrl.x")
     with pytest.raises(ConnectionError, match="not an input"):
         system.connect("ctrl.tau", "plant.platform.m")
@@ -344,7 +344,10 @@ def test_system_round_trips_through_ssp_and_runs_the_same(fmu_dir, tmp_path):
         return system
 
     original = build()
+    fmus_before = {f: f.read_bytes() for f in fmu_dir.glob("*.fmu")}
     path = original.to_ssp(tmp_path / "pair.ssp", stop_time=5.0, step=0.01)
+    assert path == tmp_path / "pair.ssp" and path.is_file()
+    assert {f: f.read_bytes() for f in fmu_dir.glob("*.fmu")} == fmus_before  # untouched
     assert validate_ssd(path) == []
     loaded = System.from_ssp(path)
     assert [str(c) for c in loaded.connections] == [str(c) for c in original.connections]
