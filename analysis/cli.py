@@ -257,6 +257,10 @@ def build_parser() -> argparse.ArgumentParser:
     from analysis.export_ssp import add_command as add_export_ssp
 
     add_export_ssp(sub)
+
+    from analysis.sweep import add_command as add_sweep
+
+    add_sweep(sub)
     return parser
 
 

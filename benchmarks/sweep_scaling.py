@@ -1,0 +1,66 @@
+"""Wall time of a 64-case sweep: serial in one process against a Dask LocalCluster.
+
+The cases are a 4 x 4 x 4 grid (observer psi, platform loop bandwidth, speed factor) of a short
+light-cable loop (one 1.5 m edge in 1.5 s, 2 nodes per cable), each a full closed-loop run on
+the plant FMU. Both sweeps write their tables; the metrics must agree exactly.
+
+Run: ``python benchmarks/sweep_scaling.py [--workers 2] [--nodes 2]``. The machine load is
+printed too: on a shared machine other processes take cores from both.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+from pathlib import Path
+
+from analysis.sweep import read_results, run_sweep
+from analysis.sweep_config import parse_config
+
+
+def config(nodes: int):
+    return parse_config({
+        "metrics": ["mean_error_m", "max_error_m", "tension_min_N"],
+        "base": {"waypoints": [[10.0, 10.0, 5.0], [11.5, 10.0, 5.0]], "durations": [1.5],
+                 "cable_density": 0.0456, "nodes": nodes},
+        "grid": {"psi": [0.3, 0.4, 0.5, 0.6], "bandwidth": [4.0, 5.0, 6.0, 7.0],
+                 "speed": [0.8, 0.9, 1.0, 1.1]}})
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--nodes", type=int, default=2)
+    args = parser.parse_args()
+    cfg = config(args.nodes)
+    n = len(cfg.cases())
+    load = os.getloadavg()[0]
+    with tempfile.TemporaryDirectory() as tmp:
+        start = time.perf_counter()
+        serial = run_sweep(cfg, Path(tmp) / "serial", serial=True, progress=False)
+        t_serial = time.perf_counter() - start
+        start = time.perf_counter()
+        dask = run_sweep(cfg, Path(tmp) / "dask", workers=args.workers, progress=False)
+        t_dask = time.perf_counter() - start
+        a = {r["case"]: r for r in read_results(Path(tmp) / "serial")}
+        b = {r["case"]: r for r in read_results(Path(tmp) / "dask")}
+    case_wall = {name: sum(float(r["wall_time_s"]) for r in rows.values())
+                 for name, rows in (("serial", a), ("dask", b))}
+    keys = ("status", "mean_error_m", "max_error_m", "tension_min_N")
+    same = a.keys() == b.keys() and all(a[c][k] == b[c][k] for c in a for k in keys)
+    print(f"{n} cases ({args.nodes} nodes per cable, 1.5 s simulated each), {os.cpu_count()} "
+          f"CPUs, load average {load:.2f} before, {os.getloadavg()[0]:.2f} after")
+    print(f"  serial          : {t_serial:6.1f} s wall ({t_serial / n:.2f} s per case), "
+          f"{serial.ok} ok, {serial.failed} failed; a case takes {case_wall['serial'] / n:.2f} s")
+    print(f"  LocalCluster x{args.workers}: {t_dask:6.1f} s wall ({t_dask / n:.2f} s per case, "
+          f"cluster start included), {dask.ok} ok, {dask.failed} failed; a case takes "
+          f"{case_wall['dask'] / n:.2f} s in a worker, {case_wall['dask'] / t_dask:.2f} cases "
+          "at a time on average")
+    print(f"  speed-up {t_serial / t_dask:.2f}x (ideal {args.workers}x: parallel efficiency "
+          f"{100 * t_serial / t_dask / args.workers:.0f} %); identical results: {same}")
+
+
+if __name__ == "__main__":  # workers are spawned processes: they must not rerun the benchmark
+    main()
