@@ -54,7 +54,11 @@ def check_path(opts: LoopOptions, samples_per_second: int = 50) -> None:
     distribution exists for the rigid nominal robot (before spending time on the run)."""
     robot = CameraRobot.paper().replace(cable_rho=opts.cable_density)
     traj = plan(opts.waypoints, opts.durations, opts.planner)
-    t = np.linspace(0.0, traj.duration, max(2, int(traj.duration * samples_per_second)))
+    # at least 20 samples per edge: a short fast edge peaks between its ends
+    t = np.unique(np.concatenate([
+        np.linspace(a, b, max(20, int((b - a) * samples_per_second)))
+        for a, b in zip(np.r_[0.0, np.cumsum(opts.durations)[:-1]], np.cumsum(opts.durations),
+                        strict=True)]))
     s = traj.sample(t)
     d = robot.distribute_tensions(s.position, robot.required_wrench(s.acceleration),
                                   raise_on_infeasible=False)

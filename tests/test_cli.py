@@ -115,6 +115,8 @@ def test_a_run_that_fails_part_way_keeps_what_it_recorded(tmp_path):
     (["run", "--waypoints", "10,10,5;20,20,5", "--durations", "a,b"],
      "must be numbers separated by commas"),
     (["run", "--step", "0"], "must be a positive communication step"),
+    (["run", "--waypoints", "10,10,5;10.5,10,5", "--durations", "0.05"],  # peaks mid-edge
+     "leaves the wrench-feasible workspace at t = 0.00 s"),
     (["run", "--nodes", "99", "--out", "/tmp/cc-bad"], "N_nodes = 99 is outside 0..50"),
     (["run", "--cable-density", "-1", "--out", "/tmp/cc-bad"],
      "cable.rho = -1 is outside its range"),
