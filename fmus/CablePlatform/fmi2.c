@@ -1,11 +1,28 @@
 /* CablePlatform: the FMI 2.0 glue (Model Exchange and Co-Simulation in one binary).
  *
  * Owns the FMI state machine, argument checks and logging; all physics is in model.c. Every
- * rejected call returns fmi2Error (or fmi2Fatal) with a log message naming what is wrong. */
+ * rejected call returns fmi2Error (or fmi2Fatal) with a log message naming what is wrong.
+ *
+ * Handles are checked before use: a registry holds the live instances and the live FMU states,
+ * and every entry point looks its component (and FMU state) up by comparing pointer values, so
+ * a freed, foreign or NULL pointer is never dereferenced. Such a call returns fmi2Error without
+ * a log message, because the logger is only reachable through a live instance.
+ * fmi2FreeInstance of an unknown or already freed pointer is a no-op. The registry is guarded by
+ * a mutex, so instances may be created and freed from several threads; calls on one instance
+ * must not overlap (FMI 2.0 section 2.1.5), and the registry does not make them. A stale pointer
+ * whose memory the host has since handed to a new instance refers to that new instance: the
+ * handle is the pointer, there is nothing else to tell them apart. */
 #include <math.h>
 #include <stdarg.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <string.h>
+
+#if defined(_WIN32)
+#include <windows.h>
+#else
+#include <pthread.h>
+#endif
 
 #include "fmi2Functions.h"
 #include "model.h"
@@ -24,24 +41,107 @@ typedef enum {
 #define ST_RUNNING (ST_STEP_COMPLETE | ST_EVENT | ST_CONTINUOUS)
 #define ST_ANY_BUT_FATAL (~ST_FATAL)
 
-typedef struct {
+typedef struct Instance {
     ModelData d;
+    ModelData scratch; /* initialization runs here and is committed only when it succeeds */
     fmi2CallbackFunctions cb;
-    char name[256];
+    char *name; /* exactly the instanceName given, passed back to the logger */
     fmi2Type type;
     int phase;
     int logging;
+    struct Instance *next; /* registry */
 } Instance;
 
+/* What an FMU state holds. Serialized byte for byte (it is pointer-free and zeroed before it is
+ * filled, padding included), followed by a 64-bit FNV-1a checksum of these bytes. */
 typedef struct {
-    unsigned long magic;
-    unsigned long size;
+    uint32_t magic;
+    uint32_t size;
     char guid[64];
+    int32_t type;
+    int32_t phase;
     ModelData d;
-    int phase;
+} Payload;
+
+typedef struct Snapshot {
+    Payload p;
+    Instance *owner;                /* freed with its owner at the latest; compared, never read */
+    fmi2CallbackFreeMemory release; /* the owner's freeMemory, kept so freeing needs no owner */
+    struct Snapshot *next;          /* registry */
 } Snapshot;
 
 #define SNAPSHOT_MAGIC 0xCAB1E5A7UL
+#define SERIALIZED_SIZE (sizeof(Payload) + sizeof(uint64_t))
+
+/* ------------------------------------------------------------------ registry */
+
+#if defined(_WIN32)
+static SRWLOCK registry_lock = SRWLOCK_INIT;
+static void lock(void) { AcquireSRWLockExclusive(&registry_lock); }
+static void unlock(void) { ReleaseSRWLockExclusive(&registry_lock); }
+#else
+static pthread_mutex_t registry_lock = PTHREAD_MUTEX_INITIALIZER;
+static void lock(void) { pthread_mutex_lock(&registry_lock); }
+static void unlock(void) { pthread_mutex_unlock(&registry_lock); }
+#endif
+
+static Instance *live_instances;
+static Snapshot *live_states;
+
+/* The instance behind comp if it is live, else NULL (comp itself is never dereferenced). */
+static Instance *live(fmi2Component comp) {
+    Instance *found = NULL;
+    if (!comp) return NULL;
+    lock();
+    for (Instance *c = live_instances; c; c = c->next)
+        if ((void *)c == comp) {
+            found = c;
+            break;
+        }
+    unlock();
+    return found;
+}
+
+static Snapshot *live_state(fmi2FMUstate state) {
+    Snapshot *found = NULL;
+    if (!state) return NULL;
+    lock();
+    for (Snapshot *s = live_states; s; s = s->next)
+        if ((void *)s == state) {
+            found = s;
+            break;
+        }
+    unlock();
+    return found;
+}
+
+static void register_instance(Instance *c) {
+    lock();
+    c->next = live_instances;
+    live_instances = c;
+    unlock();
+}
+
+static void register_state(Snapshot *s) {
+    lock();
+    s->next = live_states;
+    live_states = s;
+    unlock();
+}
+
+/* Unlinks s if it is live; 1 = it was. */
+static int unregister_state(Snapshot *s) {
+    int found = 0;
+    lock();
+    for (Snapshot **p = &live_states; *p; p = &(*p)->next)
+        if (*p == s) {
+            *p = s->next;
+            found = 1;
+            break;
+        }
+    unlock();
+    return found;
+}
 
 /* ------------------------------------------------------------------ logging */
 
@@ -49,6 +149,7 @@ static void emit(Instance *c, fmi2Status status, const char *category, const cha
     if (!c || !c->cb.logger) return;
     char clean[1200];
     size_t n = 0;
+    /* the logger treats the message as a printf format: no conversions in it */
     for (; text[n] && n < sizeof clean - 1; n++) clean[n] = text[n] == '%' || text[n] == '#' ? '?' : text[n];
     clean[n] = 0;
     c->cb.logger(c->cb.componentEnvironment, c->name, status, category, clean);
@@ -70,7 +171,7 @@ static fmi2Status fail(Instance *c, fmi2Status status, const char *fmt, ...) {
     va_start(ap, fmt);
     logv(c, status, fmt, ap);
     va_end(ap);
-    if (status == fmi2Error) c->phase = ST_ERROR;
+    if (status == fmi2Error && c->phase != ST_FATAL) c->phase = ST_ERROR;
     if (status == fmi2Fatal) c->phase = ST_FATAL;
     return status;
 }
@@ -100,9 +201,17 @@ static const char *phase_name(int phase) {
 static int not_allowed(Instance *c, const char *fn, int allowed) {
     if (!c) return 1;
     if (c->phase & allowed) return 0;
-    const int was = c->phase;
-    if (was == ST_FATAL) return 1;
-    fail(c, fmi2Error, "%s is not allowed in %s", fn, phase_name(was));
+    fail(c, c->phase == ST_FATAL ? fmi2Fatal : fmi2Error, "%s is not allowed in %s", fn,
+         phase_name(c->phase));
+    return 1;
+}
+
+/* Model Exchange functions on a Co-Simulation instance and vice versa. */
+static int wrong_type(Instance *c, const char *fn, fmi2Type needed) {
+    if (c->type == needed) return 0;
+    fail(c, fmi2Error, "%s is a %s function; this instance was instantiated for %s", fn,
+         needed == fmi2ModelExchange ? "Model Exchange" : "Co-Simulation",
+         c->type == fmi2ModelExchange ? "Model Exchange" : "Co-Simulation");
     return 1;
 }
 
@@ -118,10 +227,13 @@ static int null_array(Instance *c, const char *fn, const void *p, size_t n) {
 
 static fmi2Status ensure_initialized(Instance *c) {
     if (c->d.initialized) return fmi2OK;
-    if (model_initialize(&c->d, model_log, c)) {
+    /* a failed initialization leaves every variable as it was */
+    memcpy(&c->scratch, &c->d, sizeof c->d);
+    if (model_initialize(&c->scratch, model_log, c)) {
         c->phase = ST_ERROR;
         return fmi2Error;
     }
+    memcpy(&c->d, &c->scratch, sizeof c->d);
     return fmi2OK;
 }
 
@@ -142,11 +254,18 @@ const char *fmi2GetVersion(void) { return fmi2Version; }
 
 fmi2Status fmi2SetDebugLogging(fmi2Component comp, fmi2Boolean loggingOn, size_t nCategories,
                                const fmi2String categories[]) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (not_allowed(c, "fmi2SetDebugLogging", ST_ANY_BUT_FATAL)) return fmi2Error;
     if (null_array(c, "fmi2SetDebugLogging", categories, nCategories)) return fmi2Error;
     c->logging = loggingOn ? 1 : 0;
     return fmi2OK;
+}
+
+/* Instantiation errors have no instance yet: log through the callbacks directly. */
+static void instantiate_error(const fmi2CallbackFunctions *f, fmi2String name, const char *text) {
+    if (f && f->logger)
+        f->logger(f->componentEnvironment, name ? name : "CablePlatform", fmi2Error,
+                  "logStatusError", text);
 }
 
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
@@ -155,39 +274,74 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                               fmi2Boolean loggingOn) {
     (void)fmuResourceLocation;
     (void)visible;
-    if (!functions || !functions->allocateMemory || !functions->freeMemory) return NULL;
+    if (!functions) return NULL;
+    if (!functions->allocateMemory || !functions->freeMemory) {
+        instantiate_error(functions, instanceName,
+                          "fmi2Instantiate: allocateMemory and freeMemory callbacks are required");
+        return NULL;
+    }
     Instance *c = (Instance *)functions->allocateMemory(1, sizeof(Instance));
-    if (!c) return NULL;
+    if (!c) {
+        instantiate_error(functions, instanceName, "fmi2Instantiate: out of memory");
+        return NULL;
+    }
     memset(c, 0, sizeof *c);
+    const char *error = NULL;
+    if (!instanceName || !instanceName[0])
+        error = "fmi2Instantiate: instanceName is empty";
+    else if (fmuType != fmi2ModelExchange && fmuType != fmi2CoSimulation)
+        error = "fmi2Instantiate: unknown fmuType";
+    else if (!fmuGUID || strcmp(fmuGUID, MODEL_GUID) != 0)
+        error = "fmi2Instantiate: the GUID does not match this binary's modelDescription.xml";
+    else if (!(c->name = (char *)functions->allocateMemory(strlen(instanceName) + 1, 1)))
+        error = "fmi2Instantiate: out of memory";
+    if (error) {
+        functions->freeMemory(c);
+        instantiate_error(functions, instanceName, error);
+        return NULL;
+    }
+    strcpy(c->name, instanceName);
     c->cb = *functions;
-    snprintf(c->name, sizeof c->name, "%s", instanceName ? instanceName : "CablePlatform");
     c->logging = loggingOn ? 1 : 0;
     c->type = fmuType;
-    if (!instanceName || !instanceName[0]) {
-        emit(c, fmi2Error, "logStatusError", "fmi2Instantiate: instanceName is empty");
-        functions->freeMemory(c);
-        return NULL;
-    }
-    if (fmuType != fmi2ModelExchange && fmuType != fmi2CoSimulation) {
-        emit(c, fmi2Error, "logStatusError", "fmi2Instantiate: unknown fmuType");
-        functions->freeMemory(c);
-        return NULL;
-    }
-    if (!fmuGUID || strcmp(fmuGUID, MODEL_GUID) != 0) {
-        emit(c, fmi2Error, "logStatusError",
-             "fmi2Instantiate: the GUID does not match this binary's modelDescription.xml");
-        functions->freeMemory(c);
-        return NULL;
-    }
     model_reset(&c->d);
     c->phase = ST_INSTANTIATED;
+    register_instance(c);
     return c;
 }
 
 void fmi2FreeInstance(fmi2Component comp) {
-    Instance *c = (Instance *)comp;
-    if (!c) return;
+    Instance *c = NULL;
+    Snapshot *orphans = NULL;
+    if (!comp) return;
+    lock();
+    for (Instance **p = &live_instances; *p; p = &(*p)->next)
+        if ((void *)*p == comp) {
+            c = *p;
+            *p = c->next;
+            break;
+        }
+    if (c) /* FMU states the host did not free go with their owner */
+        for (Snapshot **p = &live_states; *p;) {
+            Snapshot *s = *p;
+            if (s->owner == c) {
+                *p = s->next;
+                s->next = orphans;
+                orphans = s;
+            } else {
+                p = &s->next;
+            }
+        }
+    unlock();
+    if (!c) return; /* unknown or already freed: nothing to do */
     fmi2CallbackFreeMemory release = c->cb.freeMemory;
+    while (orphans) {
+        Snapshot *s = orphans;
+        orphans = s->next;
+        memset(s, 0, sizeof *s);
+        release(s);
+    }
+    release(c->name);
     memset(c, 0, sizeof *c);
     release(c);
 }
@@ -195,7 +349,7 @@ void fmi2FreeInstance(fmi2Component comp) {
 fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean toleranceDefined,
                                fmi2Real tolerance, fmi2Real startTime, fmi2Boolean stopTimeDefined,
                                fmi2Real stopTime) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     (void)toleranceDefined;
     (void)tolerance;
     if (not_allowed(c, "fmi2SetupExperiment", ST_INSTANTIATED)) return fmi2Error;
@@ -209,14 +363,14 @@ fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean toleranceDefined,
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component comp) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (not_allowed(c, "fmi2EnterInitializationMode", ST_INSTANTIATED)) return fmi2Error;
     c->phase = ST_INIT;
     return fmi2OK;
 }
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component comp) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (not_allowed(c, "fmi2ExitInitializationMode", ST_INIT)) return fmi2Error;
     if (ensure_initialized(c) != fmi2OK) return fmi2Error;
     model_outputs(&c->d);
@@ -225,14 +379,14 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component comp) {
 }
 
 fmi2Status fmi2Terminate(fmi2Component comp) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (not_allowed(c, "fmi2Terminate", ST_RUNNING | ST_ERROR)) return fmi2Error;
     c->phase = ST_TERMINATED;
     return fmi2OK;
 }
 
 fmi2Status fmi2Reset(fmi2Component comp) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (not_allowed(c, "fmi2Reset", ST_ANY_BUT_FATAL)) return fmi2Error;
     model_reset(&c->d);
     c->phase = ST_INSTANTIATED;
@@ -245,7 +399,7 @@ fmi2Status fmi2Reset(fmi2Component comp) {
 
 fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
                        fmi2Real value[]) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (not_allowed(c, "fmi2GetReal", GET_PHASES)) return fmi2Error;
     if (null_array(c, "fmi2GetReal", vr, nvr) || null_array(c, "fmi2GetReal", value, nvr))
         return fmi2Error;
@@ -254,13 +408,21 @@ fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
             return fail(c, fmi2Error, "fmi2GetReal: value reference %u is out of range (0..%d)",
                         vr[n], N_REALS - 1);
     if (ensure_outputs(c) != fmi2OK) return fmi2Error;
+    /* extreme parameters or Model Exchange states far outside the model's domain can overflow
+     * a computed value: say so instead of handing out inf or NaN */
+    for (size_t n = 0; n < nvr; n++)
+        if (!isfinite(c->d.r[vr[n]]))
+            return fail(c, fmi2Error,
+                        "fmi2GetReal: %s = %g is not finite at t = %g (parameters or states "
+                        "outside the model's domain)",
+                        REAL_NAMES[vr[n]], c->d.r[vr[n]], c->d.time);
     for (size_t n = 0; n < nvr; n++) value[n] = c->d.r[vr[n]];
     return fmi2OK;
 }
 
 fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
                           fmi2Integer value[]) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (not_allowed(c, "fmi2GetInteger", GET_PHASES)) return fmi2Error;
     if (null_array(c, "fmi2GetInteger", vr, nvr) || null_array(c, "fmi2GetInteger", value, nvr))
         return fmi2Error;
@@ -276,7 +438,7 @@ fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReference vr[], siz
 
 fmi2Status fmi2GetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
                           fmi2Boolean value[]) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (not_allowed(c, "fmi2GetBoolean", GET_PHASES)) return fmi2Error;
     if (null_array(c, "fmi2GetBoolean", vr, nvr) || null_array(c, "fmi2GetBoolean", value, nvr))
         return fmi2Error;
@@ -292,7 +454,7 @@ fmi2Status fmi2GetBoolean(fmi2Component comp, const fmi2ValueReference vr[], siz
 
 fmi2Status fmi2GetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
                          fmi2String value[]) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     (void)value;
     if (not_allowed(c, "fmi2GetString", GET_PHASES)) return fmi2Error;
     if (nvr > 0)
@@ -324,7 +486,7 @@ static int settable(Instance *c, const char *fn, unsigned kind, const char *name
 
 fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
                        const fmi2Real value[]) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     char msg[512];
     if (not_allowed(c, "fmi2SetReal", ST_INSTANTIATED | ST_INIT | ST_RUNNING)) return fmi2Error;
     if (null_array(c, "fmi2SetReal", vr, nvr) || null_array(c, "fmi2SetReal", value, nvr))
@@ -347,7 +509,7 @@ fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
 
 fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
                           const fmi2Integer value[]) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (not_allowed(c, "fmi2SetInteger", ST_INSTANTIATED | ST_INIT | ST_RUNNING)) return fmi2Error;
     if (null_array(c, "fmi2SetInteger", vr, nvr) || null_array(c, "fmi2SetInteger", value, nvr))
         return fmi2Error;
@@ -363,14 +525,16 @@ fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReference vr[], siz
                         INTEGER_NAMES[vr[n]], value[n], INTEGER_MIN[vr[n]], INTEGER_MAX[vr[n]]);
     }
     for (size_t n = 0; n < nvr; n++) c->d.i[vr[n]] = value[n];
-    c->d.initialized = 0;
-    c->d.outputs_valid = 0;
+    if (nvr > 0) {
+        c->d.initialized = 0;
+        c->d.outputs_valid = 0;
+    }
     return fmi2OK;
 }
 
 fmi2Status fmi2SetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
                           const fmi2Boolean value[]) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (not_allowed(c, "fmi2SetBoolean", ST_INSTANTIATED | ST_INIT | ST_RUNNING)) return fmi2Error;
     if (null_array(c, "fmi2SetBoolean", vr, nvr) || null_array(c, "fmi2SetBoolean", value, nvr))
         return fmi2Error;
@@ -387,7 +551,7 @@ fmi2Status fmi2SetBoolean(fmi2Component comp, const fmi2ValueReference vr[], siz
 
 fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
                          const fmi2String value[]) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     (void)value;
     if (not_allowed(c, "fmi2SetString", ST_INSTANTIATED | ST_INIT | ST_RUNNING)) return fmi2Error;
     if (nvr > 0)
@@ -398,87 +562,170 @@ fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size
 
 /* ------------------------------------------------------------------ FMU state */
 
+static void fill_payload(Payload *p, const Instance *c) {
+    memset(p, 0, sizeof *p);
+    p->magic = SNAPSHOT_MAGIC;
+    p->size = (uint32_t)sizeof(Payload);
+    snprintf(p->guid, sizeof p->guid, "%s", MODEL_GUID);
+    p->type = (int32_t)c->type;
+    p->phase = c->phase;
+    memcpy(&p->d, &c->d, sizeof p->d);
+}
+
+static uint64_t checksum(const unsigned char *bytes, size_t n) {
+    uint64_t h = 0xcbf29ce484222325ULL; /* FNV-1a: any single changed byte changes the result */
+    for (size_t k = 0; k < n; k++) {
+        h ^= bytes[k];
+        h *= 0x100000001b3ULL;
+    }
+    return h;
+}
+
+static int valid_phase(int32_t phase) {
+    return phase == ST_INSTANTIATED || phase == ST_INIT || phase == ST_STEP_COMPLETE ||
+           phase == ST_EVENT || phase == ST_CONTINUOUS || phase == ST_TERMINATED ||
+           phase == ST_ERROR;
+}
+
+/* Everything the model relies on in a deserialized state (the checksum only catches damage:
+ * a crafted buffer can carry any bytes). NULL = fine, else what is wrong. */
+static const char *payload_problem(const Payload *p) {
+    if (p->magic != SNAPSHOT_MAGIC || p->size != sizeof(Payload))
+        return "not an FMU state of this model";
+    if (strncmp(p->guid, MODEL_GUID, sizeof p->guid) != 0)
+        return "an FMU state of another model version (GUID differs)";
+    if (p->type != fmi2ModelExchange && p->type != fmi2CoSimulation) return "unknown FMU type";
+    if (!valid_phase(p->phase)) return "invalid phase";
+    const ModelData *d = &p->d;
+    for (unsigned vr = 0; vr < N_INTEGERS; vr++)
+        if (d->i[vr] < INTEGER_MIN[vr] || d->i[vr] > INTEGER_MAX[vr])
+            return "an Integer variable out of its range";
+    for (unsigned vr = 0; vr < N_BOOLEANS; vr++)
+        if (d->b[vr] != 0 && d->b[vr] != 1) return "a Boolean variable that is neither 0 nor 1";
+    if ((d->initialized != 0 && d->initialized != 1) ||
+        (d->outputs_valid != 0 && d->outputs_valid != 1))
+        return "invalid flags";
+    if ((p->phase & ST_RUNNING) && !d->initialized)
+        return "a running state without initialization";
+    if (!isfinite(d->time)) return "a time that is not finite";
+    for (unsigned vr = 0; vr < N_REALS; vr++)
+        if (!isfinite(d->r[vr])) return "a Real variable that is not finite";
+    return NULL;
+}
+
 fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *state) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (not_allowed(c, "fmi2GetFMUstate", ST_ANY_BUT_FATAL)) return fmi2Error;
     if (!state) return fail(c, fmi2Error, "fmi2GetFMUstate: FMUstate pointer is NULL");
-    Snapshot *s = (Snapshot *)*state;
-    if (!s) s = (Snapshot *)c->cb.allocateMemory(1, sizeof(Snapshot));
-    if (!s) return fail(c, fmi2Error, "fmi2GetFMUstate: out of memory");
-    s->magic = SNAPSHOT_MAGIC;
-    s->size = sizeof(Snapshot);
-    snprintf(s->guid, sizeof s->guid, "%s", MODEL_GUID);
-    s->d = c->d;
-    s->phase = c->phase;
-    *state = s;
+    Snapshot *s = NULL;
+    if (*state) {
+        s = live_state(*state);
+        if (!s)
+            return fail(c, fmi2Error,
+                        "fmi2GetFMUstate: *FMUstate is neither NULL nor a live FMU state of "
+                        "this model (freed, or never returned by it)");
+    } else {
+        s = (Snapshot *)c->cb.allocateMemory(1, sizeof(Snapshot));
+        if (!s) return fail(c, fmi2Error, "fmi2GetFMUstate: out of memory");
+        memset(s, 0, sizeof *s);
+        s->owner = c;
+        s->release = c->cb.freeMemory;
+        fill_payload(&s->p, c);
+        register_state(s);
+        *state = s;
+        return fmi2OK;
+    }
+    fill_payload(&s->p, c);
     return fmi2OK;
 }
 
-static int snapshot_ok(const Snapshot *s) {
-    return s && s->magic == SNAPSHOT_MAGIC && s->size == sizeof(Snapshot) &&
-           strncmp(s->guid, MODEL_GUID, sizeof s->guid) == 0;
-}
-
 fmi2Status fmi2SetFMUstate(fmi2Component comp, fmi2FMUstate state) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (not_allowed(c, "fmi2SetFMUstate", ST_ANY_BUT_FATAL)) return fmi2Error;
-    const Snapshot *s = (const Snapshot *)state;
-    if (!snapshot_ok(s))
-        return fail(c, fmi2Error, "fmi2SetFMUstate: not an FMU state of this model");
-    c->d = s->d;
-    c->phase = s->phase;
+    const Snapshot *s = live_state(state);
+    if (!s)
+        return fail(c, fmi2Error,
+                    "fmi2SetFMUstate: not a live FMU state of this model (NULL, freed, or never "
+                    "returned by it)");
+    if (s->p.type != (int32_t)c->type)
+        return fail(c, fmi2Error,
+                    "fmi2SetFMUstate: the state was taken from a %s instance, this one is %s",
+                    s->p.type == fmi2ModelExchange ? "Model Exchange" : "Co-Simulation",
+                    c->type == fmi2ModelExchange ? "Model Exchange" : "Co-Simulation");
+    memcpy(&c->d, &s->p.d, sizeof c->d);
+    c->phase = s->p.phase;
     return fmi2OK;
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component comp, fmi2FMUstate *state) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (not_allowed(c, "fmi2FreeFMUstate", ST_ANY_BUT_FATAL)) return fmi2Error;
-    if (!state || !*state) return fmi2OK;
+    if (!state) return fail(c, fmi2Error, "fmi2FreeFMUstate: FMUstate pointer is NULL");
+    if (!*state) return fmi2OK;
     Snapshot *s = (Snapshot *)*state;
-    if (!snapshot_ok(s))
-        return fail(c, fmi2Error, "fmi2FreeFMUstate: not an FMU state of this model");
-    s->magic = 0;
-    c->cb.freeMemory(s);
+    if (!unregister_state(s))
+        return fail(c, fmi2Error,
+                    "fmi2FreeFMUstate: not a live FMU state of this model (freed already, or "
+                    "never returned by it)");
+    fmi2CallbackFreeMemory release = s->release;
+    memset(s, 0, sizeof *s);
+    release(s);
     *state = NULL;
     return fmi2OK;
 }
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component comp, fmi2FMUstate state, size_t *size) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (not_allowed(c, "fmi2SerializedFMUstateSize", ST_ANY_BUT_FATAL)) return fmi2Error;
-    if (!size || !snapshot_ok((const Snapshot *)state))
-        return fail(c, fmi2Error, "fmi2SerializedFMUstateSize: invalid FMU state or size pointer");
-    *size = sizeof(Snapshot);
+    if (!size) return fail(c, fmi2Error, "fmi2SerializedFMUstateSize: size pointer is NULL");
+    if (!live_state(state))
+        return fail(c, fmi2Error, "fmi2SerializedFMUstateSize: not a live FMU state of this model");
+    *size = SERIALIZED_SIZE;
     return fmi2OK;
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component comp, fmi2FMUstate state, fmi2Byte data[],
                                  size_t size) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (not_allowed(c, "fmi2SerializeFMUstate", ST_ANY_BUT_FATAL)) return fmi2Error;
-    if (!data || !snapshot_ok((const Snapshot *)state) || size < sizeof(Snapshot))
+    const Snapshot *s = live_state(state);
+    if (!s) return fail(c, fmi2Error, "fmi2SerializeFMUstate: not a live FMU state of this model");
+    if (!data || size < SERIALIZED_SIZE)
         return fail(c, fmi2Error,
-                    "fmi2SerializeFMUstate: invalid FMU state, or buffer of %zu bytes smaller "
-                    "than %zu",
-                    size, sizeof(Snapshot));
-    memcpy(data, state, sizeof(Snapshot));
+                    "fmi2SerializeFMUstate: buffer %s of %zu bytes, a state needs %zu",
+                    data ? "" : "(NULL)", size, SERIALIZED_SIZE);
+    const uint64_t sum = checksum((const unsigned char *)&s->p, sizeof s->p);
+    memcpy(data, &s->p, sizeof s->p);
+    memcpy(data + sizeof s->p, &sum, sizeof sum);
     return fmi2OK;
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp, const fmi2Byte data[], size_t size,
                                    fmi2FMUstate *state) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (not_allowed(c, "fmi2DeSerializeFMUstate", ST_ANY_BUT_FATAL)) return fmi2Error;
-    if (!data || !state || size != sizeof(Snapshot))
-        return fail(c, fmi2Error, "fmi2DeSerializeFMUstate: %zu bytes is not a state of %zu bytes",
-                    size, sizeof(Snapshot));
-    Snapshot tmp;
-    memcpy(&tmp, data, sizeof tmp);
-    if (!snapshot_ok(&tmp))
-        return fail(c, fmi2Error, "fmi2DeSerializeFMUstate: data is not an FMU state of this model");
+    if (!state) return fail(c, fmi2Error, "fmi2DeSerializeFMUstate: FMUstate pointer is NULL");
+    if (!data || size != SERIALIZED_SIZE)
+        return fail(c, fmi2Error,
+                    "fmi2DeSerializeFMUstate: %zu bytes%s is not a serialized state of %zu bytes",
+                    size, data ? "" : " (NULL)", SERIALIZED_SIZE);
+    uint64_t sum;
+    memcpy(&sum, data + sizeof(Payload), sizeof sum);
+    if (sum != checksum((const unsigned char *)data, sizeof(Payload)))
+        return fail(c, fmi2Error,
+                    "fmi2DeSerializeFMUstate: checksum mismatch (damaged or not a state)");
     Snapshot *s = (Snapshot *)c->cb.allocateMemory(1, sizeof(Snapshot));
     if (!s) return fail(c, fmi2Error, "fmi2DeSerializeFMUstate: out of memory");
-    *s = tmp;
+    memset(s, 0, sizeof *s);
+    memcpy(&s->p, data, sizeof s->p);
+    const char *problem = payload_problem(&s->p);
+    if (problem) {
+        c->cb.freeMemory(s);
+        return fail(c, fmi2Error, "fmi2DeSerializeFMUstate: the data holds %s", problem);
+    }
+    s->owner = c;
+    s->release = c->cb.freeMemory;
+    register_state(s);
     *state = s;
     return fmi2OK;
 }
@@ -487,7 +734,7 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component comp, const fmi2ValueRefer
                                         size_t nUnknown, const fmi2ValueReference vKnown[],
                                         size_t nKnown, const fmi2Real dvKnown[],
                                         fmi2Real dvUnknown[]) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     (void)vUnknown, (void)nUnknown, (void)vKnown, (void)nKnown, (void)dvKnown, (void)dvUnknown;
     if (!c) return fmi2Error;
     return fail(c, fmi2Error, "fmi2GetDirectionalDerivative is not provided");
@@ -495,15 +742,19 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component comp, const fmi2ValueRefer
 
 /* ------------------------------------------------------------------ Model Exchange */
 
+#define ME_ONLY(c, fn) (not_allowed(c, fn, ST_ANY_BUT_FATAL) || wrong_type(c, fn, fmi2ModelExchange))
+
 fmi2Status fmi2EnterEventMode(fmi2Component comp) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
+    if (ME_ONLY(c, "fmi2EnterEventMode")) return fmi2Error;
     if (not_allowed(c, "fmi2EnterEventMode", ST_EVENT | ST_CONTINUOUS)) return fmi2Error;
     c->phase = ST_EVENT;
     return fmi2OK;
 }
 
 fmi2Status fmi2NewDiscreteStates(fmi2Component comp, fmi2EventInfo *info) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
+    if (ME_ONLY(c, "fmi2NewDiscreteStates")) return fmi2Error;
     if (not_allowed(c, "fmi2NewDiscreteStates", ST_EVENT)) return fmi2Error;
     if (!info) return fail(c, fmi2Error, "fmi2NewDiscreteStates: eventInfo is NULL");
     info->newDiscreteStatesNeeded = fmi2False;
@@ -516,7 +767,8 @@ fmi2Status fmi2NewDiscreteStates(fmi2Component comp, fmi2EventInfo *info) {
 }
 
 fmi2Status fmi2EnterContinuousTimeMode(fmi2Component comp) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
+    if (ME_ONLY(c, "fmi2EnterContinuousTimeMode")) return fmi2Error;
     if (not_allowed(c, "fmi2EnterContinuousTimeMode", ST_EVENT)) return fmi2Error;
     c->phase = ST_CONTINUOUS;
     return fmi2OK;
@@ -524,8 +776,9 @@ fmi2Status fmi2EnterContinuousTimeMode(fmi2Component comp) {
 
 fmi2Status fmi2CompletedIntegratorStep(fmi2Component comp, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
                                        fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     (void)noSetFMUStatePriorToCurrentPoint;
+    if (ME_ONLY(c, "fmi2CompletedIntegratorStep")) return fmi2Error;
     if (not_allowed(c, "fmi2CompletedIntegratorStep", ST_CONTINUOUS)) return fmi2Error;
     if (!enterEventMode || !terminateSimulation)
         return fail(c, fmi2Error, "fmi2CompletedIntegratorStep: NULL output argument");
@@ -535,7 +788,8 @@ fmi2Status fmi2CompletedIntegratorStep(fmi2Component comp, fmi2Boolean noSetFMUS
 }
 
 fmi2Status fmi2SetTime(fmi2Component comp, fmi2Real time) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
+    if (ME_ONLY(c, "fmi2SetTime")) return fmi2Error;
     if (not_allowed(c, "fmi2SetTime", ST_EVENT | ST_CONTINUOUS)) return fmi2Error;
     if (!isfinite(time)) return fail(c, fmi2Error, "fmi2SetTime: time = %g is not finite", time);
     c->d.time = time;
@@ -543,11 +797,12 @@ fmi2Status fmi2SetTime(fmi2Component comp, fmi2Real time) {
 }
 
 fmi2Status fmi2SetContinuousStates(fmi2Component comp, const fmi2Real x[], size_t nx) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
+    if (ME_ONLY(c, "fmi2SetContinuousStates")) return fmi2Error;
     if (not_allowed(c, "fmi2SetContinuousStates", ST_EVENT | ST_CONTINUOUS)) return fmi2Error;
     if (nx != N_STATES || !x)
-        return fail(c, fmi2Error, "fmi2SetContinuousStates: got %zu states, the model has %d", nx,
-                    N_STATES);
+        return fail(c, fmi2Error, "fmi2SetContinuousStates: got %zu states%s, the model has %d",
+                    nx, x ? "" : " (NULL)", N_STATES);
     for (size_t n = 0; n < nx; n++)
         if (!isfinite(x[n]))
             return fail(c, fmi2Error, "fmi2SetContinuousStates: %s = %g is not finite at t = %g",
@@ -558,55 +813,63 @@ fmi2Status fmi2SetContinuousStates(fmi2Component comp, const fmi2Real x[], size_
 }
 
 fmi2Status fmi2GetDerivatives(fmi2Component comp, fmi2Real dx[], size_t nx) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     char msg[512];
+    if (ME_ONLY(c, "fmi2GetDerivatives")) return fmi2Error;
     if (not_allowed(c, "fmi2GetDerivatives", ST_EVENT | ST_CONTINUOUS | ST_TERMINATED | ST_ERROR))
         return fmi2Error;
     if (nx != N_STATES || !dx)
-        return fail(c, fmi2Error, "fmi2GetDerivatives: asked for %zu derivatives, the model has %d",
-                    nx, N_STATES);
-    if (model_derivatives(&c->d, msg, sizeof msg)) return fail(c, fmi2Error, "%s", msg);
+        return fail(c, fmi2Error,
+                    "fmi2GetDerivatives: asked for %zu derivatives%s, the model has %d", nx,
+                    dx ? "" : " (NULL)", N_STATES);
+    if (!c->d.initialized)
+        return fail(c, fmi2Error, "fmi2GetDerivatives: the model is not initialized");
+    if (model_derivatives(&c->d, msg, sizeof msg))
+        return fail(c, fmi2Error, "fmi2GetDerivatives: %s", msg);
     for (size_t n = 0; n < nx; n++) dx[n] = c->d.r[DERIVATIVE_VR[n]];
     return fmi2OK;
 }
 
 fmi2Status fmi2GetEventIndicators(fmi2Component comp, fmi2Real z[], size_t nz) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     (void)z;
-    if (not_allowed(c, "fmi2GetEventIndicators", ST_ANY_BUT_FATAL)) return fmi2Error;
+    if (ME_ONLY(c, "fmi2GetEventIndicators")) return fmi2Error;
     if (nz != 0)
         return fail(c, fmi2Error, "fmi2GetEventIndicators: the model has no event indicators (%zu asked)", nz);
     return fmi2OK;
 }
 
 fmi2Status fmi2GetContinuousStates(fmi2Component comp, fmi2Real x[], size_t nx) {
-    Instance *c = (Instance *)comp;
-    if (not_allowed(c, "fmi2GetContinuousStates", ST_ANY_BUT_FATAL)) return fmi2Error;
+    Instance *c = live(comp);
+    if (ME_ONLY(c, "fmi2GetContinuousStates")) return fmi2Error;
     if (nx != N_STATES || !x)
-        return fail(c, fmi2Error, "fmi2GetContinuousStates: asked for %zu states, the model has %d",
-                    nx, N_STATES);
+        return fail(c, fmi2Error,
+                    "fmi2GetContinuousStates: asked for %zu states%s, the model has %d", nx,
+                    x ? "" : " (NULL)", N_STATES);
     if (c->phase == ST_INIT && ensure_initialized(c) != fmi2OK) return fmi2Error;
     for (size_t n = 0; n < nx; n++) x[n] = c->d.r[STATE_VR[n]];
     return fmi2OK;
 }
 
 fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component comp, fmi2Real x_nominal[], size_t nx) {
-    Instance *c = (Instance *)comp;
-    if (not_allowed(c, "fmi2GetNominalsOfContinuousStates", ST_ANY_BUT_FATAL)) return fmi2Error;
+    Instance *c = live(comp);
+    if (ME_ONLY(c, "fmi2GetNominalsOfContinuousStates")) return fmi2Error;
     if (nx != N_STATES || !x_nominal)
         return fail(c, fmi2Error,
-                    "fmi2GetNominalsOfContinuousStates: asked for %zu, the model has %d", nx,
-                    N_STATES);
+                    "fmi2GetNominalsOfContinuousStates: asked for %zu%s, the model has %d", nx,
+                    x_nominal ? "" : " (NULL)", N_STATES);
     for (size_t n = 0; n < nx; n++) x_nominal[n] = STATE_NOMINAL[n];
     return fmi2OK;
 }
 
 /* ------------------------------------------------------------------ Co-Simulation */
 
+#define CS_ONLY(c, fn) (not_allowed(c, fn, ST_ANY_BUT_FATAL) || wrong_type(c, fn, fmi2CoSimulation))
+
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component comp, const fmi2ValueReference vr[],
                                        size_t nvr, const fmi2Integer order[],
                                        const fmi2Real value[]) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     (void)vr, (void)nvr, (void)order, (void)value;
     if (!c) return fmi2Error;
     return fail(c, fmi2Error, "fmi2SetRealInputDerivatives: canInterpolateInputs is false");
@@ -614,16 +877,17 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component comp, const fmi2ValueRefere
 
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component comp, const fmi2ValueReference vr[],
                                         size_t nvr, const fmi2Integer order[], fmi2Real value[]) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     (void)vr, (void)nvr, (void)order, (void)value;
     if (!c) return fmi2Error;
     return fail(c, fmi2Error, "fmi2GetRealOutputDerivatives: maxOutputDerivativeOrder is 0");
 }
 
 fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     char msg[512];
     (void)noSetPrior;
+    if (CS_ONLY(c, "fmi2DoStep")) return fmi2Error;
     if (not_allowed(c, "fmi2DoStep", ST_STEP_COMPLETE)) return fmi2Error;
     if (!(h > 0.0) || !isfinite(h))
         return fail(c, fmi2Error, "fmi2DoStep: communication step size %g must be positive", h);
@@ -632,13 +896,15 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h, fmi2Boolean no
                     "fmi2DoStep: currentCommunicationPoint %.12g differs from the FMU time %.12g "
                     "(steps must follow each other)",
                     t, c->d.time);
+    if (!isfinite(t + h))
+        return fail(c, fmi2Error, "fmi2DoStep: the time %g + %g overflows", t, h);
     if (model_do_step(&c->d, h, msg, sizeof msg)) return fail(c, fmi2Error, "fmi2DoStep: %s", msg);
     c->d.time = t + h;
     return fmi2OK;
 }
 
 fmi2Status fmi2CancelStep(fmi2Component comp) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (!c) return fmi2Error;
     return fail(c, fmi2Error, "fmi2CancelStep: doStep never runs asynchronously");
 }
@@ -650,12 +916,12 @@ static fmi2Status no_status(Instance *c, const char *fn) {
 
 fmi2Status fmi2GetStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Status *value) {
     (void)s, (void)value;
-    return no_status((Instance *)comp, "fmi2GetStatus");
+    return no_status(live(comp), "fmi2GetStatus");
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Real *value) {
-    Instance *c = (Instance *)comp;
-    if (not_allowed(c, "fmi2GetRealStatus", ST_ANY_BUT_FATAL)) return fmi2Error;
+    Instance *c = live(comp);
+    if (CS_ONLY(c, "fmi2GetRealStatus")) return fmi2Error;
     if (s != fmi2LastSuccessfulTime || !value) return no_status(c, "fmi2GetRealStatus");
     *value = c->d.time;
     return fmi2OK;
@@ -663,15 +929,15 @@ fmi2Status fmi2GetRealStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Rea
 
 fmi2Status fmi2GetIntegerStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Integer *value) {
     (void)s, (void)value;
-    return no_status((Instance *)comp, "fmi2GetIntegerStatus");
+    return no_status(live(comp), "fmi2GetIntegerStatus");
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Boolean *value) {
     (void)s, (void)value;
-    return no_status((Instance *)comp, "fmi2GetBooleanStatus");
+    return no_status(live(comp), "fmi2GetBooleanStatus");
 }
 
 fmi2Status fmi2GetStringStatus(fmi2Component comp, const fmi2StatusKind s, fmi2String *value) {
     (void)s, (void)value;
-    return no_status((Instance *)comp, "fmi2GetStringStatus");
+    return no_status(live(comp), "fmi2GetStringStatus");
 }

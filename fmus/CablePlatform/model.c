@@ -617,6 +617,12 @@ static int check_parameters(const ModelData *m, const Params *p, ModelLog log, v
             logf_(log, ctx, 1, "%s", msg);
             return 1;
         }
+    if (!isfinite(p->EA) || !(p->EA > 0.0)) { /* E and d are each fine, their product not */
+        logf_(log, ctx, 1,
+              "cable.EA = cable.E pi cable.d^2 / 4 = %g (cable.E = %g, cable.d = %g) must be "
+              "finite and positive", p->EA, R(VR_CABLE_E), R(VR_CABLE_D));
+        return 1;
+    }
     if (p->N < 0 || p->N > N_MAX_NODES) {
         logf_(log, ctx, 1, "N_nodes = %d is outside 0..%d", p->N, N_MAX_NODES);
         return 1;
@@ -823,6 +829,14 @@ int model_derivatives(ModelData *m, char *msg, size_t n) {
                  m->time);
         return 1;
     }
+    /* states far outside the model's domain (an integrator's wild trial point) can overflow */
+    const int nx = nx_of(&p);
+    for (int q = 0; q < nx; q++)
+        if (!isfinite(dx[q])) {
+            snprintf(msg, n, "the derivatives are not finite at t = %g (states outside the "
+                     "model's domain)", m->time);
+            return 1;
+        }
     /* derivative variables (v and omega are states themselves); inactive slots get zero */
     for (int k = 0; k < 3; k++) {
         R(VR_PLATFORM_A(k)) = dx[X_PV + k];
@@ -889,12 +903,15 @@ int model_do_step(ModelData *m, double h, char *msg, size_t n) {
         }
     double h_int = R(VR_H_INTERNAL);
     if (!(h_int > 0.0)) h_int = 1.0 / stiffest_rate(&p, x);
-    const long nsub = (long)ceil(h / h_int - 1e-9);
-    if (nsub < 1 || nsub > 100000000L) {
-        snprintf(msg, n, "communication step %g s needs %ld internal steps of %g s", h, nsub,
-                 h_int);
+    /* count in double first: converting an out-of-range double to long is undefined */
+    double steps = ceil(h / h_int - 1e-9);
+    if (steps < 1.0) steps = 1.0; /* a step shorter than h_internal is one RK4 step */
+    if (!(steps <= 1e8)) {        /* also NaN */
+        snprintf(msg, n, "communication step %g s needs %g internal steps of %g s (at most 1e8)",
+                 h, steps, h_int);
         return 1;
     }
+    const long nsub = (long)steps;
     const double dt = h / (double)nsub;
     for (long s = 0; s < nsub; s++) {
         int bad = rhs(&p, x, tau, F, k1, NULL);
