@@ -388,6 +388,13 @@ class FmuSlave(Slave):
         self._call("setFMUstate", state)
         self.time = float(time)
 
+    def free_state(self, state: object) -> None:
+        """Release a state from :meth:`get_state` (``fmi2FreeFMUstate``)."""
+        if isinstance(state, tuple):
+            state = state[0]
+        if not self._closed:
+            self._call("freeFMUState", state)
+
     def terminate(self) -> None:
         self.close()
 

@@ -322,7 +322,7 @@ class Master:
     def _advance(self, due: list[str], transfers: dict, t: float, h: float,
                  depth: int = 0) -> None:
         slaves = self.system.slaves
-        saved = {s: slaves[s].get_state() for s in due} if self.rollback else None
+        saved = {s: slaves[s].get_state() for s in due} if self.rollback else {}
         try:
             self._one_step(due, transfers, t, h)
         except SlaveError:
@@ -333,6 +333,9 @@ class Master:
             self.rollbacks += 1
             self._advance(due, transfers, t, h / 2, depth + 1)
             self._advance(due, transfers, t + h / 2, h / 2, depth + 1)
+        finally:  # an FMU state holds the whole model (~15 kB for the plant): free each one
+            for s, state in saved.items():
+                slaves[s].free_state(state)
 
     def _one_step(self, due: list[str], transfers: dict, t: float, h: float) -> None:
         slaves = self.system.slaves

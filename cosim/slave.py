@@ -106,6 +106,9 @@ class Slave(ABC):
         """Restore a snapshot taken by :meth:`get_state`."""
         raise NotImplementedError(f"{self.name} cannot restore a state")
 
+    def free_state(self, state: object) -> None:  # noqa: B027 - optional hook
+        """Release a snapshot that is no longer needed (FMU states hold memory)."""
+
     def terminate(self) -> None:  # noqa: B027 - optional hook
         """End the simulation (free resources)."""
 
