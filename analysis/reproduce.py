@@ -165,6 +165,11 @@ def _report(metrics: dict, densities, planners, times: dict, figures: list[Path]
               "the FMU-linearized plant predicts. With Table 1's heavy cables that check needs "
               "psi >= 0.63 s, and even at 1 s the observer makes the error worse than without "
               "it (large-signal effects of 6-7 m of sag).",
+              "- What the observer does do at rest (cablecam dob-design, the sampled loop "
+              "linearized as it runs): the PD loop alone has a slowly growing mode near 3 rad/s "
+              "(about 0.1 1/s at p1-p3, confirmed in the co-simulation), which a 20 s run hardly "
+              "shows; the observer removes it for psi near 0.2-0.4 s (light cables) and slows it "
+              "tenfold with Table 1's cables.",
               "- Table 1's 0.456 kg/m cables sag by metres (5.7/7.3 m at p1 on the long cables): "
               "the rigid feed-forward with a parabolic weight correction is off by up to 20 % in "
               "tension, so the errors are decimetres to metres; a real 3 mm steel rope "
