@@ -78,18 +78,9 @@ def _cmd_durations(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from analysis.run import parse_durations, parse_waypoints, run_and_write
-    from cosim.scenarios import LoopOptions
+    from analysis.run import options_from_args, run_and_write
 
-    opts = LoopOptions(planner=args.planner, dob=args.dob, psi=args.psi, nodes=args.nodes,
-                       step=args.step, cable_density=args.cable_density, measure=args.measure,
-                       gust=args.gust, noise=args.noise)
-    if args.waypoints:
-        opts.waypoints = parse_waypoints(args.waypoints)
-        if not args.durations:
-            raise ValueError("--waypoints needs --durations (one per edge)")
-    if args.durations:
-        opts.durations = parse_durations(args.durations, len(opts.waypoints) - 1)
+    opts = options_from_args(args, measure=args.measure, gust=args.gust, noise=args.noise)
     out = _writable_dir(args.out)
     run, m = run_and_write(opts, out)
     tp = ", ".join("n/a" if x is None else f"{x:.4f}" for x in m["turning_point_errors_m"])

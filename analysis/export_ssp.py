@@ -145,22 +145,10 @@ def closed_loop_ssp(opts: LoopOptions, out_dir: str | Path) -> Path:
 
 # ------------------------------------------------------------------------------ command line
 
-def _options(args: argparse.Namespace) -> LoopOptions:
-    from analysis.run import parse_durations, parse_waypoints
-
-    opts = LoopOptions(planner=args.planner, dob=args.dob, psi=args.psi, nodes=args.nodes,
-                       step=args.step, cable_density=args.cable_density)
-    if args.waypoints:
-        opts.waypoints = parse_waypoints(args.waypoints)
-        if not args.durations:
-            raise ValueError("--waypoints needs --durations (one per edge)")
-    if args.durations:
-        opts.durations = parse_durations(args.durations, len(opts.waypoints) - 1)
-    return opts
-
-
 def _cmd_export_ssp(args: argparse.Namespace) -> int:
-    path = closed_loop_ssp(_options(args), args.out)
+    from analysis.run import options_from_args
+
+    path = closed_loop_ssp(options_from_args(args), args.out)
     print(f"wrote {path} (plant FMU, trajectory, controller and observer FMUs; step "
           f"{args.step:g} s; parameter set '{PARAMETER_SET}')")
     return 0

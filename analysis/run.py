@@ -14,7 +14,7 @@ from cosim.robot import CameraRobot
 from cosim.scenarios import LoopOptions, LoopRun, run_closed_loop
 from cosim.trajectory import plan
 
-__all__ = ["check_path", "parse_durations", "parse_waypoints", "run_and_write"]
+__all__ = ["check_path", "options_from_args", "parse_durations", "parse_waypoints", "run_and_write"]
 
 
 def parse_waypoints(text: str) -> np.ndarray:
@@ -47,6 +47,20 @@ def parse_durations(text: str, edges: int) -> np.ndarray:
     if not np.all(np.isfinite(values) & (values > 0)):
         raise ValueError(f"--durations {text!r}: every duration must be positive")
     return values
+
+
+def options_from_args(args: object, **fields: object) -> LoopOptions:
+    """LoopOptions from command-line arguments: planner, dob, psi, nodes, step,
+    cable_density, and the ``--waypoints``/``--durations`` strings; ``fields`` adds more."""
+    opts = LoopOptions(planner=args.planner, dob=args.dob, psi=args.psi, nodes=args.nodes,
+                       step=args.step, cable_density=args.cable_density, **fields)
+    if args.waypoints:
+        opts.waypoints = parse_waypoints(args.waypoints)
+        if not args.durations:
+            raise ValueError("--waypoints needs --durations (one per edge)")
+    if args.durations:
+        opts.durations = parse_durations(args.durations, len(opts.waypoints) - 1)
+    return opts
 
 
 def check_path(opts: LoopOptions, samples_per_second: int = 50) -> None:
