@@ -10,8 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.statics import equilibrium_report, format_report
-from cosim.fmu_slave import FmuError
+from analysis.study.statics import equilibrium_report, format_report
+from cosim.engine.fmu_slave import FmuError
 from fmus import BuildError, plant_fmu, plant_source_fmu
 
 
@@ -36,7 +36,7 @@ def _cmd_fmu(args: argparse.Namespace) -> int:
 
 
 def _cmd_workspace(args: argparse.Namespace) -> int:
-    from analysis.workspace import save_workspace_figure, wrench_feasible_workspace
+    from analysis.study.workspace import save_workspace_figure, wrench_feasible_workspace
     from cosim.robot import CameraRobot
 
     robot = CameraRobot.paper()
@@ -59,8 +59,8 @@ def _cmd_workspace(args: argparse.Namespace) -> int:
 
 def _cmd_durations(args: argparse.Namespace) -> int:
     from cosim.robot import CameraRobot
-    from cosim.time_scaling import shortest_durations
-    from cosim.trajectory import PLANNERS, paper_triangle
+    from cosim.robot.time_scaling import shortest_durations
+    from cosim.robot.trajectory import PLANNERS, paper_triangle
 
     robot = CameraRobot.paper()
     if args.rho is not None:
@@ -78,7 +78,7 @@ def _cmd_durations(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from analysis.run import options_from_args, run_and_write
+    from analysis.study.run import options_from_args, run_and_write
 
     opts = options_from_args(args, measure=args.measure, gust=args.gust, noise=args.noise)
     out = _writable_dir(args.out)
@@ -95,8 +95,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from analysis.reproduce import reproduce
-    from cosim.trajectory import PLANNERS
+    from analysis.study.reproduce import reproduce
+    from cosim.robot.trajectory import PLANNERS
 
     try:
         densities = tuple(float(v) for v in args.densities.split(","))
@@ -117,7 +117,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _cmd_dob_design(args: argparse.Namespace) -> int:
-    from analysis.dob_design import dob_design
+    from analysis.design.dob_design import dob_design
 
     out = _writable_dir(args.out)
     psis = None
@@ -127,7 +127,7 @@ def _cmd_dob_design(args: argparse.Namespace) -> int:
             raise ValueError(f"--psi values {args.psi} must be positive (seconds)")
     poses = None
     if args.poses:
-        from analysis.run import parse_waypoints
+        from analysis.study.run import parse_waypoints
 
         try:
             poses = parse_waypoints(args.poses + ";" + args.poses) if ";" not in args.poses \
@@ -206,7 +206,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="leave out the heavy-cable correction")
     du.set_defaults(func=_cmd_durations)
 
-    from cosim.trajectory import PLANNERS
+    from cosim.robot.trajectory import PLANNERS
 
     rn = sub.add_parser("run", help="run one closed loop (the paper's triangle by default)")
     rn.add_argument("--planner", choices=PLANNERS, default="quintic")
@@ -245,11 +245,11 @@ def build_parser() -> argparse.ArgumentParser:
     dd.add_argument("--out", default="out/dob", help="output directory")
     dd.set_defaults(func=_cmd_dob_design)
 
-    from analysis.export_ssp import add_command as add_export_ssp
+    from cosim.loop.ssp_export import add_command as add_export_ssp
 
     add_export_ssp(sub)
 
-    from analysis.sweep import add_command as add_sweep
+    from analysis.study.sweep import add_command as add_sweep
 
     add_sweep(sub)
     return parser

@@ -11,8 +11,8 @@ import time
 
 import numpy as np
 
-from cosim.master import Master
-from cosim.scenarios import LoopOptions, build_closed_loop
+from cosim.engine.master import Master
+from cosim.loop.assembly import LoopOptions, build_closed_loop
 
 
 def main() -> None:

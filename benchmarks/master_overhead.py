@@ -24,14 +24,14 @@ HOLD = [3.9358427, 2.0100592, 2.03639473, 2.27935931]  # about the holding torqu
 
 
 def _start(nodes: int) -> dict:
-    from cosim.plant import per_cable
+    from cosim.loop.plant import per_cable
 
     return {"N_nodes": nodes, **dict(zip(per_cable("motor[{i}].tau"), HOLD, strict=True))}
 
 
 def case_master(steps: int, nodes: int, record: bool) -> float:
     from cosim import FmuSlave, Master, System
-    from cosim.plant import per_axis
+    from cosim.loop.plant import per_axis
     from fmus import plant_fmu
 
     system = System()
@@ -45,7 +45,7 @@ def case_master(steps: int, nodes: int, record: bool) -> float:
 
 def case_bare(steps: int, nodes: int) -> float:
     from cosim import FmuSlave
-    from cosim.plant import per_axis
+    from cosim.loop.plant import per_axis
     from fmus import plant_fmu
 
     slave = FmuSlave(plant_fmu(), parameters=_start(nodes))
@@ -88,7 +88,7 @@ def case_libcosim(steps: int, nodes: int) -> float:
 def case_simulate_fmu(steps: int, nodes: int) -> float:
     from fmpy import simulate_fmu
 
-    from cosim.plant import per_axis
+    from cosim.loop.plant import per_axis
     from fmus import plant_fmu
 
     path = str(plant_fmu())

@@ -1,4 +1,4 @@
-"""Milliseconds to plan and sample the paper's triangle with each planner (cosim.trajectory).
+"""Milliseconds to plan and sample the paper's triangle with each planner (cosim.robot.trajectory).
 
 For each planner: the time to plan the triangle (p1 -> p2 -> p3 -> p1, 10 / 5 / 5 s), to sample
 it at 1 kHz in one vectorised call (20,001 samples) and to run a 1 kHz loop of ``sample_at``
@@ -17,7 +17,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from cosim.trajectory import PLANNERS, paper_triangle, plan
+from cosim.robot.trajectory import PLANNERS, paper_triangle, plan
 
 PAPER_SECONDS = {"parabolic": 0.33, "cubic": 0.48, "quintic": 0.68}
 

@@ -16,7 +16,7 @@ import argparse
 import time
 
 from cosim import Plant
-from cosim.plant import per_axis, per_cable
+from cosim.loop.plant import per_axis, per_cable
 
 READ = per_axis("platform.r[{k}]") + per_cable("cable[{i}].T_platform")
 

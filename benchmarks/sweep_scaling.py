@@ -16,8 +16,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from analysis.sweep import read_results, run_sweep
-from analysis.sweep_config import parse_config
+from analysis.study.sweep import read_results, run_sweep
+from analysis.study.sweep_config import parse_config
 
 
 def config(nodes: int):

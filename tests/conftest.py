@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from cosim import Plant
-from cosim.plant import per_cable
+from cosim.loop.plant import per_cable
 from fmus import plant_fmu
 
 

@@ -93,8 +93,8 @@ def test_a_run_that_fails_part_way_keeps_what_it_recorded(tmp_path):
     """Nothing lost: light cables with 20 nodes need a smaller internal step than 1 ms, so the
     plant diverges after about 0.09 s; the rows before it and a metrics file saying where and
     why are on disk."""
-    from analysis.run import run_and_write
-    from cosim.scenarios import LoopOptions
+    from analysis.study.run import run_and_write
+    from cosim.loop.assembly import LoopOptions
 
     opts = LoopOptions(cable_density=0.0456, nodes=20, plant_parameters={"h_internal": 1e-3},
                        waypoints=np.array([[10.0, 10.0, 5.0], [11.0, 10.0, 5.0]]),

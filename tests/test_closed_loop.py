@@ -12,8 +12,8 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 import pytest
 
-from analysis.metrics import loop_metrics
-from cosim.scenarios import LoopOptions, run_closed_loop
+from analysis.study.metrics import loop_metrics
+from cosim.loop.assembly import LoopOptions, run_closed_loop
 
 LIGHT = 0.0456
 OTHER = {"waypoints": np.array([[15.0, 8.0, 4.0], [28.0, 20.0, 12.0], [12.0, 22.0, 8.0],

@@ -12,11 +12,8 @@ from cosim import Plant
 from cosim.control.estimation import WinchEstimator
 from cosim.control.feedforward import FeedForwardController, critical_gains
 from cosim.control.filters import DiscreteFilter, q_filter, q_over_gn, tustin
-from cosim.control.observer import (
-    DisturbanceObserver,
-    sampled_observer_radius,
-    smallest_stable_psi,
-)
+from cosim.control.observer import DisturbanceObserver
+from cosim.control.observer_stability import sampled_observer_radius, smallest_stable_psi
 from cosim.robot import CameraRobot
 
 ROBOT = CameraRobot.paper()

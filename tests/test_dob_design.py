@@ -10,8 +10,8 @@ import pytest
 from scipy.optimize import brentq
 
 from analysis.cli import main
-from analysis.qfilter import binomial_q, q_facts, q_tf
-from analysis.robust import (
+from analysis.design.qfilter import binomial_q, q_facts, q_tf
+from analysis.design.robust import (
     drive_family,
     hinf_norm,
     nominal_drive,
@@ -111,7 +111,7 @@ def test_fmu_linearized_drive_fails_the_small_gain_test_at_every_psi(tmp_path):
     0.0456 kg/m) |Delta| is large at the lightly damped cable resonances, so the sufficient
     condition ||Delta Q||inf < 1 holds for no psi, while the real closed loop at psi = 0.3 s
     runs stably (tests/test_closed_loop.py): the small-gain test is very conservative here."""
-    from analysis.dob_design import dob_design
+    from analysis.design.dob_design import dob_design
 
     report = dob_design(tmp_path, psis=[0.01, 0.05, 0.1, 0.3, 1.0], rho=0.0456)
     assert not any(report["robustly_stable"]) and report["psi_range_small_gain_s"] is None

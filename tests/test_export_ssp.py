@@ -1,5 +1,5 @@
-"""The closed loop as SSP for third-party masters (cosim.export, analysis.export_ssp,
-analysis.ssp_engines): the exported trajectory, controller and observer FMUs pass fmpy's
+"""The closed loop as SSP for third-party masters (cosim.export, cosim.loop.ssp_export,
+cosim.engine.ssp_runners): the exported trajectory, controller and observer FMUs pass fmpy's
 validation; the SSP validates and carries the in-process loop's wiring and parameters; run in
 our master it reproduces the in-process loop exactly (Gauss-Seidel and Jacobi); libcosim and
 Ecos, both Jacobi, agree with our Jacobi run within 1 mm on the platform path; bad input gives
@@ -22,14 +22,14 @@ import numpy as np
 import pytest
 from fmpy.validation import validate_fmu
 
-from analysis.export_ssp import PARAMETER_SET, add_command, closed_loop_ssp
-from analysis.ssp_engines import run_ecos, run_libcosim, run_ours
-from cosim.export import export_fmus
-from cosim.fmu_slave import FmuError, FmuSlave
-from cosim.master import Master
-from cosim.plant import per_axis, per_cable
-from cosim.scenarios import LoopOptions, build_closed_loop
-from cosim.ssp import NS, read_ssp, validate_ssd
+from cosim.engine.fmu_export import export_fmus
+from cosim.engine.fmu_slave import FmuError, FmuSlave
+from cosim.engine.master import Master
+from cosim.engine.ssp import NS, read_ssp, validate_ssd
+from cosim.engine.ssp_runners import run_ecos, run_libcosim, run_ours
+from cosim.loop.assembly import LoopOptions, build_closed_loop
+from cosim.loop.plant import per_axis, per_cable
+from cosim.loop.ssp_export import PARAMETER_SET, add_command, closed_loop_ssp
 
 STOP = 2.0
 PATH = [f"plant.{n}" for n in per_axis("platform.r[{k}]")]

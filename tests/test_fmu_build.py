@@ -14,7 +14,7 @@ from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
 from cosim import Plant
-from cosim.plant import per_axis
+from cosim.loop.plant import per_axis
 from fmus import plant_fmu, plant_source_fmu
 from fmus.table import load_table
 from tests.conftest import run_torques

@@ -1,4 +1,4 @@
-"""Linearization of the plant FMU about its initial equilibrium (analysis.linearize).
+"""Linearization of the plant FMU about its initial equilibrium (analysis.design.linearize).
 
 - at p1 the holding torques make the initial state an equilibrium, and A has no unstable
   eigenvalue (many cable modes are marginal: their damping is ~0);
@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from analysis.linearize import LinearPlant, linearize_plant
+from analysis.design.linearize import LinearPlant, linearize_plant
 from cosim import Plant
 from fmus import plant_fmu
 

@@ -23,8 +23,8 @@ from cosim import (
     SlaveError,
     System,
 )
-from cosim.plant import per_cable
-from cosim.ssp import validate_ssd
+from cosim.engine.ssp import validate_ssd
+from cosim.loop.plant import per_cable
 from fmus import plant_fmu, plant_source_fmu
 from tests.fmu_factory import gain_fmu, mass_spring_fmu
 

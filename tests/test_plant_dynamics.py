@@ -15,7 +15,7 @@ import pytest
 from fmpy import simulate_fmu
 
 from cosim import Plant
-from cosim.plant import per_axis, per_cable
+from cosim.loop.plant import per_axis, per_cable
 from fmus import plant_fmu
 from tests.conftest import run_torques
 

@@ -10,7 +10,7 @@ import pytest
 from fmpy import simulate_fmu
 
 from cosim import FmuError
-from cosim.plant import per_axis
+from cosim.loop.plant import per_axis
 
 R_START = per_axis("platform.r_start[{k}]")
 

@@ -14,7 +14,7 @@ import pytest
 from scipy.linalg import null_space
 from scipy.optimize import linprog
 
-from cosim.plant import per_axis
+from cosim.loop.plant import per_axis
 from fmus.table import default_array, defaults
 from tests.conftest import run_torques
 from tests.reference.irvine import elastic_catenary

@@ -1,4 +1,4 @@
-"""The 3D robot view (analysis.robot_view) against the plant FMU's own outputs and geometry.
+"""The 3D robot view (analysis.study.robot_view) against the plant FMU's own outputs and geometry.
 
 - the drawn cables start at the pulleys of the robot model and end at the platform position
   the FMU reports (a point-mass platform: all four cables end there);
@@ -18,7 +18,7 @@ import pytest
 from matplotlib.figure import Figure
 from PIL import Image
 
-from analysis.robot_view import (
+from analysis.study.robot_view import (
     RobotPose,
     animate_run,
     draw_robot,
@@ -29,9 +29,9 @@ from analysis.robot_view import (
     robot_figure,
 )
 from cosim import Plant
-from cosim.plant import per_cable
+from cosim.loop.assembly import LoopOptions
+from cosim.loop.plant import per_cable
 from cosim.robot import CameraRobot
-from cosim.scenarios import LoopOptions
 
 ROBOT = CameraRobot.paper()
 N_NODES = 6

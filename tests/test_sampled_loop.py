@@ -9,14 +9,14 @@ import numpy as np
 import pytest
 from scipy.signal import butter, cont2discrete, sosfiltfilt
 
-from analysis.sampled_loop import (
+from analysis.design.sampled_loop import (
     growth_rates,
     loop_matrix,
     loop_verdict,
     operating_point,
     zoh,
 )
-from cosim.scenarios import LoopOptions, run_closed_loop
+from cosim.loop.assembly import LoopOptions, run_closed_loop
 
 P1 = np.array([10.0, 10.0, 5.0])
 # at rest at p1 (a 1 mm reference edge), light cables, 3 nodes (the linearization's too);

@@ -1,5 +1,5 @@
-"""SSP 1.0 read/write (cosim.ssp): a two-plant system written, validated, read back by us and by
-fmpy; bare SSD files with external parameter sets; clear errors for what is not supported."""
+"""SSP 1.0 read/write (cosim.engine.ssp): a two-plant system written, validated, read back by us
+and by fmpy; bare SSD files with external parameter sets; clear errors for what is not supported."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import fmpy.ssp.ssd as fmpy_ssd
 import pytest
 from lxml import etree
 
-from cosim.ssp import (
+from cosim.engine.ssp import (
     NS,
     SSC_NS,
     SSD_NS,

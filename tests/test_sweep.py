@@ -13,11 +13,11 @@ import tomllib
 import numpy as np
 import pytest
 
-from analysis.metrics import loop_metrics
-from analysis.sweep import add_command, read_results, run_case, run_sweep
-from analysis.sweep_config import ConfigError, load_config, parse_config
-from analysis.sweep_figure import metric_value, summary_figure
-from cosim.scenarios import LoopOptions, run_closed_loop
+from analysis.study.metrics import loop_metrics
+from analysis.study.sweep import add_command, read_results, run_case, run_sweep
+from analysis.study.sweep_config import ConfigError, load_config, parse_config
+from analysis.study.sweep_figure import metric_value, summary_figure
+from cosim.loop.assembly import LoopOptions, run_closed_loop
 
 WAYPOINTS = [[10.0, 10.0, 5.0], [11.5, 10.0, 5.0]]
 BASE = {"waypoints": WAYPOINTS, "durations": [1.5], "cable_density": 0.0456, "nodes": 0}
@@ -117,9 +117,9 @@ def test_cli_reports_bad_config_as_value_error(tmp_path):
 def test_example_config_is_valid():
     from pathlib import Path
 
-    import analysis
+    import analysis.study
 
-    cfg = load_config(Path(analysis.__file__).parent / "sweeps" / "example.toml")
+    cfg = load_config(Path(analysis.study.__file__).parent / "sweeps" / "example.toml")
     assert cfg.mode == "grid" and len(cfg.cases()) == np.prod([len(v)
                                                                for v in cfg.axes.values()])
 

@@ -11,8 +11,8 @@ import pytest
 from scipy.optimize import linprog
 
 from cosim.robot import CameraRobot
-from cosim.time_scaling import shortest_durations
-from cosim.trajectory import paper_triangle, plan
+from cosim.robot.time_scaling import shortest_durations
+from cosim.robot.trajectory import paper_triangle, plan
 
 ROBOT = CameraRobot.paper().replace(cable_rho=0.0456)
 

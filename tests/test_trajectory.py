@@ -1,4 +1,4 @@
-"""Trajectory planners (cosim.trajectory) against independent references.
+"""Trajectory planners (cosim.robot.trajectory) against independent references.
 
 References: numpy's own polynomial evaluation (polyval / polyder) and linear solver for the
 boundary-value polynomials, one-sided limits and central differences for the continuity and the
@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from numpy.polynomial import polynomial as P
 
-from cosim.trajectory import (
+from cosim.robot.trajectory import (
     PLANNERS,
     cubic_coefficients,
     edge_profile,

@@ -7,7 +7,7 @@ from itertools import product
 import numpy as np
 from scipy.optimize import linprog
 
-from analysis.workspace import save_workspace_figure, wrench_feasible_workspace
+from analysis.study.workspace import save_workspace_figure, wrench_feasible_workspace
 from cosim.robot import CameraRobot
 
 ROBOT = CameraRobot.paper()

@@ -21,8 +21,8 @@ import numpy as np
 
 from cosim.control.estimation import WinchEstimator
 from cosim.control.filters import DiscreteFilter, q_filter, tustin
+from cosim.engine.slave import PySlave
 from cosim.robot import CameraRobot
-from cosim.slave import PySlave
 
 __all__ = ["FeedForwardController", "critical_gains"]
 

@@ -1,0 +1,2 @@
+"""Studies of closed-loop runs: metrics, figures, one run on disk, the paper's experiment matrix,
+sweeps on Dask, the robot view, the workspace and the statics report."""

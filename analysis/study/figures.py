@@ -1,0 +1,113 @@
+"""Figures of closed-loop runs, analogous to the paper's Figures 5-9."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+from analysis.study.metrics import tracking_error
+from cosim.loop.assembly import LoopRun, observer_psi
+
+__all__ = ["compare_planners", "compare_tracking", "run_figures"]
+
+
+def _series(run: LoopRun, pattern: str, n: int) -> np.ndarray:
+    return np.stack([run.result[pattern.format(j)] for j in range(1, n + 1)], axis=1)
+
+
+def _save(fig: plt.Figure, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def run_figures(run: LoopRun, out: Path) -> list[Path]:
+    """Tensions and lengths, velocity and acceleration, tracking, observer signals of one run."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    t = run.result["time"]
+    paths = []
+    fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    ax[0].plot(t, _series(run, "plant.cable[{}].T_pulley", 4))
+    ax[0].set_ylabel("pulley-end tension (N)")
+    ax[0].legend([f"cable {i}" for i in range(1, 5)], ncol=4, fontsize=8)
+    ax[1].plot(t, _series(run, "plant.cable[{}].L0", 4))
+    ax[1].set_ylabel("unstretched length (m)")
+    ax[1].set_xlabel("t (s)")
+    fig.suptitle(f"cables, {run.options.planner} planning")
+    paths.append(_save(fig, out / "cables.png"))
+    fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    ax[0].plot(t, _series(run, "plant.platform.v[{}]", 3))
+    ax[0].plot(t, _series(run, "traj.V_d[{}]", 3), "k--", lw=0.7)
+    ax[0].set_ylabel("velocity (m/s)")
+    ax[1].plot(t, _series(run, "plant.platform.a[{}]", 3))
+    ax[1].plot(t, _series(run, "traj.A_d[{}]", 3), "k--", lw=0.7)
+    ax[1].set_ylabel("acceleration (m/s^2)")
+    ax[1].set_xlabel("t (s)")
+    fig.suptitle("platform motion (dashed: reference)")
+    paths.append(_save(fig, out / "motion.png"))
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4.5))
+    X, Xd = _series(run, "plant.platform.r[{}]", 3), _series(run, "traj.X_d[{}]", 3)
+    ax[0].plot(Xd[:, 0], Xd[:, 1], "k--", label="reference")
+    ax[0].plot(X[:, 0], X[:, 1], label="platform")
+    ax[0].set_xlabel("x (m)")
+    ax[0].set_ylabel("y (m)")
+    ax[0].axis("equal")
+    ax[0].legend()
+    ax[1].plot(t, tracking_error(run.result), label="true |X - X_d|")
+    ax[1].plot(t, tracking_error(run.result, believed=True), label="believed", alpha=0.7)
+    ax[1].set_xlabel("t (s)")
+    ax[1].set_ylabel("error (m)")
+    ax[1].legend()
+    paths.append(_save(fig, out / "tracking.png"))
+    fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    ax[0].plot(t, _series(run, "obs.d_hat[{}]", 4))
+    ax[0].set_ylabel("estimated disturbance (N m)")
+    ax[1].plot(t, _series(run, "obs.tau2[{}]", 4))
+    ax[1].set_ylabel("compensation tau_2 (N m)")
+    ax[1].set_xlabel("t (s)")
+    fig.suptitle(f"observer (psi = {observer_psi(run.options):g} s, "
+                 f"{'on' if run.options.dob else 'off'})")
+    paths.append(_save(fig, out / "observer.png"))
+    return paths
+
+
+def compare_planners(runs: Sequence[LoopRun], path: Path) -> Path:
+    """Paper Fig. 5: tension and length of every cable per planner."""
+    fig, ax = plt.subplots(2, len(runs), figsize=(3.4 * len(runs), 5.5), sharex=True,
+                           squeeze=False)
+    for col, run in enumerate(runs):
+        t = run.result["time"]
+        ax[0, col].plot(t, _series(run, "plant.cable[{}].T_pulley", 4))
+        ax[0, col].set_title(run.options.planner)
+        ax[1, col].plot(t, _series(run, "plant.cable[{}].L0", 4))
+        ax[1, col].set_xlabel("t (s)")
+    ax[0, 0].set_ylabel("tension (N)")
+    ax[1, 0].set_ylabel("length (m)")
+    return _save(fig, path)
+
+
+def compare_tracking(runs: Sequence[LoopRun], labels: Sequence[str], path: Path) -> Path:
+    """Paper Figs. 7/8: horizontal paths and tracking errors of several runs."""
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4.5))
+    for run, label in zip(runs, labels, strict=True):
+        X = _series(run, "plant.platform.r[{}]", 3)
+        ax[0].plot(X[:, 0], X[:, 1], label=label)
+        ax[1].plot(run.result["time"], tracking_error(run.result), label=label)
+    Xd = _series(runs[0], "traj.X_d[{}]", 3)
+    ax[0].plot(Xd[:, 0], Xd[:, 1], "k--", lw=0.8, label="reference")
+    ax[0].axis("equal")
+    ax[0].set_xlabel("x (m)")
+    ax[0].set_ylabel("y (m)")
+    ax[1].set_xlabel("t (s)")
+    ax[1].set_ylabel("|X - X_d| (m)")
+    ax[0].legend(fontsize=8)
+    ax[1].legend(fontsize=8)
+    return _save(fig, path)

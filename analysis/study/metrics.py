@@ -1,0 +1,69 @@
+"""Metrics of a closed-loop run: tracking errors (true and believed), turning points, tensions,
+torques, smoothness."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cosim.loop.assembly import LoopRun, observer_psi
+
+__all__ = ["loop_metrics", "tracking_error"]
+
+
+def _stack(result: np.ndarray, pattern: str, n: int) -> np.ndarray:
+    return np.stack([result[pattern.format(j)] for j in range(1, n + 1)], axis=1)
+
+
+def tracking_error(result: np.ndarray, believed: bool = False) -> np.ndarray:
+    """|X - X_d| per sample (m); ``believed`` uses the controller's position instead of the
+    plant's."""
+    X = _stack(result, "ctrl.X_est[{}]" if believed else "plant.platform.r[{}]", 3)
+    return np.linalg.norm(X - _stack(result, "traj.X_d[{}]", 3), axis=1)
+
+
+def loop_metrics(run: LoopRun) -> dict:
+    """The metrics of ``run`` (the keys of ``metrics.json``).
+
+    ``turning_point_errors_m``: for each interior waypoint, the largest |X - X_d| within 1 s
+    either side of the time the platform should be there (the overshoot of the paper's Fig. 7).
+    """
+    r, opts = run.result, run.options
+    t = r["time"]
+    e = tracking_error(r)
+    corners = np.cumsum(opts.durations)[:-1]
+    turning = [float(e[(t >= c - 1.0) & (t <= c + 1.0)].max()) if t[-1] >= c else None
+               for c in corners]
+    T_pulley = _stack(r, "plant.cable[{}].T_pulley", 4)
+    T_low = _stack(r, "plant.cable[{}].T_low", 4)
+    tau_cmd = _stack(r, "obs.tau[{}]", 4)
+    acc = _stack(r, "plant.platform.a[{}]", 3)
+    dt = np.diff(t)
+    jerk = np.linalg.norm(np.diff(acc, axis=0), axis=1) / dt if len(t) > 1 else np.zeros(1)
+    slack = _stack(r, "plant.cable[{}].slack", 4).astype(bool)
+    sat = _stack(r, "plant.motor[{}].saturated", 4).astype(bool)
+    return {
+        "planner": opts.planner, "dob": bool(opts.dob), "psi_s": observer_psi(opts),
+        "cable_density_kg_m": opts.cable_density, "measure": opts.measure,
+        "nodes": opts.nodes, "step_s": opts.step, "gust_N": opts.gust, "noise_rad_s": opts.noise,
+        "torque_disturbance_Nm": opts.torque_disturbance,
+        "turning_point_times_s": corners.tolist(),
+        "turning_point_errors_m": turning,
+        "final_error_m": float(e[-1]),
+        "mean_error_m": float(e.mean()),
+        "max_error_m": float(e.max()),
+        "mean_error_estimate_m": float(tracking_error(r, believed=True).mean()),
+        "tension_min_N": float(T_low.min()),
+        "tension_max_N": float(T_pulley.max()),
+        "torque_max_abs_Nm": float(np.abs(tau_cmd).max()),
+        "max_tension_step_N": float(np.abs(np.diff(T_pulley, axis=0)).max()) if len(t) > 1
+        else 0.0,
+        "max_jerk_mps3": float(jerk.max()),
+        "slack_fraction": float(slack.any(axis=1).mean()),
+        "saturation_fraction": float(sat.any(axis=1).mean()),
+        "sim_time_s": float(t[-1] - t[0]),
+        "wall_time_s": float(run.wall_time_s),
+        "completed": run.error is None,
+        "status": "completed" if run.error is None else "failed",
+        "failed_at_s": None if run.error is None else float(t[-1]),
+        "error": run.error,
+    }

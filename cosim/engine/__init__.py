@@ -1,0 +1,15 @@
+"""The generic co-simulation engine: the slave protocol, FMU slaves (FMI 2.0/3.0 Co-Simulation,
+FMI 2.0 Model Exchange with its solvers), systems of slaves with checked connections, the
+master, SSP, runners for other engines (libcosim, Ecos) and the pythonfmu export of any slave.
+
+It knows nothing of cable robots: nothing here imports :mod:`cosim.robot`, :mod:`cosim.control`,
+:mod:`cosim.loop`, :mod:`fmus` or :mod:`analysis` (an import-linter contract).
+"""
+
+from cosim.engine.fmu_slave import FmuError, FmuSlave
+from cosim.engine.master import AlgebraicLoopError, Master, SimulationError, write_csv
+from cosim.engine.slave import Port, PySlave, Slave, SlaveError
+from cosim.engine.system import Connection, ConnectionError, System
+
+__all__ = ["AlgebraicLoopError", "Connection", "ConnectionError", "FmuError", "FmuSlave", "Master",
+           "Port", "PySlave", "SimulationError", "Slave", "SlaveError", "System", "write_csv"]

@@ -1,0 +1,365 @@
+"""Fixed-step co-simulation master: Gauss-Seidel (ordered by direct feed-through) or Jacobi,
+multi-rate, optional step rollback, recording into preallocated arrays.
+
+Gauss-Seidel order: a slave whose output depends directly on its inputs (feed-through) steps
+before the slaves it feeds, so they see the output computed from this step's inputs; a slave
+without feed-through (its outputs are its state) steps after its consumers, so they use the
+state at the start of the step (a sampled-data loop without a spurious delay). A cycle of
+feed-through connections is an algebraic loop and is reported with its variables. Where the
+second rule cannot hold for every pair (e.g. two state-output slaves feeding each other), the
+classic Gauss-Seidel sequence results: the later slave sees the earlier one's new outputs.
+Jacobi: every slave takes its inputs from the outputs at the start of the step.
+"""
+
+from __future__ import annotations
+
+import csv
+import sys
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from cosim.engine.slave import Slave, SlaveError
+from cosim.engine.system import Connection, System
+
+__all__ = ["AlgebraicLoopError", "Master", "SimulationError", "write_csv"]
+
+ALGORITHMS = ("gauss-seidel", "jacobi")
+
+
+class AlgebraicLoopError(ValueError):
+    """The connections close a loop of direct feed-through."""
+
+
+class SimulationError(RuntimeError):
+    """A run failed part-way; ``result`` holds everything recorded up to the failure."""
+
+    def __init__(self, message: str, result: np.ndarray, time: float, slave: str) -> None:
+        super().__init__(message)
+        self.result, self.time, self.slave = result, time, slave
+
+
+def _topological(nodes: list[str], edges: set[tuple[str, str]]) -> list[str] | None:
+    """Kahn's algorithm, ties broken by the order of ``nodes``; None if there is a cycle."""
+    indeg = dict.fromkeys(nodes, 0)
+    for _, b in edges:
+        indeg[b] += 1
+    out, ready = [], [n for n in nodes if indeg[n] == 0]
+    while ready:
+        n = ready.pop(0)
+        out.append(n)
+        for a, b in sorted(edges, key=lambda e: nodes.index(e[1])):
+            if a == n:
+                indeg[b] -= 1
+                if indeg[b] == 0:
+                    ready.append(b)
+                    ready.sort(key=nodes.index)
+    return out if len(out) == len(nodes) else None
+
+
+def _feedthrough_loop(system: System, feed: dict[str, dict[str, frozenset[str]]]) -> list[str]:
+    """Variables of a directed cycle through connections and feed-through, or []."""
+    graph: dict[str, list[str]] = {}
+    for c in system.connections:
+        graph.setdefault(f"{c.source}.{c.source_var}", []).append(f"{c.target}.{c.target_var}")
+    for slave, outs in feed.items():
+        for out, ins in outs.items():
+            for i in ins:
+                graph.setdefault(f"{slave}.{i}", []).append(f"{slave}.{out}")
+    state: dict[str, int] = {}
+    stack: list[str] = []
+
+    def visit(v: str) -> list[str]:
+        state[v] = 1
+        stack.append(v)
+        for w in graph.get(v, []):
+            if state.get(w) == 1:
+                return [*stack[stack.index(w):], w]
+            if w not in state:
+                found = visit(w)
+                if found:
+                    return found
+        state[v] = 2
+        stack.pop()
+        return []
+
+    for v in list(graph):
+        if v not in state:
+            found = visit(v)
+            if found:
+                return found
+    return []
+
+
+def gauss_seidel_order(system: System) -> list[str]:
+    """The Gauss-Seidel stepping order of the system's slaves (see the module docstring)."""
+    names = list(system.slaves)
+    feed = {n: s.feedthrough() for n, s in system.slaves.items()}
+    must, prefer = set(), []
+    for c in system.connections:
+        if c.source == c.target:
+            continue
+        if feed[c.source].get(c.source_var):
+            must.add((c.source, c.target))
+        else:
+            prefer.append((c.target, c.source))
+    if _topological(names, must) is None:
+        loop = _feedthrough_loop(system, feed)
+        if loop:
+            raise AlgebraicLoopError("algebraic loop through direct feed-through: "
+                                     + " -> ".join(loop))
+        raise AlgebraicLoopError("the feed-through connections admit no stepping order "
+                                 f"(between {sorted({a for a, _ in must})}); use jacobi or "
+                                 "give order=")
+    edges = set(must)
+    for edge in prefer:
+        if _topological(names, edges | {edge}) is not None:
+            edges.add(edge)
+    order = _topological(names, edges)
+    assert order is not None
+    return order
+
+
+class _Transfer:
+    """Copies the Real (fast path) and other connected values into one slave's inputs."""
+
+    def __init__(self, system: System, target: str) -> None:
+        by_source: dict[str, list[Connection]] = {}
+        self.other: list[tuple[Slave, str, str]] = []
+        tgt = system.slaves[target]
+        for c in system.connections_into(target):
+            if system.slaves[c.source].port(c.source_var).type == "Real":
+                by_source.setdefault(c.source, []).append(c)
+            else:
+                self.other.append((system.slaves[c.source], c.source_var, c.target_var))
+        self.real = [(system.slaves[src].real_reader([c.source_var for c in conns]),
+                      tgt.real_writer([c.target_var for c in conns]))
+                     for src, conns in by_source.items()]
+        self.target = tgt
+
+    def __call__(self) -> None:
+        for read, write in self.real:
+            write(read())
+        if self.other:
+            self.target.set({dst: src.get([var])[0] for src, var, dst in self.other})
+
+
+class _Recorder:
+    """Preallocated recording of chosen variables; a numpy structured array at the end."""
+
+    def __init__(self, system: System, names: Sequence[str], rows: int) -> None:
+        self.names = list(names)
+        self.fields: list[tuple[str, type]] = [("time", np.float64)]
+        reals: dict[str, list[tuple[int, str]]] = {}
+        self.other: list[tuple[int, Slave, str]] = []
+        for col, full in enumerate(self.names):
+            slave, port = system.resolve(full)
+            kind = {"Real": np.float64, "Integer": np.int64, "Boolean": np.bool_}.get(port.type)
+            if kind is None:
+                raise TypeError(f"{full} is a {port.type}: only Real, Integer and Boolean "
+                                "variables can be recorded")
+            self.fields.append((full, kind))
+            if port.type == "Real":
+                reals.setdefault(slave, []).append((col, port.name))
+            else:
+                self.other.append((col, system.slaves[slave], port.name))
+        self.readers = []
+        for s, cols in reals.items():
+            idx = [c for c, _ in cols]
+            contiguous = idx == list(range(idx[0], idx[0] + len(idx)))
+            self.readers.append((slice(idx[0], idx[0] + len(idx)) if contiguous
+                                 else np.array(idx),
+                                 system.slaves[s].real_reader([v for _, v in cols])))
+        self.data = np.zeros((rows, len(self.names)))
+        self.time = np.zeros(rows)
+        self.count = 0
+
+    def sample(self, t: float) -> None:
+        row = self.data[self.count]
+        for cols, read in self.readers:
+            row[cols] = read()
+        for col, slave, var in self.other:
+            row[col] = slave.get([var])[0]
+        self.time[self.count] = t
+        self.count += 1
+
+    def result(self) -> np.ndarray:
+        out = np.zeros(self.count, dtype=self.fields)
+        out["time"] = self.time[:self.count]
+        for col, full in enumerate(self.names):
+            out[full] = self.data[:self.count, col]
+        return out
+
+
+class Master:
+    """Runs a :class:`System` with a fixed communication step.
+
+    Parameters
+    ----------
+    system : System
+        The slaves and their connections.
+    step : float
+        Base communication step (s).
+    algorithm : {"gauss-seidel", "jacobi"}
+        Coupling scheme.
+    rates : dict, optional
+        Slave name -> integer multiple of ``step`` at which it steps (multi-rate).
+    order : list of str, optional
+        Explicit Gauss-Seidel order (default: from direct feed-through).
+    rollback : bool
+        If a slave's step fails, restore every slave's state and retry the step as two half
+        steps (up to ``max_halvings`` times); needs every slave to get/set its state.
+    """
+
+    def __init__(self, system: System, step: float, algorithm: str = "gauss-seidel",
+                 rates: Mapping[str, int] | None = None, order: Sequence[str] | None = None,
+                 rollback: bool = False, max_halvings: int = 4) -> None:
+        if not (np.isfinite(step) and step > 0):
+            raise ValueError(f"communication step {step!r} must be a positive number")
+        if algorithm not in ALGORITHMS:
+            raise ValueError(f"unknown algorithm {algorithm!r}; use one of {ALGORITHMS}")
+        if not system.slaves:
+            raise ValueError("the system has no slaves")
+        self.system, self.step, self.algorithm = system, float(step), algorithm
+        self.rates = dict.fromkeys(system.slaves, 1)
+        for name, rate in (rates or {}).items():
+            if name not in system.slaves:
+                raise KeyError(f"rates names unknown slave {name!r}")
+            if int(rate) != rate or rate < 1:
+                raise ValueError(f"rate of {name!r} must be a positive integer, got {rate!r}")
+            self.rates[name] = int(rate)
+        if order is not None:
+            if sorted(order) != sorted(system.slaves):
+                raise ValueError(f"order {list(order)} must list every slave once: "
+                                 f"{list(system.slaves)}")
+            self.order = list(order)
+        else:
+            self.order = (gauss_seidel_order(system) if algorithm == "gauss-seidel"
+                          else list(system.slaves))
+        if rollback:
+            cannot = [n for n, s in system.slaves.items() if not s.can_get_state]
+            if cannot:
+                raise ValueError(f"rollback needs every slave to get/set its state; "
+                                 f"{cannot} cannot")
+        self.rollback, self.max_halvings = rollback, max_halvings
+        self.rollbacks = 0
+
+    def run(self, stop_time: float, record: Sequence[str] = (), start_time: float = 0.0,
+            csv_path: str | Path | None = None,
+            callback: Callable[[float], bool | None] | None = None,
+            progress: bool | None = None) -> np.ndarray:
+        """Initialize every slave, step to ``stop_time`` and return the recorded variables.
+
+        Parameters
+        ----------
+        stop_time : float
+            End of the run (a whole number of steps after ``start_time``).
+        record : list of str
+            ``"slave.variable"`` names to record at every communication point.
+        csv_path : path, optional
+            Also write the result as CSV (FMI cross-check style); written on failure too.
+        callback : callable, optional
+            Called as ``callback(t)`` after every step; returning False stops the run.
+        progress : bool, optional
+            tqdm progress bar (default: on for long runs on a terminal).
+
+        Returns
+        -------
+        numpy structured array with ``time`` first.
+
+        Raises
+        ------
+        SimulationError
+            A slave failed; ``.result`` holds what was recorded up to then.
+        """
+        span = stop_time - start_time
+        n_steps = round(span / self.step)
+        if not np.isfinite(span) or span <= 0 or abs(n_steps * self.step - span) > 1e-9 * max(
+                1.0, abs(span)):
+            raise ValueError(f"stop_time - start_time = {span!r} s must be a positive whole "
+                             f"number of steps of {self.step} s")
+        recorder = _Recorder(self.system, record, n_steps + 1)
+        slaves = self.system.slaves
+        for name in self.order:
+            slaves[name].initialize(start_time, stop_time)
+        transfers = {name: _Transfer(self.system, name) for name in self.order}
+        recorder.sample(start_time)
+        show = progress if progress is not None else (sys.stderr.isatty() and n_steps > 20_000)
+        bar = None
+        if show:
+            from tqdm import tqdm
+
+            bar = tqdm(total=n_steps, unit="step", mininterval=0.5)
+        t = start_time
+        try:
+            for n in range(n_steps):
+                t = start_time + n * self.step
+                due = [s for s in self.order if n % self.rates[s] == 0]
+                self._advance(due, transfers, t, self.step)
+                recorder.sample(start_time + (n + 1) * self.step)
+                if bar is not None and n % 1000 == 999:
+                    bar.update(1000)
+                if callback is not None and callback(start_time + (n + 1) * self.step) is False:
+                    break
+        except Exception as exc:  # a slave or our own bug: keep what was recorded
+            result = recorder.result()
+            if csv_path is not None:
+                write_csv(csv_path, result)
+            slave = getattr(exc, "slave_name", "") or self._failing
+            raise SimulationError(f"run failed at t = {t:.6g} s in slave {slave!r}: {exc}",
+                                  result, t, slave) from exc
+        finally:
+            if bar is not None:
+                bar.close()
+        result = recorder.result()
+        if csv_path is not None:
+            write_csv(csv_path, result)
+        return result
+
+    _failing = ""
+
+    def _advance(self, due: list[str], transfers: dict, t: float, h: float,
+                 depth: int = 0) -> None:
+        slaves = self.system.slaves
+        saved = {s: slaves[s].get_state() for s in due} if self.rollback else {}
+        try:
+            self._one_step(due, transfers, t, h)
+        except SlaveError:
+            if not self.rollback or depth >= self.max_halvings:
+                raise
+            for s, state in saved.items():
+                slaves[s].set_state(state)
+            self.rollbacks += 1
+            self._advance(due, transfers, t, h / 2, depth + 1)
+            self._advance(due, transfers, t + h / 2, h / 2, depth + 1)
+        finally:  # an FMU state holds the whole model (~15 kB for the plant): free each one
+            for s, state in saved.items():
+                slaves[s].free_state(state)
+
+    def _one_step(self, due: list[str], transfers: dict, t: float, h: float) -> None:
+        slaves = self.system.slaves
+        if self.algorithm == "jacobi":
+            for s in due:
+                transfers[s]()
+        for s in due:
+            self._failing = s
+            if self.algorithm == "gauss-seidel":
+                transfers[s]()
+            slaves[s].do_step(t, h * self.rates[s])
+        self._failing = ""
+
+
+def write_csv(path: str | Path, result: np.ndarray) -> Path:
+    """Write a structured result as CSV in the FMI cross-check style: ``time`` first, names
+    quoted exactly as in the model description, full-precision numbers."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as f:
+        writer = csv.writer(f, quoting=csv.QUOTE_NONNUMERIC)
+        writer.writerow(list(result.dtype.names))
+        for row in result:
+            writer.writerow([float(v) if isinstance(v, np.floating) else
+                             (int(v) if isinstance(v, np.integer | np.bool_) else v)
+                             for v in row])
+    return path

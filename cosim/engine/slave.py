@@ -1,0 +1,253 @@
+"""The Slave protocol of the co-simulation master, and Python slaves.
+
+A slave has named variables (``Port``: type, causality, unit), can be initialized, stepped from
+t to t + h with its inputs held, and read and written by name. The master talks to every slave
+through this protocol only; FMUs implement it in ``cosim.engine.fmu_slave``.
+
+Semantics (as FMI Co-Simulation): after ``do_step(t, h)`` the outputs belong to t + h and were
+computed with the inputs set before the step. A slave declares which outputs depend directly
+on which inputs (``feedthrough``); the master orders Gauss-Seidel steps from it.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["Port", "PySlave", "Slave", "SlaveError"]
+
+TYPES = ("Real", "Integer", "Boolean", "String")
+CAUSALITIES = ("input", "output", "parameter", "calculatedParameter", "local", "independent")
+
+
+class SlaveError(RuntimeError):
+    """A slave failed; the message names the slave and, where known, the time."""
+
+
+@dataclass(frozen=True)
+class Port:
+    """One variable of a slave.
+
+    Attributes
+    ----------
+    name : str
+        Variable name (FMI naming, e.g. ``platform.r[1]``).
+    type : str
+        ``Real``, ``Integer``, ``Boolean`` or ``String`` (FMI 3.0 types are mapped onto these).
+    causality : str
+        ``input``, ``output``, ``parameter``, ``calculatedParameter``, ``local``, ...
+    unit : str or None
+        Unit symbol, when the slave gives one.
+    start : object
+        Start value, if any.
+    """
+
+    name: str
+    type: str = "Real"
+    causality: str = "local"
+    variability: str = "continuous"
+    unit: str | None = None
+    start: object = None
+    description: str = ""
+
+
+class Slave(ABC):
+    """What the master needs from a co-simulation slave."""
+
+    #: set by :meth:`cosim.engine.system.System.add`
+    name: str = "slave"
+    #: whether get_state/set_state work (for step rollback)
+    can_get_state: bool = False
+
+    @property
+    @abstractmethod
+    def ports(self) -> Mapping[str, Port]:
+        """All variables by name."""
+
+    def feedthrough(self) -> dict[str, frozenset[str]]:
+        """For each output, the inputs it depends on directly (default: all of them)."""
+        inputs = frozenset(n for n, p in self.ports.items() if p.causality == "input")
+        return {n: inputs for n, p in self.ports.items() if p.causality == "output"}
+
+    @abstractmethod
+    def set(self, values: Mapping[str, object]) -> None:
+        """Set parameters (before initialization) or inputs (any time) by name."""
+
+    @abstractmethod
+    def get(self, names: Sequence[str]) -> list:
+        """Values of variables by name."""
+
+    @abstractmethod
+    def initialize(self, start_time: float = 0.0, stop_time: float | None = None) -> None:
+        """Apply parameters and start values and initialize at ``start_time``."""
+
+    @abstractmethod
+    def do_step(self, t: float, h: float) -> None:
+        """Advance from ``t`` to ``t + h`` with the current inputs held."""
+
+    def real_reader(self, names: Sequence[str]) -> Callable[[], np.ndarray]:
+        """A preallocated reader of Real variables (override for speed)."""
+        names = list(names)
+        return lambda: np.asarray(self.get(names), dtype=float)
+
+    def real_writer(self, names: Sequence[str]) -> Callable[[Iterable[float]], None]:
+        """A preallocated writer of Real inputs (override for speed)."""
+        names = list(names)
+        return lambda values: self.set(dict(zip(names, values, strict=True)))
+
+    def get_state(self) -> object:
+        """A snapshot to roll back to."""
+        raise NotImplementedError(f"{self.name} cannot save its state")
+
+    def set_state(self, state: object) -> None:
+        """Restore a snapshot taken by :meth:`get_state`."""
+        raise NotImplementedError(f"{self.name} cannot restore a state")
+
+    def free_state(self, state: object) -> None:  # noqa: B027 - optional hook
+        """Release a snapshot that is no longer needed (FMU states hold memory)."""
+
+    def terminate(self) -> None:  # noqa: B027 - optional hook
+        """End the simulation (free resources)."""
+
+    def port(self, name: str) -> Port:
+        """The variable ``name``; KeyError listing close matches when unknown."""
+        try:
+            return self.ports[name]
+        except KeyError:
+            import difflib
+
+            close = difflib.get_close_matches(name, list(self.ports), n=3)
+            hint = f"; did you mean {', '.join(close)}?" if close else ""
+            raise KeyError(f"slave {self.name!r} has no variable {name!r}{hint}") from None
+
+
+def _port_spec(name: str, spec: object, causality: str) -> tuple[Port, object]:
+    """``spec`` is a start value, or (start, unit)."""
+    unit = None
+    if isinstance(spec, tuple):
+        spec, unit = spec
+    vtype = ("Boolean" if isinstance(spec, bool | np.bool_) else
+             "Integer" if isinstance(spec, int | np.integer) else
+             "String" if isinstance(spec, str) else "Real")
+    return Port(name, vtype, causality, unit=unit, start=spec), spec
+
+
+class PySlave(Slave):
+    """A slave written in Python: subclass and implement :meth:`step`, or use
+    :meth:`from_function`.
+
+    Parameters
+    ----------
+    inputs, outputs, parameters : dict
+        Name -> start value, or (start value, unit). The type follows the start value
+        (float -> Real, int -> Integer, bool -> Boolean).
+    feedthrough : bool or dict
+        Whether outputs depend directly on inputs (True: all on all; False: none; or a dict
+        output -> iterable of inputs).
+    """
+
+    can_get_state = True
+
+    def __init__(self, inputs: Mapping[str, object] | None = None,
+                 outputs: Mapping[str, object] | None = None,
+                 parameters: Mapping[str, object] | None = None,
+                 feedthrough: bool | Mapping[str, Iterable[str]] = True) -> None:
+        self._ports: dict[str, Port] = {}
+        self.values: dict[str, object] = {}
+        for causality, group in (("input", inputs), ("output", outputs),
+                                 ("parameter", parameters)):
+            for name, spec in (group or {}).items():
+                if name in self._ports:
+                    raise ValueError(f"variable {name!r} declared twice")
+                self._ports[name], self.values[name] = _port_spec(name, spec, causality)
+        ins = frozenset(n for n, p in self._ports.items() if p.causality == "input")
+        outs = [n for n, p in self._ports.items() if p.causality == "output"]
+        if feedthrough is True:
+            self._feed = dict.fromkeys(outs, ins)
+        elif feedthrough is False:
+            self._feed = dict.fromkeys(outs, frozenset())
+        else:
+            self._feed = {o: frozenset(feedthrough.get(o, ())) for o in outs}
+            for o, deps in self._feed.items():
+                if not deps <= ins:
+                    raise ValueError(f"feedthrough of {o!r} names unknown inputs "
+                                     f"{sorted(deps - ins)}")
+        self.time = 0.0
+        self._initialized = False
+
+    # -------------------------------------------------------------- protocol
+    @property
+    def ports(self) -> Mapping[str, Port]:
+        return self._ports
+
+    def feedthrough(self) -> dict[str, frozenset[str]]:
+        return dict(self._feed)
+
+    def set(self, values: Mapping[str, object]) -> None:
+        for name, value in values.items():
+            p = self.port(name)
+            if p.causality == "parameter" and self._initialized:
+                raise SlaveError(f"{self.name}: parameter {name} can only be set before "
+                                 "initialization")
+            if p.causality not in ("input", "parameter"):
+                raise SlaveError(f"{self.name}: {name} is an {p.causality} and cannot be set")
+            self.values[name] = value
+
+    def get(self, names: Sequence[str]) -> list:
+        return [self.values[self.port(n).name] for n in names]
+
+    def initialize(self, start_time: float = 0.0, stop_time: float | None = None) -> None:
+        self.time = start_time
+        self.setup(start_time)
+        self._initialized = True
+
+    def do_step(self, t: float, h: float) -> None:
+        try:
+            result = self.step(t, h)
+        except Exception as exc:
+            raise SlaveError(f"{self.name}: step at t = {t:.6g} s failed: {exc}") from exc
+        if result:
+            self.values.update(result)
+        self.time = t + h
+
+    def get_state(self) -> object:
+        return dict(self.values), self.time, self.save()
+
+    def set_state(self, state: object) -> None:
+        values, self.time, extra = state  # type: ignore[misc]
+        self.values = dict(values)
+        self.restore(extra)
+
+    # -------------------------------------------------------------- for subclasses
+    def setup(self, start_time: float) -> None:
+        """Called once at initialization (parameters are set)."""
+
+    def step(self, t: float, h: float) -> Mapping[str, object] | None:
+        """Compute the outputs for ``t + h`` from ``self.values``; return them (or write them
+        into ``self.values``)."""
+        raise NotImplementedError
+
+    def save(self) -> object:
+        """Internal state beyond ``values`` for rollback (override if any)."""
+        return None
+
+    def restore(self, state: object) -> None:
+        """Restore what :meth:`save` returned."""
+
+    @classmethod
+    def from_function(cls, function: Callable[..., Mapping[str, object]],
+                      inputs: Mapping[str, object], outputs: Mapping[str, object],
+                      parameters: Mapping[str, object] | None = None,
+                      feedthrough: bool | Mapping[str, Iterable[str]] = True) -> PySlave:
+        """A slave whose outputs are ``function(t, h, **inputs, **parameters)`` (a dict)."""
+        slave = cls(inputs, outputs, parameters, feedthrough)
+        keys = [n for n, p in slave.ports.items() if p.causality in ("input", "parameter")]
+
+        def step(t: float, h: float) -> Mapping[str, object]:
+            return function(t, h, **{k: slave.values[k] for k in keys})
+
+        slave.step = step  # type: ignore[method-assign]
+        return slave

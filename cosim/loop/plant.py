@@ -1,0 +1,68 @@
+"""The CablePlatform plant FMU as a ready slave: named signal groups and the equilibrium.
+
+Variable names come from the FMU's variable table (``fmus/CablePlatform/variables.toml``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from cosim.engine.fmu_slave import FmuSlave
+from fmus import plant_fmu
+from fmus.table import load_table, names
+
+__all__ = ["CABLES", "Plant", "per_axis", "per_cable"]
+
+CABLES = load_table().dims["i"]
+
+
+def per_cable(pattern: str) -> list[str]:
+    """Scalar names of a per-cable signal: ``per_cable("cable[{i}].sag")``."""
+    return names(pattern)
+
+
+def per_axis(pattern: str) -> list[str]:
+    """Scalar names of a per-axis signal: ``per_axis("platform.r[{k}]")``."""
+    return names(pattern)
+
+
+EQUILIBRIUM_SIGNALS = {
+    "T_platform": "cable[{i}].T_platform", "T_pulley": "cable[{i}].T_pulley",
+    "T_low": "cable[{i}].T_low", "L0": "cable[{i}].L0", "L_chord": "cable[{i}].L_chord",
+    "sag": "cable[{i}].sag", "tau_hold": "motor[{i}].tau_hold",
+}
+
+
+class Plant(FmuSlave):
+    """The CablePlatform FMU (Co-Simulation) with the signals a caller needs by group.
+
+    Parameters
+    ----------
+    parameters : dict, optional
+        FMU start values by scalar name, e.g. ``{"cable.rho": 0.0456, "N_nodes": 5}``.
+    fmu : Path, optional
+        A CablePlatform FMU (default: the project's build, made on first use).
+    name : str
+        Instance name.
+    """
+
+    def __init__(self, parameters: dict | None = None, fmu: Path | None = None,
+                 name: str = "plant", logging: bool = False) -> None:
+        super().__init__(fmu or plant_fmu(), name=name, parameters=parameters, logging=logging)
+        self.tau = self.real_access(per_cable("motor[{i}].tau"))
+        self.F_ext = self.real_access(per_axis("platform.F_ext[{k}]"))
+        self.r = self.real_access(per_axis("platform.r[{k}]"))
+        self.v = self.real_access(per_axis("platform.v[{k}]"))
+
+    def equilibrium(self) -> dict[str, np.ndarray]:
+        """Per-cable tensions, lengths, sag and holding torques of the current state."""
+        return {key: np.array(self.get(per_cable(pattern)), dtype=float)
+                for key, pattern in EQUILIBRIUM_SIGNALS.items()}
+
+    def hold(self) -> np.ndarray:
+        """Apply the holding torques of the initial equilibrium; returns them."""
+        tau = np.array(self.get(per_cable("motor[{i}].tau_hold")), dtype=float)
+        self.tau.set(tau)
+        return tau
