@@ -1,5 +1,5 @@
-"""Hardening of the plant FMU (issue 7): it runs inside other people's processes, so whatever a
-host does, it answers a status and a log message and never crashes.
+"""Hardening of the plant FMU (see docs/modelling.md): it runs inside other people's processes,
+so whatever a host does, it answers a status and a log message and never crashes.
 
 The FMU is built with AddressSanitizer + UndefinedBehaviorSanitizer and driven by ``fmi2_host``
 (C, in fmus/harness/): seeded fuzzing of call sequences and parameters, the instance registry

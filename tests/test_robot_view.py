@@ -89,7 +89,7 @@ def test_drawn_shape_is_a_hanging_cable(rho):
 def test_heavy_cables_sag_more():
     heavy, light = _rest(0.456)[0].sag(), _rest(0.0456)[0].sag()
     assert np.all(heavy > 2 * light)
-    assert heavy.max() > 4.0  # metres at p1 with Table 1's cables (DESIGN.md section 6)
+    assert heavy.max() > 4.0  # metres at p1 with Table 1's cables (docs/modelling.md)
 
 
 def test_poses_from_a_synthetic_result_keep_the_index_order():

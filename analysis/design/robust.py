@@ -1,7 +1,7 @@
 """Robust stability of the disturbance observer: ||Delta(s) Q(s)||inf < 1 (eq. 12) with
 Delta = (Gp - Gn)/Gn, for families of practical drive models Gp, and the psi range.
 
-Traps handled (DESIGN.md section 5): ``control.linfnorm`` is the L-inf norm and does not see
+Traps handled (see docs/library-notes.md): ``control.linfnorm`` is the L-inf norm and does not see
 instability, so the poles of Delta and Q are checked separately; ``minreal`` is applied to
 Delta Q first (uncancelled integrators give inf); the norm is cross-checked on a dense grid.
 The verdict is strict: robustly stable only if both are stable and the norm is below 1.
