@@ -18,18 +18,19 @@ from analysis.design.robust import (
     psi_sweep,
     siso_response,
 )
-from cosim.robot import CameraRobot
+from cosim.loop.options import LoopOptions
 
 __all__ = ["dob_design"]
 
 
-def _linearized(pose: np.ndarray | None, rho: float, damping: float):
+def _linearized(pose: np.ndarray | None, options: LoopOptions):
     from analysis.design.linearize import linearize_plant
 
-    params = {"cable.rho": rho, "cable.c": damping}
+    params = options.plant_values()
+    n_nodes = int(params.pop("N_nodes"))
     if pose is not None:
         params.update({f"platform.r_start[{k + 1}]": float(pose[k]) for k in range(3)})
-    return linearize_plant(params)
+    return linearize_plant(params, max_nodes=max(n_nodes, 1), n_nodes=n_nodes)
 
 
 def _fmu_models(lin, step: float) -> dict[str, ModalModel]:
@@ -39,13 +40,15 @@ def _fmu_models(lin, step: float) -> dict[str, ModalModel]:
 
 
 def dob_design(out: Path, psis: list[float] | None = None, pose: np.ndarray | None = None,
-               rho: float = 0.456, damping: float = 20.0, step: float = 1e-3,
-               with_fmu: bool = True, winch_damping: float = 0.02,
+               options: LoopOptions | None = None, with_fmu: bool = True,
                poses: np.ndarray | None = None) -> dict:
     """Write ``dob.json`` and the figures into ``out``; return the report dictionary.
 
-    The family holds the parametric drive models and, with ``with_fmu``, the plant FMU
-    linearized at ``pose`` (torque i -> speed i, with the cables and platform on the winch).
+    ``options`` is the loop to design the observer for (default the paper's: Table 1's cables,
+    its controller and observer); its cable density, damping, nodes, step, controller (with
+    its winch damping) and observer are what is linearized. The family holds the parametric
+    drive models and, with ``with_fmu``, the plant FMU linearized at ``pose`` (torque i ->
+    speed i, with the cables and platform on the winch).
     The ``*_parametric`` entries give the range of the parametric family alone: the FMU models
     carry the lightly damped cable resonances, for which the small-gain condition (sufficient,
     not necessary) fails at every psi. The ``eigen_*`` entries are the exact check on the same
@@ -66,10 +69,13 @@ def dob_design(out: Path, psis: list[float] | None = None, pose: np.ndarray | No
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    robot = CameraRobot.paper().replace(cable_rho=rho)
+    options = LoopOptions() if options is None else options
+    rho, step = options.cable_density, options.step
+    winch_damping = float(options.param("ctrl.winch_damping", 0.0))
+    robot = options.context().robot
     gn = nominal_drive(robot)
     family = drive_family(robot, step=step)
-    lin = _linearized(pose, rho, damping) if with_fmu else None
+    lin = _linearized(pose, options) if with_fmu else None
     if lin is not None:
         family.update(_fmu_models(lin, step))
     grid = np.array(sorted(psis)) if psis else np.logspace(-3, 0, 31)
@@ -88,7 +94,7 @@ def dob_design(out: Path, psis: list[float] | None = None, pose: np.ndarray | No
     if with_fmu:
         points = (np.asarray(poses, dtype=float) if poses is not None else
                   np.atleast_2d(pose) if pose is not None else _triangle_poses())
-        loops = _sampled_loops(points, rho, damping, step, winch_damping, grid)
+        loops = _sampled_loops(points, options, grid)
     report = {"psi_s": sweep["psi_s"], "hinf_norm_DeltaQ": sweep["worst_norm"],
               "hinf_norm_DeltaQ_sampled": sweep["worst_norm_sampled"],
               "robustly_stable": sweep["robustly_stable"],
@@ -125,18 +131,14 @@ def _triangle_poses() -> np.ndarray:
     return np.unique(waypoints, axis=0)
 
 
-def _sampled_loops(poses: np.ndarray, rho: float, damping: float, step: float,
-                   winch_damping: float, grid: np.ndarray) -> dict:
+def _sampled_loops(poses: np.ndarray, options: LoopOptions, grid: np.ndarray) -> dict:
     """Growth rates of the sampled loop at each pose; the stable psi range over all poses
     and the recommendation with its reason."""
     from analysis.design.sampled_loop import GROWTH_TOLERANCE, growth_rates, operating_point
-    from cosim.loop.assembly import LoopOptions
 
     per_pose = []
     for pose in poses:
-        opts = LoopOptions(cable_density=rho, cable_damping=damping, step=step,
-                           winch_damping=winch_damping)
-        rates = growth_rates(operating_point(pose, opts), list(grid))
+        rates = growth_rates(operating_point(pose, options), list(grid))
         per_pose.append({"pose_m": [float(v) for v in pose], **rates})
     full = np.max([p["full"] for p in per_pose], axis=0)
     observer = np.max([p["observer"] for p in per_pose], axis=0)

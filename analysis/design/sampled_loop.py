@@ -1,42 +1,49 @@
 """The sampled closed loop, linearized exactly as it runs, and its eigenvalues.
 
-Three parts, each linearized from the real thing rather than re-derived:
+Every part is linearized from the real thing rather than re-derived:
 
 - the plant FMU, linearized through Model Exchange (:mod:`analysis.design.linearize`) and sampled
   with a zero-order hold at the communication step h (the torque is held over each step);
-- the controller and observer slaves themselves, as discrete-time systems
-  ``s[k+1] = F s[k] + G in[k]``, ``out[k] = H s[k] + D in[k]``: finite differences through
-  their ``step`` and their saved internal states (the tension distribution's memory, the
-  Tustin filters, the observer's last command), so whatever they compute is what is analysed;
-- the master's Gauss-Seidel order: at ``t_k`` the controller and then the observer read the
-  plant outputs of ``t_k`` and the plant steps with the observer's torque.
+- every element of the loop (controller, observer, or any plug-in) as a discrete-time system
+  ``s[k+1] = F s[k] + G in[k]``, ``out[k] = H s[k] + D in[k]``: finite differences through its
+  own ``do_step`` and its saved internal state (the tension distribution's memory, the Tustin
+  filters, the observer's last command), so whatever it computes is what is analysed;
+- the loop's own wiring (:func:`cosim.loop.assembly.build_closed_loop`) in the master's
+  Gauss-Seidel order: a slave reads what its sources hold when it steps (a feed-through element
+  stepped before it: this step's output; one stepped after it: the last step's, kept as a
+  state of the composed loop); the plant steps with the torque of this step.
 
-The spectral radius of the composed loop decides stability (< 1). With the platform loop
-``outer=False`` the controller's position and velocity inputs are frozen (only its winch
-damping acts), which is the sampled counterpart of
-:func:`analysis.design.robust.observer_loop_eigenvalues`; with ``outer=True`` it is the full loop
-with the PD of eq. (10). The tension distribution's memory (closest to the previous step)
-leaves one eigenvalue at exactly 1 (the internal tension level is remembered, not regulated),
-so "stable" means every other eigenvalue inside the unit circle: :func:`loop_verdict`.
+The spectral radius of the composed loop decides stability (< 1). Signals can be frozen (read
+as constants): ``outer=False`` freezes the platform measurements ``X``, ``V`` and the
+controller's ``X_est`` (the platform loop open; only the winch-level loops act), the sampled
+counterpart of :func:`analysis.design.robust.observer_loop_eigenvalues`; ``outer=True`` is the
+full loop. A tension distribution that chooses "closest to the previous step" leaves one
+eigenvalue at exactly 1 (the internal tension level is remembered, not regulated), so "stable"
+means every other eigenvalue inside the unit circle: :func:`loop_verdict`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import expm
+from scipy.signal import cont2discrete
 
 from analysis.design.linearize import LinearPlant
-from cosim.engine.slave import PySlave
+from cosim.control.element import Equilibrium
+from cosim.engine.master import Master
+from cosim.engine.slave import Slave
+from cosim.loop.assembly import Loop, build_closed_loop
+from cosim.loop.options import LoopOptions
 
 __all__ = [
+    "FROZEN_PLATFORM_LOOP",
     "GROWTH_TOLERANCE",
     "DiscreteModel",
     "LoopVerdict",
     "OperatingPoint",
-    "closed_loop_matrix",
+    "compose",
     "growth_rate",
     "growth_rates",
     "linearize_slave",
@@ -46,18 +53,15 @@ __all__ = [
     "zoh",
 ]
 
-MEASURED = ([f"platform.r[{k}]" for k in (1, 2, 3)] + [f"platform.v[{k}]" for k in (1, 2, 3)]
-            + [f"motor[{i}].phi" for i in range(1, 5)]
-            + [f"motor[{i}].omega" for i in range(1, 5)])
+FROZEN_PLATFORM_LOOP = frozenset({"X", "V", "X_est"})
+"""The signals ``outer=False`` freezes: the platform loop open."""
 
 
 def zoh(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-    """Zero-order-hold sampling: ``x[k+1] = Ad x[k] + Bd u[k]`` for ``dx = A x + B u``."""
+    """Zero-order-hold sampling (scipy): ``x[k+1] = Ad x[k] + Bd u[k]`` for ``dx = A x + B u``."""
     n, m = B.shape
-    M = np.zeros((n + m, n + m))
-    M[:n, :n], M[:n, n:] = A * h, B * h
-    E = expm(M)
-    return E[:n, :n], E[:n, n:]
+    Ad, Bd, *_ = cont2discrete((A, B, np.zeros((0, n)), np.zeros((0, m))), h, method="zoh")
+    return Ad, Bd
 
 
 def _flatten(state: object) -> tuple[np.ndarray, Callable[[np.ndarray], object]]:
@@ -76,7 +80,8 @@ def _flatten(state: object) -> tuple[np.ndarray, Callable[[np.ndarray], object]]
             return kind(p[1](v[a:b]) for p, a, b in zip(parts, sizes[:-1], sizes[1:],
                                                           strict=True))
         return (np.concatenate([p[0] for p in parts]) if parts else np.zeros(0)), rebuild
-    raise TypeError(f"cannot linearize a slave state of type {type(state).__name__}")
+    raise TypeError(f"cannot linearize a slave state of type {type(state).__name__} (save() "
+                    "must return arrays, or tuples and lists of them)")
 
 
 @dataclass
@@ -91,19 +96,15 @@ class DiscreteModel:
     inputs: list[str]
     outputs: list[str]
 
-    def columns(self, names: list[str]) -> np.ndarray:
-        """Indices of ``names`` among the inputs."""
-        return np.array([self.inputs.index(n) for n in names], dtype=int)
 
-
-def linearize_slave(slave: PySlave, operating_inputs: dict[str, float], h: float,
+def linearize_slave(slave: Slave, operating_inputs: dict[str, float], h: float,
                     settle_steps: int = 3, rel_step: float = 1e-6) -> DiscreteModel:
-    """Linearize a (set-up) Python slave about constant inputs by central differences through
-    its ``step`` and its ``save``/``restore`` state.
+    """Linearize an initialized Python slave about constant inputs by central differences
+    through its ``do_step`` and its ``save``/``restore`` state.
 
     The slave first takes ``settle_steps`` steps at the operating inputs (so one-time starts,
     such as the observer's first step, are behind it); the Jacobians are then taken at the
-    state it has reached.
+    state it has reached, which is restored at the end.
     """
     inputs = [n for n, p in slave.ports.items() if p.causality == "input"]
     outputs = [n for n, p in slave.ports.items() if p.causality == "output"]
@@ -112,16 +113,16 @@ def linearize_slave(slave: PySlave, operating_inputs: dict[str, float], h: float
         raise ValueError(f"operating point misses inputs {missing} of the slave")
     u0 = np.array([float(operating_inputs[n]) for n in inputs])
     for _ in range(settle_steps):
-        slave.values.update(zip(inputs, u0, strict=True))
-        slave.values.update(slave.step(0.0, h) or {})
+        slave.set(dict(zip(inputs, u0, strict=True)))
+        slave.do_step(0.0, h)
     s0, rebuild = _flatten(slave.save())
 
     def evaluate(s: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         slave.restore(rebuild(s))
-        slave.values.update(zip(inputs, u, strict=True))
-        out = slave.step(0.0, h) or {}
+        slave.set(dict(zip(inputs, u, strict=True)))
+        slave.do_step(0.0, h)
         s_next, _ = _flatten(slave.save())
-        return s_next, np.array([float(out[n]) for n in outputs])
+        return s_next, np.array(slave.get(outputs), dtype=float)
 
     ns, nu, ny = s0.size, u0.size, len(outputs)
     F, G = np.zeros((ns, ns)), np.zeros((ns, nu))
@@ -141,80 +142,92 @@ def linearize_slave(slave: PySlave, operating_inputs: dict[str, float], h: float
         (ap, yp), (am, ym) = evaluate(s0, up), evaluate(s0, um)
         G[:, j], D[:, j] = (ap - am) / (2 * d), (yp - ym) / (2 * d)
     slave.restore(rebuild(s0))
+    slave.set(dict(zip(inputs, u0, strict=True)))
     return DiscreteModel(F, G, H, D, inputs, outputs)
 
 
-def closed_loop_matrix(plant: LinearPlant, ctrl: DiscreteModel, obs: DiscreteModel,
-                       h: float, outer: bool = True) -> np.ndarray:
-    """The transition matrix of the sampled loop plant -> controller -> observer -> plant.
+def compose(loop: Loop, plant: LinearPlant, models: dict[str, DiscreteModel],
+            frozen: Iterable[str] = ()) -> np.ndarray:
+    """The transition matrix of ``loop`` sampled at its step, from the linearized plant and
+    each element's discrete model, in the master's Gauss-Seidel order.
 
-    Wiring as in :func:`cosim.loop.assembly.build_closed_loop`: the controller reads ``X``, ``V``
-    (platform), ``phi``, ``omega``; the observer reads ``tau1`` and ``T_cmd`` from the
-    controller, ``omega`` from the plant and ``X`` (``X_est``) from the controller; the plant
-    takes the observer's ``tau``. References are constant (deviations zero). ``outer=False``
-    freezes the controller's ``X`` and ``V`` inputs (the platform loop open).
+    The composed state is ``[plant states; each element's state; each element's held
+    outputs]``. Connections carrying a signal of ``frozen`` are read as constants; the
+    trajectory's outputs are constant (the loop is at rest).
     """
-    idx = {n: plant.state_names.index(n) for n in MEASURED}
+    h = loop.options.step
+    order = Master(loop.system, h).order
+    frozen = set(frozen)
     n = plant.A.shape[0]
     Ad, Bd = zoh(plant.A, plant.B, h)
+    slots = [s for s in order if s in models]
+    sizes = {s: (models[s].F.shape[0], len(models[s].outputs)) for s in slots}
+    offset, state_at, held_at = n, {}, {}
+    for s in slots:
+        state_at[s] = slice(offset, offset + sizes[s][0])
+        offset += sizes[s][0]
+    for s in slots:
+        held_at[s] = slice(offset, offset + sizes[s][1])
+        offset += sizes[s][1]
+    N = offset
 
-    def select(names: list[str]) -> np.ndarray:
-        S = np.zeros((len(names), n))
-        for r, name in enumerate(names):
-            S[r, idx[name]] = 1.0
-        return S
+    def unit_rows(cols: slice) -> np.ndarray:
+        R = np.zeros((cols.stop - cols.start, N))
+        R[:, cols] = np.eye(cols.stop - cols.start)
+        return R
 
-    meas_ctrl = {**{f"X[{k}]": f"platform.r[{k}]" for k in (1, 2, 3)},
-                 **{f"V[{k}]": f"platform.v[{k}]" for k in (1, 2, 3)},
-                 **{f"phi[{i}]": f"motor[{i}].phi" for i in range(1, 5)},
-                 **{f"omega[{i}]": f"motor[{i}].omega" for i in range(1, 5)}}
-    if not outer:
-        meas_ctrl = {k: v for k, v in meas_ctrl.items() if not k.startswith(("X[", "V["))}
-    cin = list(meas_ctrl)
-    Sc = select([meas_ctrl[k] for k in cin])                  # plant state -> controller in
-    Gc, Dc = ctrl.G[:, ctrl.columns(cin)], ctrl.D[:, ctrl.columns(cin)]
-    # controller outputs as functions of [x; c]: y_c = Hc c + Dc Sc x
-    nc, no = ctrl.F.shape[0], obs.F.shape[0]
-    Yc_x, Yc_c = Dc @ Sc, ctrl.H
+    plant_row = {name: i for i, name in enumerate(plant.state_names)}
 
-    def ctrl_out(names: list[str]) -> tuple[np.ndarray, np.ndarray]:
-        rows = [ctrl.outputs.index(m) for m in names]
-        return Yc_x[rows], Yc_c[rows]
+    def plant_output(name: str, x_rows: np.ndarray) -> np.ndarray:
+        if name not in plant_row:
+            raise ValueError(f"the loop reads the plant output {name!r}, which is not a state "
+                             "of the linearized plant; the sampled-loop linearization takes "
+                             "state outputs only (positions, velocities, motor angles and "
+                             "speeds)")
+        return x_rows[plant_row[name]]
 
-    # observer inputs from [x; c]
-    obs_src = {**{f"tau1[{i}]": ("ctrl", f"tau[{i}]") for i in range(1, 5)},
-               **{f"T_cmd[{i}]": ("ctrl", f"T_cmd[{i}]") for i in range(1, 5)},
-               **{f"X[{k}]": ("ctrl", f"X_est[{k}]") for k in (1, 2, 3)},
-               **{f"omega[{i}]": ("plant", f"motor[{i}].omega") for i in range(1, 5)}}
-    oin = obs.inputs
-    Io_x, Io_c = np.zeros((len(oin), n)), np.zeros((len(oin), nc))
-    for r, name in enumerate(oin):
-        src, var = obs_src[name]
-        if src == "plant":
-            Io_x[r] = select([var])[0]
-        else:
-            ax, ac = ctrl_out([var])
-            Io_x[r], Io_c[r] = ax[0], ac[0]
-    if not outer:  # the frozen platform loop: the observer's projection pose stays put too
-        for r, name in enumerate(oin):
-            if name.startswith("X["):
-                Io_x[r], Io_c[r] = 0.0, 0.0
-    rows_tau = [obs.outputs.index(f"tau[{i}]") for i in range(1, 5)]
-    Ho, Do = obs.H[rows_tau], obs.D[rows_tau]
-    # u = Ho o + Do (Io_x x + Io_c c)
-    U_x, U_c, U_o = Do @ Io_x, Do @ Io_c, Ho
-    N = n + nc + no
-    M = np.zeros((N, N))
-    c0, o0 = n, n + nc
-    M[:n, :n] = Ad + Bd @ U_x
-    M[:n, c0:o0] = Bd @ U_c
-    M[:n, o0:] = Bd @ U_o
-    M[c0:o0, :n] = Gc @ Sc
-    M[c0:o0, c0:o0] = ctrl.F
-    M[o0:, :n] = obs.G @ Io_x
-    M[o0:, c0:o0] = obs.G @ Io_c
-    M[o0:, o0:] = obs.F
-    return M
+    X = unit_rows(slice(0, n))
+    current: dict[tuple[str, str], np.ndarray] = {}
+    for c in loop.system.connections:
+        if c.source == "plant":  # read before the plant steps: its state now
+            current[("plant", c.source_var)] = plant_output(c.source_var, X)
+    for s in slots:  # held outputs: what a slave stepping before its source reads
+        held = unit_rows(held_at[s])
+        for k, name in enumerate(models[s].outputs):
+            current[(s, name)] = held[k]
+
+    def source_rows(target: str, names: list[str]) -> np.ndarray:
+        rows = np.zeros((len(names), N))
+        for c in loop.system.connections_into(target):
+            row = current.get((c.source, c.source_var))
+            if row is None or loop.signals.get(c) in frozen:
+                continue  # a constant: the trajectory, a frozen signal
+            if c.target_var in names:
+                rows[names.index(c.target_var)] = row
+            elif np.any(row):
+                raise ValueError(f"{c} drives {target}.{c.target_var}, which the "
+                                 "linearization does not take (the plant's inputs there are "
+                                 "the motor torques)")
+        return rows
+
+    next_rows = np.zeros((N, N))
+    for s in order:
+        if s in models:
+            m = models[s]
+            U = source_rows(s, m.inputs)
+            S = unit_rows(state_at[s])
+            Y = m.H @ S + m.D @ U
+            next_rows[state_at[s]] = m.F @ S + m.G @ U
+            next_rows[held_at[s]] = Y
+            for k, name in enumerate(m.outputs):
+                current[(s, name)] = Y[k]
+        elif s == "plant":
+            x_next = Ad @ X + Bd @ source_rows("plant", plant.input_names)
+            next_rows[:n] = x_next
+            for c in loop.system.connections:  # read after the plant stepped: its new state
+                if c.source == "plant":
+                    current[("plant", c.source_var)] = plant_output(c.source_var, x_next)
+    return next_rows
 
 
 @dataclass(frozen=True)
@@ -248,59 +261,82 @@ the cable damping model decides and a thousand times slower than any shot."""
 
 @dataclass
 class OperatingPoint:
-    """The linearized parts of one operating point: plant, controller, and what the observer
-    slave needs to be built for each psi."""
+    """One operating point: the loop's options at rest at a pose, the plant FMU linearized
+    there and its equilibrium (the elements are linearized per :func:`loop_matrix` call, so
+    their parameters can vary)."""
 
     plant: LinearPlant
-    controller: DiscreteModel
-    observer_inputs: dict[str, float]
-    options: object
-    equilibrium: dict
+    options: LoopOptions
+    equilibrium: Equilibrium
+
+    @property
+    def step(self) -> float:
+        """The communication step (s)."""
+        return self.options.step
 
 
-def operating_point(pose: np.ndarray, options: object | None = None) -> OperatingPoint:
-    """Linearize the plant FMU and the controller slave of ``options`` (a
-    :class:`cosim.loop.assembly.LoopOptions`, default the paper's loop) at rest at ``pose``."""
+def at_rest(options: LoopOptions, pose: np.ndarray) -> LoopOptions:
+    """``options`` with the path starting at rest at ``pose`` (a 1 mm edge: the trajectory's
+    start, which the linearization uses, is the pose at rest)."""
+    pose = [float(v) for v in np.asarray(pose, dtype=float)]
+    return options.replace(waypoints=[pose, [pose[0] + 1e-3, *pose[1:]]], durations=[1.0])
+
+
+def operating_point(pose: np.ndarray, options: LoopOptions | None = None) -> OperatingPoint:
+    """Linearize the plant FMU of ``options`` (default the paper's loop) at rest at ``pose``."""
     from analysis.design.linearize import linearize_plant
-    from cosim.loop.assembly import LoopOptions, control_slaves, plant_parameters
-    from cosim.loop.plant import Plant
+    from cosim.loop.assembly import _equilibrium
 
-    opts = LoopOptions() if options is None else options
-    pose = np.asarray(pose, dtype=float)
-    params = plant_parameters(opts) | {f"platform.r_start[{k + 1}]": float(pose[k])
-                                       for k in range(3)}
-    with Plant(params) as probe:
-        probe.initialize()
-        eq = probe.equilibrium()
+    opts = at_rest(LoopOptions() if options is None else options, pose)
+    eq = _equilibrium(opts)
+    params = opts.plant_values()
     n_nodes = int(params.pop("N_nodes"))
     plant = linearize_plant(params, max_nodes=max(n_nodes, 1), n_nodes=n_nodes)
-    ctrl, _ = control_slaves(opts, eq, start=pose)
-    ctrl.initialize(0.0)
-    rest = {**{f"{key}[{k}]": 0.0 for key in ("V_d", "A_d", "V") for k in (1, 2, 3)},
-            **{f"{key}[{k}]": float(pose[k - 1]) for key in ("X_d", "X") for k in (1, 2, 3)},
-            **{f"{key}[{i}]": 0.0 for key in ("phi", "omega") for i in range(1, 5)}}
-    cm = linearize_slave(ctrl, rest, opts.step)
-    out = ctrl.step(0.0, opts.step)
-    obs_in = {**{f"tau1[{i}]": out[f"tau[{i}]"] for i in range(1, 5)},
-              **{f"T_cmd[{i}]": out[f"T_cmd[{i}]"] for i in range(1, 5)},
-              **{f"omega[{i}]": 0.0 for i in range(1, 5)},
-              **{f"X[{k}]": float(pose[k - 1]) for k in (1, 2, 3)}}
-    return OperatingPoint(plant, cm, obs_in, opts, eq)
+    return OperatingPoint(plant, opts, eq)
 
 
-def loop_matrix(point: OperatingPoint, psi: float | None = None, dob: bool = True,
-                outer: bool = True) -> np.ndarray:
-    """The sampled loop's transition matrix at ``point`` with the observer slave of ``psi``
-    (on, or passing tau_1 through with ``dob=False``), platform loop closed or frozen."""
-    from dataclasses import replace
+def _rest_values(loop: Loop) -> dict[tuple[str, str], float]:
+    """The values of the plant's and the trajectory's outputs at rest."""
+    values = {}
+    for name in ("plant", "traj"):
+        slave = loop.system.slaves[name]
+        slave.initialize(0.0, 1.0)
+        outs = [n for n, p in slave.ports.items() if p.causality == "output"
+                and p.type == "Real"]
+        values.update({(name, n): float(v) for n, v in zip(outs, slave.get(outs),
+                                                          strict=True)})
+    return values
 
-    from cosim.loop.assembly import control_slaves
 
-    opts = replace(point.options, dob=dob, **({} if psi is None else {"psi": float(psi)}))
-    _, obs = control_slaves(opts, point.equilibrium)
-    obs.initialize(0.0)
-    om = linearize_slave(obs, point.observer_inputs, opts.step)
-    return closed_loop_matrix(point.plant, point.controller, om, opts.step, outer=outer)
+def loop_matrix(point: OperatingPoint, outer: bool = True, frozen: Iterable[str] = (),
+                **changes: object) -> np.ndarray:
+    """The sampled loop's transition matrix at ``point``, its elements built with ``changes``
+    to the options or element parameters (``psi=0.3``, ``dob=False``), the platform loop
+    closed (``outer``) or frozen, further ``frozen`` signals read as constants."""
+    opts = point.options.replace(**changes) if changes else point.options
+    loop = build_closed_loop(opts, point.equilibrium)
+    try:
+        values = _rest_values(loop)
+        order = Master(loop.system, opts.step).order
+        models = {}
+        for slot in order:
+            if slot not in loop.elements:
+                continue
+            el = loop.elements[slot]
+            el.initialize(0.0, 1.0)
+            inputs = {c.target_var: values.get((c.source, c.source_var), 0.0)
+                      for c in loop.system.connections_into(slot)}
+            inputs.update({n: float(p.start) for n, p in el.ports.items()
+                           if p.causality == "input" and n not in inputs})
+            models[slot] = linearize_slave(el, inputs, opts.step)
+            el.do_step(0.0, opts.step)  # its outputs at the operating point, for those after it
+            outs = models[slot].outputs
+            values.update({(slot, n): float(v) for n, v in zip(outs, el.get(outs),
+                                                              strict=True)})
+        frozen = set(frozen) | (set() if outer else set(FROZEN_PLATFORM_LOOP))
+        return compose(loop, point.plant, models, frozen)
+    finally:
+        loop.close()
 
 
 def growth_rate(M: np.ndarray, step: float) -> float:
@@ -309,11 +345,11 @@ def growth_rate(M: np.ndarray, step: float) -> float:
 
 
 def growth_rates(point: OperatingPoint, psis: list[float]) -> dict:
-    """Largest growth rate (1/s) of the sampled loop at each psi, with the platform loop
-    frozen (``observer``: the observer and the winch damping only) and closed (``full``), and
-    of the full loop without the observer (``pd_only``)."""
-    h = point.options.step
+    """Largest growth rate (1/s) of the sampled loop at each psi of the observer, with the
+    platform loop frozen (``observer``: the observer and the winch damping only) and closed
+    (``full``), and of the full loop with the observer's compensation off (``pd_only``)."""
+    h = point.step
     return {"psi_s": [float(p) for p in psis],
-            "observer": [growth_rate(loop_matrix(point, p, outer=False), h) for p in psis],
-            "full": [growth_rate(loop_matrix(point, p), h) for p in psis],
-            "pd_only": growth_rate(loop_matrix(point, psis[0], dob=False), h)}
+            "observer": [growth_rate(loop_matrix(point, psi=p, outer=False), h) for p in psis],
+            "full": [growth_rate(loop_matrix(point, psi=p), h) for p in psis],
+            "pd_only": growth_rate(loop_matrix(point, psi=psis[0], dob=False), h)}

@@ -12,7 +12,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from analysis.study.metrics import tracking_error
-from cosim.loop.assembly import LoopRun, observer_psi
+from cosim.loop.assembly import LoopRun
 
 __all__ = ["compare_planners", "compare_tracking", "run_figures"]
 
@@ -62,19 +62,22 @@ def run_figures(run: LoopRun, out: Path) -> list[Path]:
     ax[0].axis("equal")
     ax[0].legend()
     ax[1].plot(t, tracking_error(run.result), label="true |X - X_d|")
-    ax[1].plot(t, tracking_error(run.result, believed=True), label="believed", alpha=0.7)
+    if "ctrl.X_est[1]" in run.result.dtype.names:
+        ax[1].plot(t, tracking_error(run.result, believed=True), label="believed", alpha=0.7)
     ax[1].set_xlabel("t (s)")
     ax[1].set_ylabel("error (m)")
     ax[1].legend()
     paths.append(_save(fig, out / "tracking.png"))
+    if "obs.d_hat[1]" not in run.result.dtype.names:  # a loop without the paper's observer
+        return paths
     fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     ax[0].plot(t, _series(run, "obs.d_hat[{}]", 4))
     ax[0].set_ylabel("estimated disturbance (N m)")
     ax[1].plot(t, _series(run, "obs.tau2[{}]", 4))
     ax[1].set_ylabel("compensation tau_2 (N m)")
     ax[1].set_xlabel("t (s)")
-    fig.suptitle(f"observer (psi = {observer_psi(run.options):g} s, "
-                 f"{'on' if run.options.dob else 'off'})")
+    fig.suptitle(f"observer (psi = {run.options.param('obs.psi'):g} s, "
+                 f"{'on' if run.options.param('obs.enabled') else 'off'})")
     paths.append(_save(fig, out / "observer.png"))
     return paths
 

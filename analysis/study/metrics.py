@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cosim.loop.assembly import LoopRun, observer_psi
+from cosim.loop.assembly import LoopRun
 
 __all__ = ["loop_metrics", "tracking_error"]
 
@@ -35,15 +35,16 @@ def loop_metrics(run: LoopRun) -> dict:
                for c in corners]
     T_pulley = _stack(r, "plant.cable[{}].T_pulley", 4)
     T_low = _stack(r, "plant.cable[{}].T_low", 4)
-    tau_cmd = _stack(r, "obs.tau[{}]", 4)
+    tau_cmd = np.stack([r[name] for name in run.command], axis=1)
     acc = _stack(r, "plant.platform.a[{}]", 3)
     dt = np.diff(t)
     jerk = np.linalg.norm(np.diff(acc, axis=0), axis=1) / dt if len(t) > 1 else np.zeros(1)
     slack = _stack(r, "plant.cable[{}].slack", 4).astype(bool)
     sat = _stack(r, "plant.motor[{}].saturated", 4).astype(bool)
     return {
-        "planner": opts.planner, "dob": bool(opts.dob), "psi_s": observer_psi(opts),
-        "cable_density_kg_m": opts.cable_density, "measure": opts.measure,
+        "planner": opts.planner, "controller": opts.controller, "observer": opts.observer,
+        "dob": bool(opts.param("obs.enabled", False)), "psi_s": opts.param("obs.psi"),
+        "cable_density_kg_m": opts.cable_density, "measure": opts.param("ctrl.measure"),
         "nodes": opts.nodes, "step_s": opts.step, "gust_N": opts.gust, "noise_rad_s": opts.noise,
         "torque_disturbance_Nm": opts.torque_disturbance,
         "turning_point_times_s": corners.tolist(),
@@ -51,7 +52,8 @@ def loop_metrics(run: LoopRun) -> dict:
         "final_error_m": float(e[-1]),
         "mean_error_m": float(e.mean()),
         "max_error_m": float(e.max()),
-        "mean_error_estimate_m": float(tracking_error(r, believed=True).mean()),
+        "mean_error_estimate_m": float(tracking_error(r, believed=True).mean())
+        if "ctrl.X_est[1]" in r.dtype.names else None,
         "tension_min_N": float(T_low.min()),
         "tension_max_N": float(T_pulley.max()),
         "torque_max_abs_Nm": float(np.abs(tau_cmd).max()),

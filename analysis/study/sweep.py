@@ -25,7 +25,6 @@ again: a script that calls :func:`run_sweep` needs the ``if __name__ == "__main_
 
 from __future__ import annotations
 
-import argparse
 import csv
 import io
 import json
@@ -42,8 +41,7 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:  # the command line imports this module for add_command: keep that light
     from analysis.study.sweep_config import Case, SweepConfig
 
-__all__ = ["ResultsTable", "SweepOutcome", "add_command", "read_results", "run_case",
-           "run_sweep"]
+__all__ = ["ResultsTable", "SweepOutcome", "read_results", "run_case", "run_sweep"]
 
 OK, FAILED = "ok", "failed"
 Runner = Callable[["Case", bool], dict]
@@ -370,63 +368,3 @@ def run_sweep(config: SweepConfig, out: str | Path, *, scheduler: str | None = N
     ran = counts[OK] + counts[FAILED]
     return SweepOutcome(out, len(cases), len(cases) - len(pending), ran, counts[OK],
                         counts[FAILED], len(pending) - ran, time.perf_counter() - start, figure)
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number >= 1")
-    return value
-
-
-def add_command(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Add ``sweep`` to the subcommands ``sub`` of an argparse parser (``func`` = the command,
-    returning an exit code; bad input raises ValueError)."""
-    sw = sub.add_parser(
-        "sweep", help="parameter sweep or Monte Carlo of the closed loop on Dask",
-        description="Run a grid or a random sample of closed loops (config: a TOML file with "
-        "[base] and [grid] or [random], see analysis/study/sweeps/example.toml); results.csv, "
-        "cases/<id>/metrics.json and summary.png in --out. Run it again to resume.")
-    sw.add_argument("config", help="the sweep config (TOML)")
-    sw.add_argument("--out", default="out/sweep", help="output directory (default out/sweep)")
-    where = sw.add_mutually_exclusive_group()
-    where.add_argument("--scheduler", metavar="ADDRESS",
-                       help="a running Dask scheduler, e.g. tcp://10.0.0.5:8786 (default: a "
-                       "LocalCluster on this machine)")
-    where.add_argument("--serial", action="store_true", help="no Dask: one case after another")
-    sw.add_argument("--workers", type=_positive_int, default=None,
-                    help="worker processes of the LocalCluster (default: the CPU count)")
-    sw.add_argument("--max-cases", type=int, default=None, metavar="K",
-                    help="run at most K of the remaining cases now (resume later)")
-    sw.add_argument("--retry-failed", action="store_true",
-                    help="run the cases recorded as failed again")
-    sw.add_argument("--no-progress", dest="progress", action="store_false",
-                    help="no progress bar")
-    sw.set_defaults(func=sweep_command)
-    return sw
-
-
-def sweep_command(args: argparse.Namespace) -> int:
-    """The ``cablecam sweep`` command: 0 when the sweep ran (failed cases are results too), 130
-    when interrupted (what finished is kept; the same command resumes)."""
-    from analysis.study.sweep_config import load_config
-
-    config = load_config(args.config)
-    try:
-        outcome = run_sweep(config, args.out, scheduler=args.scheduler, workers=args.workers,
-                            serial=args.serial, max_cases=args.max_cases,
-                            retry_failed=args.retry_failed, progress=args.progress)
-    except OSError as exc:
-        raise ValueError(f"output directory {args.out}: {exc.strerror or exc}") from exc
-    except KeyboardInterrupt:
-        print(f"cablecam sweep: interrupted; finished cases are in {args.out}/results.csv, "
-              "run the same command again to resume")
-        return 130
-    print(f"{outcome.total} cases: {outcome.skipped} done before, {outcome.ran} run now "
-          f"({outcome.ok} ok, {outcome.failed} failed), {outcome.remaining} left; "
-          f"{outcome.wall_time_s:.1f} s; results in {outcome.out / 'results.csv'}"
-          + (f", figure {outcome.figure}" if outcome.figure else ""))
-    return 0

@@ -28,23 +28,21 @@ more samples keep the first ones)::
     noise_seed = {integers = [0, 999]}              # the loop's own seed, under its 2nd name
     planner = {choice = ["cubic", "quintic"]}
 
-Parameters are the fields of :class:`cosim.loop.assembly.LoopOptions` (``planner``, ``psi``,
-``bandwidth`` and ``winch_damping`` for the gains, ``cable_density``, ``gust``, ``noise``,
-``seed``, ...), ``speed`` (a time-scale factor: every duration is divided by it and rounded to
-a whole number of communication steps), and the plant
-FMU's parameters by their names in ``fmus/CablePlatform/variables.toml`` (``platform.m``,
-``cable.E``, ``motor[2].A``; ``motor[*].A`` sets all four). A plant parameter changes the plant
-only: the controller keeps its nominal model, so it is a model mismatch. The plant parameters
-that a loop option owns (``N_nodes``, ``cable.rho``, ``cable.c``, ``platform.r_start[k]``) are
-refused with the option to use instead.
-
-Every case is resolved to its full ``LoopOptions`` up front, and its id is a hash of those, so
-the same run always has the same id whatever the file that asked for it.
+Parameters are what the options schema declares (:mod:`cosim.loop.options`): the loop options
+(``planner``, ``cable_density``, ``gust``, ``controller``, ...), the parameters of the loop's
+elements by their name in the loop (``obs.psi``, ``ctrl.bandwidth``, or the bare name or alias
+when unique: ``psi``, ``bandwidth``, ``dob``; a plug-in controller named in ``[base]`` brings its
+own), ``speed`` (a time-scale factor: every duration is divided by it and rounded to a whole
+number of communication steps), and the plant FMU's parameters by their names in its variable
+table (``platform.m``, ``cable.E``, ``motor[2].A``; ``motor[*].A`` sets all four). A plant
+parameter changes the plant only: the controller keeps its nominal model, so it is a model
+mismatch. Values are checked against the schema (type, range) and every case is resolved to its
+full options up front; its id is a hash of those, so the same run always has the same id
+whatever the file that asked for it.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import difflib
 import hashlib
 import itertools
@@ -59,8 +57,14 @@ from typing import Any
 
 import numpy as np
 
-from cosim.loop.assembly import LoopOptions
-from cosim.robot.trajectory import PLANNERS
+from cosim.control.parameters import ParameterError, ParameterInfo, check_value, parameter_infos
+from cosim.engine.suggest import did_you_mean
+from cosim.loop.options import (
+    PLANT_OWNED,
+    LoopOptions,
+    check_plant_parameters,
+    element_plan,
+)
 from fmus.table import load_table
 
 __all__ = ["Case", "ConfigError", "Parameter", "SweepConfig", "known_parameters",
@@ -72,15 +76,12 @@ TOP_LEVEL = ("metrics", "check_path", "retries", "base", "grid", "random")
 DEFAULT_METRICS = ("mean_error_m", "max_error_m", "final_error_m", "turning_point_errors_m",
                    "tension_min_N", "slack_fraction")
 RESERVED_COLUMNS = ("case", "status", "wall_time_s", "error")
-
-# The controller's own check (cosim.control.feedforward) accepts exactly these.
-_MEASURES = ("tracker", "winch")
-# Values that must be positive for a run to make sense at all (the rest the case itself judges).
-_POSITIVE = {"step", "cable_density", "bandwidth", "speed"}
-# Plant parameters a loop option sets (plant and controller together).
-_OWNED_BY_OPTION = {"N_nodes": "nodes", "cable.rho": "cable_density",
-                    "cable.c": "cable_damping", "platform.r_start": "waypoints"}
-_DEFAULT_WORDS = ("default", "auto")
+_DEFAULT_WORDS = ("default", "auto", "none")
+_ELEMENT_KEYS = ("controller", "observer", "elements", "gust", "noise", "torque_disturbance")
+_SPEED = ParameterInfo(name="speed", qualified="speed", kind="float", default=1.0,
+                       description="time-scale factor: every duration is divided by it",
+                       unit="", bounds=(("gt", 0.0),), optional=False, choices=None, size=None,
+                       aliases=(), annotation=float)
 
 
 class ConfigError(ValueError):
@@ -94,130 +95,75 @@ class Parameter:
     Attributes
     ----------
     name : str
-        As written in the config (``psi``, ``platform.m``, ``motor[*].A``, ``speed``).
-    kind : str
-        ``float``, ``int``, ``bool``, ``str``, ``points`` (waypoints) or ``durations``.
+        As written in the config (``psi``, ``obs.psi``, ``platform.m``, ``motor[*].A``).
     target : str
-        ``option`` (a LoopOptions field), ``plant`` (plant FMU parameters) or ``speed``.
+        ``option`` (a loop option), ``param`` (an element parameter), ``plant`` (plant FMU
+        parameters) or ``speed``.
+    key : str
+        The loop option, the qualified element parameter (``obs.psi``) or the plant name.
+    kind : str
+        The declared kind (``float``, ``int``, ``bool``, ``choice``, ``points``, ...).
     plant_names : tuple of str
         The plant scalars it sets (``motor[*].A`` sets four).
-    field : str
-        The LoopOptions field it sets (``noise_seed`` sets ``seed``).
     """
 
     name: str
-    kind: str
     target: str
-    optional: bool = False
-    choices: tuple | None = None
-    bounds: tuple[int, int] | None = None
+    key: str
+    kind: str
+    info: ParameterInfo | None = None
     plant_names: tuple[str, ...] = ()
-    field: str = ""
 
     def sets(self) -> set[str]:
-        """What it writes: LoopOptions fields or plant scalars (to find two that collide)."""
+        """What it writes (to find two that collide)."""
         if self.target == "plant":
             return {f"plant {n}" for n in self.plant_names}
-        return {self.field or self.name}
+        return {self.key}
 
     def expected(self) -> str:
         """What a valid value looks like, for error messages."""
-        if self.choices is not None:
-            return "one of " + ", ".join(repr(c) for c in self.choices)
-        text = {"float": "a number", "int": "an integer", "bool": "true or false",
-                "str": "a string", "points": "a list of [x, y, z] points (at least two)",
-                "durations": "a list of positive durations in seconds"}[self.kind]
-        if self.name in _POSITIVE:
-            text = "a positive number"
-        if self.bounds is not None:
-            text += f" in {self.bounds[0]}..{self.bounds[1]}"
-        if self.optional:
-            text += " or \"default\""
-        return text
+        if self.info is not None:
+            return self.info.expected()
+        var = load_table().by_name()[self.plant_names[0]]
+        kind = {"Real": "a number", "Integer": "a whole number", "Boolean": "true or false"}
+        return kind[var.type] + (f" in {var.unit}" if var.unit else "")
 
     def coerce(self, value: Any, where: str) -> Any:
-        """``value`` as the canonical JSON-friendly Python value; ConfigError naming ``where``."""
-
-        def bad(reason: str = "") -> ConfigError:
-            return ConfigError(f"{where} = {value!r}{reason}: {self.name} takes "
-                               f"{self.expected()}")
-
-        if self.optional and isinstance(value, str) and value.lower() in _DEFAULT_WORDS:
-            return None
-        if self.kind == "bool":
-            if not isinstance(value, bool):
-                raise bad()
-            return value
-        if self.kind == "int":
-            if isinstance(value, bool) or not isinstance(value, int):
-                raise bad()
-            if self.bounds is not None and not self.bounds[0] <= value <= self.bounds[1]:
-                raise bad(" is out of range")
-            return int(value)
-        if self.kind == "float":
-            if isinstance(value, bool) or not isinstance(value, int | float):
-                raise bad()
-            if not math.isfinite(value):
-                raise bad(" is not finite")
-            if self.name in _POSITIVE and value <= 0:
-                raise bad(" is not positive")
-            return float(value)
-        if self.kind == "str":
-            if not isinstance(value, str) or (self.choices and value not in self.choices):
-                raise bad()
-            return value
-        if self.kind == "points":
-            try:
-                pts = np.asarray(value, dtype=float)
-            except (TypeError, ValueError):
-                raise bad() from None
-            if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) < 2 or not np.isfinite(pts).all():
-                raise bad()
-            return pts.tolist()
-        if self.kind == "durations":
-            try:
-                d = np.asarray(value, dtype=float)
-            except (TypeError, ValueError):
-                raise bad() from None
-            if d.ndim != 1 or len(d) < 1 or not (np.isfinite(d).all() and (d > 0).all()):
-                raise bad()
-            return d.tolist()
-        raise AssertionError(self.kind)  # pragma: no cover - kinds are closed
+        """``value`` as the canonical JSON-friendly value the schema accepts; ConfigError naming
+        ``where``."""
+        try:
+            if self.target == "plant":
+                check_plant_parameters({n: value for n in self.plant_names})
+                return value
+            if self.info.optional and isinstance(value, str) \
+                    and value.lower() in _DEFAULT_WORDS:
+                return None
+            if self.target == "speed":
+                if isinstance(value, bool) or not isinstance(value, int | float) \
+                        or not math.isfinite(value) or value <= 0:
+                    raise ParameterError(f"{where} = {value!r} is not valid: speed takes a "
+                                         "positive number")
+                return float(value)
+            checked = check_value(self.info, value, where)
+        except ParameterError as exc:
+            raise ConfigError(str(exc).replace(f"plant parameter {self.name} = ",
+                                               f"{where} = ")) from None
+        return _plain(checked)
 
 
-_ANNOTATION_KINDS = {"float": "float", "int": "int", "bool": "bool", "str": "str",
-                     "float | None": "float"}
+def _plain(value: Any) -> Any:
+    """Tuples (as the schema keeps vectors and points) as lists, for JSON and TOML alike."""
+    if isinstance(value, tuple | list):
+        return [_plain(v) for v in value]
+    return value
 
 
 @lru_cache(maxsize=1)
-def _option_parameters() -> dict[str, Parameter]:
-    nodes_max = load_table().by_name()["N_nodes"].max
-    out = {}
-    for f in dataclasses.fields(LoopOptions):
-        if f.name in ("waypoints", "durations"):
-            out[f.name] = Parameter(f.name, "points" if f.name == "waypoints" else "durations",
-                                    "option")
-            continue
-        kind = _ANNOTATION_KINDS.get(str(f.type))
-        if kind is None:  # plant_parameters: named one by one instead
-            continue
-        choices = {"planner": PLANNERS, "measure": _MEASURES}.get(f.name)
-        bounds = (0, int(nodes_max)) if f.name == "nodes" else None
-        out[f.name] = Parameter(f.name, kind, "option", optional="None" in str(f.type),
-                                choices=choices, bounds=bounds)
-    # [random] keeps `seed` for the sampler: the loop's noise seed has this second name.
-    out["noise_seed"] = dataclasses.replace(out["seed"], name="noise_seed", field="seed")
-    out["speed"] = Parameter("speed", "float", "speed")
-    return out
-
-
-@lru_cache(maxsize=1)
-def _plant_scalars() -> dict[str, str]:
-    """Plant parameter name -> kind, without the ones a loop option owns."""
-    kinds = {"Real": "float", "Integer": "int", "Boolean": "bool"}
-    return {v.name: kinds[v.type] for v in load_table().variables
-            if v.causality == "parameter" and v.name.split("[")[0] not in _OWNED_BY_OPTION
-            and v.name not in _OWNED_BY_OPTION}
+def _plant_scalars() -> dict[str, Any]:
+    """Plant parameter name -> table variable, without the ones a loop option owns."""
+    return {v.name: v for v in load_table().variables
+            if v.causality == "parameter" and v.name.split("[")[0] not in PLANT_OWNED
+            and v.name not in PLANT_OWNED}
 
 
 @lru_cache(maxsize=1)
@@ -236,17 +182,43 @@ def _wildcard(pattern: str) -> re.Pattern:
     return re.compile(re.escape(pattern).replace(r"\*", r"\d+"))
 
 
-def known_parameters() -> list[str]:
-    """Names a config may sweep: loop options, ``speed`` and the plant parameter patterns."""
-    return [*_option_parameters(), *_plant_patterns()]
+def _parameters(base: dict[str, Any]) -> dict[str, Parameter]:
+    """Every sweepable name for a loop whose elements ``base`` decides: loop options, element
+    parameters (qualified, plus bare names and aliases that are unique), ``noise_seed`` and
+    ``speed``."""
+    options = parameter_infos(LoopOptions)
+    out = {n: Parameter(n, "option", n, i.kind, i) for n, i in options.items()
+           if n not in ("params", "plant_parameters")}
+    out["noise_seed"] = Parameter("noise_seed", "option", "seed", "int", options["seed"])
+    out["speed"] = Parameter("speed", "speed", "speed", "float", _SPEED)
+    bare: dict[str, list[Parameter]] = {}
+    for slot, _, cls, owned in element_plan(base):
+        for name, info in parameter_infos(cls.Parameters, owner=slot).items():
+            if name in owned:
+                continue
+            for key in (name, *info.aliases):
+                p = Parameter(f"{slot}.{key}", "param", info.qualified, info.kind, info)
+                out[p.name] = p
+                bare.setdefault(key, []).append(p)
+    for key, ps in bare.items():
+        if len(ps) == 1 and key not in out:
+            out[key] = Parameter(key, "param", ps[0].key, ps[0].kind, ps[0].info)
+    return out
 
 
-def parameter(name: str, where: str) -> Parameter:
-    """The :class:`Parameter` called ``name``; ConfigError listing the known names."""
-    options = _option_parameters()
-    if name in options:
-        return options[name]
-    owner = _OWNED_BY_OPTION.get(name) or _OWNED_BY_OPTION.get(name.split("[")[0])
+def known_parameters(base: dict[str, Any] | None = None) -> list[str]:
+    """Names a config may sweep: loop options, element parameters, ``speed`` and the plant
+    parameter patterns."""
+    return [*_parameters(base or {}), *_plant_patterns()]
+
+
+def parameter(name: str, where: str, base: dict[str, Any] | None = None) -> Parameter:
+    """The :class:`Parameter` called ``name`` in the loop of ``base``; ConfigError listing the
+    known names."""
+    known = _parameters(base or {})
+    if name in known:
+        return known[name]
+    owner = PLANT_OWNED.get(name) or PLANT_OWNED.get(name.split("[")[0])
     if owner is not None:
         raise ConfigError(f"{where}: {name} is set by the loop option {owner!r} (for the plant "
                           "and the controller's model together); use that instead")
@@ -254,17 +226,16 @@ def parameter(name: str, where: str) -> Parameter:
     matched = tuple(n for n in scalars if _wildcard(name).fullmatch(n)) if "*" in name else (
         (name,) if name in scalars else ())
     if matched:
-        kinds = {scalars[n] for n in matched}
-        return Parameter(name, kinds.pop(), "plant", plant_names=matched)
-    names = list(dict.fromkeys([*options, *scalars, *_plant_patterns()]))
-    close = difflib.get_close_matches(name, names, n=3)
-    hint = f"; did you mean {', '.join(close)}?" if close else ""
+        kinds = {"Real": "float", "Integer": "int", "Boolean": "bool"}
+        return Parameter(name, "plant", name, kinds[scalars[matched[0]].type],
+                         plant_names=matched)
+    names = list(dict.fromkeys([*known, *scalars, *_plant_patterns()]))
     raise ConfigError(
-        f"{where}: unknown parameter {name!r}{hint} Known: loop options "
-        f"{', '.join(n for n in options if n not in ('speed', 'noise_seed'))}; noise_seed (= "
-        "seed, the name to use in [random]); speed (a time-scale factor on the durations); "
-        f"plant parameters {', '.join(_plant_patterns())} (* = every index, or give one, e.g. "
-        "motor[1].A; quote dotted names in TOML: \"platform.m\" = 30)")
+        f"{where}: unknown parameter {name!r}{did_you_mean(name, names)} Known: loop options "
+        f"and element parameters {', '.join(n for n in known if n not in ('speed', 'noise_seed'))}"
+        "; noise_seed (= seed, the name to use in [random]); speed (a time-scale factor on the "
+        f"durations); plant parameters {', '.join(_plant_patterns())} (* = every index, or give "
+        "one, e.g. motor[1].A; quote dotted names in TOML: \"platform.m\" = 30)")
 
 
 @lru_cache(maxsize=1)
@@ -275,8 +246,9 @@ def metric_kinds() -> dict[str, str]:
     from cosim.loop.assembly import LoopRun, build_closed_loop
 
     opts = LoopOptions(nodes=0, cable_density=0.0456)
-    system, record, _ = build_closed_loop(opts)
-    system.close()
+    loop = build_closed_loop(opts)
+    record = loop.record
+    loop.close()
     blank = np.zeros(3, dtype=[("time", float)] + [(n, float) for n in record])
     blank["time"] = [0.0, 1e-3, 2e-3]
     with np.errstate(all="ignore"):
@@ -304,11 +276,7 @@ class Case:
 
     def loop_options(self) -> LoopOptions:
         """The :class:`LoopOptions` of this case."""
-        d = dict(self.options)
-        d["waypoints"] = np.array(d["waypoints"], dtype=float)
-        d["durations"] = np.array(d["durations"], dtype=float)
-        d["plant_parameters"] = dict(d["plant_parameters"])
-        return LoopOptions(**d)
+        return LoopOptions(**self.options)
 
 
 def case_id(options: dict) -> str:
@@ -405,49 +373,53 @@ def _split_index(metric: str) -> tuple[str, int | None]:
 
 def _resolve(specs: dict[str, Parameter], base: dict[str, Any], point: dict[str, Any],
              where: str) -> dict:
-    """The LoopOptions dict of ``base`` updated by ``point``."""
-    opts = LoopOptions()
+    """The full options (``LoopOptions.as_dict()``) of ``base`` updated by ``point``."""
+    data: dict[str, Any] = {}
+    params: dict[str, Any] = {}
+    plant: dict[str, Any] = {}
     speed = 1.0
     for name, value in [*base.items(), *point.items()]:
         p = specs[name]
         if p.target == "speed":
             speed = value
         elif p.target == "plant":
-            for scalar in p.plant_names:
-                opts.plant_parameters[scalar] = value
-        elif p.kind in ("points", "durations"):
-            setattr(opts, name, np.array(value, dtype=float))
+            plant[name] = value
+        elif p.target == "param":
+            params[p.key] = value
         else:
-            setattr(opts, p.field or name, value)
-    if speed != 1.0:
-        # Each edge a whole number of communication steps (the master runs whole steps only):
-        # the factor is met to within half a step per edge.
-        steps = np.maximum(np.round(np.asarray(opts.durations, dtype=float) / speed
-                                    / opts.step), 1.0)
-        opts.durations = np.round(steps * opts.step, 12)
-    if len(opts.durations) != len(opts.waypoints) - 1:
-        raise ConfigError(f"{where}: {len(opts.durations)} durations for "
-                          f"{len(opts.waypoints)} waypoints; give one duration per edge (one "
-                          "fewer than the waypoints)")
+            data[p.key] = value
+    if plant:
+        data["plant_parameters"] = plant
+    try:
+        opts = LoopOptions(**data, params=params)
+        if speed != 1.0:
+            # Each edge a whole number of communication steps (the master runs whole steps
+            # only): the factor is met to within half a step per edge.
+            steps = np.maximum(np.round(np.asarray(opts.durations, dtype=float) / speed
+                                        / opts.step), 1.0)
+            opts = opts.replace(durations=np.round(steps * opts.step, 12).tolist())
+    except ParameterError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
     return opts.as_dict()
 
 
-def _is_parameter(name: str) -> bool:
+def _is_parameter(name: str, base: dict[str, Any]) -> bool:
     try:
-        parameter(name, "")
+        parameter(name, "", base)
     except ConfigError:
         return False
     return True
 
 
-def _flatten(table: dict, prefix: str = "") -> dict[str, Any]:
-    """Nested TOML tables -> dotted names (``platform.m = 30`` parses as nested tables); the
-    value of a name that is a parameter stays whole (a distribution, a linspace)."""
+def _flatten(table: dict, base: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested TOML tables -> dotted names (``platform.m = 30`` and ``obs.psi = 0.3`` parse as
+    nested tables); the value of a name that is a parameter stays whole (a distribution, a
+    linspace)."""
     out = {}
     for key, value in table.items():
         name = f"{prefix}{key}"
-        if isinstance(value, dict) and value and not _is_parameter(name):
-            out.update(_flatten(value, name + "."))
+        if isinstance(value, dict) and value and not _is_parameter(name, base):
+            out.update(_flatten(value, base, name + "."))
         else:
             out[name] = value
     return out
@@ -585,8 +557,13 @@ def parse_config(data: dict, source: str = "") -> SweepConfig:
     if not isinstance(plant, dict):
         raise ConfigError(f"base.plant_parameters = {plant!r}: give a table of plant "
                           "parameters, or name them directly in [base] (\"platform.m\" = 30)")
-    flat_base = {**_flatten(raw_base), **_flatten(plant)}
-    specs = {name: parameter(name, f"base.{name}") for name in flat_base}
+    loop = {k: raw_base[k] for k in _ELEMENT_KEYS if k in raw_base}  # decides the elements
+    try:
+        element_plan(loop)
+    except ValueError as exc:
+        raise ConfigError(f"[base]: {exc}") from None
+    flat_base = {**_flatten(raw_base, loop), **_flatten(plant, loop)}
+    specs = {name: parameter(name, f"base.{name}", loop) for name in flat_base}
     base = {name: specs[name].coerce(v, f"base.{name}") for name, v in flat_base.items()}
     cfg = SweepConfig(mode="grid" if "grid" in data else "random", base=base, specs=specs,
                       source=source)
@@ -601,12 +578,12 @@ def parse_config(data: dict, source: str = "") -> SweepConfig:
         raise ConfigError(f"retries = {retries!r}: give a whole number >= 0")
     cfg.retries = retries
     if cfg.mode == "grid":
-        axes = _flatten(data["grid"])
+        axes = _flatten(data["grid"], loop)
         if not axes:
             raise ConfigError("[grid] is empty: give at least one parameter with a list of "
                               "values, e.g. psi = [0.3, 0.5]")
         for name, raw in axes.items():
-            specs[name] = parameter(name, f"grid.{name}")
+            specs[name] = parameter(name, f"grid.{name}", loop)
             cfg.axes[name] = _grid_values(name, raw, specs[name])
     else:
         table = dict(data["random"])
@@ -621,12 +598,12 @@ def parse_config(data: dict, source: str = "") -> SweepConfig:
             raise ConfigError(f"random.seed = {seed!r}: give a whole number >= 0 (the same "
                               "seed draws the same cases)")
         cfg.samples, cfg.seed = samples, seed
-        dists = _flatten(table)
+        dists = _flatten(table, loop)
         if not dists:
             raise ConfigError("[random] has no parameter: give at least one, e.g. "
                               "psi = {uniform = [0.2, 0.6]}")
         for name, raw in dists.items():
-            specs[name] = parameter(name, f"random.{name}")
+            specs[name] = parameter(name, f"random.{name}", loop)
             cfg.distributions[name] = _distribution(name, raw, specs[name])
     both = [n for n in cfg.parameters if n in cfg.base]
     if both:

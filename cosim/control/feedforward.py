@@ -17,12 +17,14 @@ rigid (point mass, straight massless cables, nominal drives): the mismatch with 
 
 from __future__ import annotations
 
+from typing import Any, Literal
+
 import numpy as np
 
+from cosim.control.element import LoopContext, LoopElement
 from cosim.control.estimation import WinchEstimator
 from cosim.control.filters import DiscreteFilter, q_filter, tustin
-from cosim.engine.slave import PySlave
-from cosim.robot import CameraRobot
+from cosim.control.parameters import Schema, parameter
 
 __all__ = ["FeedForwardController", "critical_gains"]
 
@@ -35,66 +37,58 @@ def critical_gains(bandwidth: float) -> tuple[float, float]:
     return bandwidth ** 2, 2.0 * bandwidth
 
 
-def _vec(name: str, n: int) -> list[str]:
-    return [f"{name}[{k}]" for k in range(1, n + 1)]
-
-
-class FeedForwardController(PySlave):
-    """Controller slave.
+class FeedForwardController(LoopElement):
+    """The PD modified feed-forward controller of eq. (10) (a loop element, role controller).
 
     Inputs: ``X_d[k]``, ``V_d[k]``, ``A_d[k]`` (reference), ``X[k]``, ``V[k]`` (tracker
     measurement), ``phi[i]``, ``omega[i]`` (winch encoders). Outputs: ``tau[i]`` (tau_1),
     ``T_cmd[i]`` (commanded pulley-end tensions, for the observer), ``X_est[k]`` (the position
-    the controller uses).
-
-    Parameters
-    ----------
-    robot : CameraRobot
-        The nominal model.
-    bandwidth : float
-        Platform loop bandwidth w (rad/s) for critically damped gains.
-    winch_damping : float
-        K_w (N m s/rad).
-    cable_weight : bool
-        Feed forward the cables' weight (heavy-cable correction).
-    measure : {"tracker", "winch"}
-        Platform position from the tracker or estimated from the winch angles.
-    L0_start : array (4,), optional
-        Unstretched lengths at phi = 0 (the plant's initial equilibrium), for ``winch``.
+    the controller uses). The initial tension choice is the plant's holding tensions (the
+    context's equilibrium), so the internal tension does not jump at t = 0.
     """
 
-    def __init__(self, robot: CameraRobot, bandwidth: float = 6.0, winch_damping: float = 0.02,
-                 cable_weight: bool = True, measure: str = "tracker",
-                 L0_start: np.ndarray | None = None, platform_psi: float | None = None,
-                 step: float = 1e-3) -> None:
-        if measure not in ("tracker", "winch"):
-            raise ValueError(f"measure must be 'tracker' or 'winch', got {measure!r}")
-        m_in = {n: (0.0, u) for names, u in ((_vec("X_d", 3), "m"), (_vec("V_d", 3), "m/s"),
-                                               (_vec("A_d", 3), "m/s2"), (_vec("X", 3), "m"),
-                                               (_vec("V", 3), "m/s"), (_vec("phi", 4), "rad"),
-                                               (_vec("omega", 4), "rad/s")) for n in names}
-        outs = {n: (0.0, u) for names, u in ((_vec("tau", 4), "N.m"), (_vec("T_cmd", 4), "N"),
-                                               (_vec("X_est", 3), "m")) for n in names}
-        super().__init__(m_in, outs, feedthrough=True)
-        self.robot, self.measure, self.cable_weight = robot, measure, cable_weight
-        self.Kp, self.Kd = critical_gains(bandwidth)
-        self.Kw = float(winch_damping)
-        self.estimator = (WinchEstimator(robot, np.asarray(L0_start, dtype=float))
-                          if measure == "winch" else None)
-        if measure == "winch" and L0_start is None:
-            raise ValueError("measure='winch' needs L0_start (the plant's initial lengths)")
-        self._names = {k: _vec(k, 3) for k in ("X_d", "V_d", "A_d", "X", "V", "X_est")}
-        self._names.update({k: _vec(k, 4) for k in ("phi", "omega", "tau", "T_cmd")})
+    role = "controller"
+    inputs = {"X_d": "X_d", "V_d": "V_d", "A_d": "A_d", "X": "X", "V": "V",
+              "phi": "motor.phi", "omega": "motor.omega"}
+    outputs = {"tau": "tau", "T_cmd": "T_cmd", "X_est": "X_est"}
+
+    class Parameters(Schema):
+        bandwidth: float = parameter(
+            6.0, "platform loop bandwidth w of the critically damped gains (Kp = w^2, "
+            "Kd = 2 w)", "rad/s", gt=0)
+        winch_damping: float = parameter(
+            0.02, "collocated winch damping K_w on the rigid-cable winch speed", "N.m.s/rad",
+            ge=0)
+        cable_weight: bool = parameter(
+            True, "feed forward the cables' weight (heavy-cable correction) and inertia")
+        measure: Literal["tracker", "winch"] = parameter(
+            "tracker", "platform position from the laser 'tracker' or estimated from the "
+            "'winch' angles")
+        platform_psi: float = parameter(
+            0.0, "time constant of a platform-level disturbance observer (0: off)", "s",
+            ge=0)
+
+    def __init__(self, context: LoopContext | None = None, **parameters: Any) -> None:
+        super().__init__(context, **parameters)
+        p, robot = self.params, self.robot
+        self.measure, self.cable_weight = p.measure, p.cable_weight
+        self.Kp, self.Kd = critical_gains(p.bandwidth)
+        self.Kw = float(p.winch_damping)
+        self.estimator = None
+        if p.measure == "winch":
+            if self.context.equilibrium is None:
+                raise ValueError("measure='winch' needs the plant's initial lengths (the "
+                                 "context's equilibrium L0)")
+            self.estimator = WinchEstimator(robot, self.context.equilibrium.array("L0"))
         self.T_prev: np.ndarray | None = None
-        self.platform_psi, self.h = platform_psi, step
-
-    def _get(self, key: str) -> np.ndarray:
-        return np.array([self.values[n] for n in self._names[key]], dtype=float)
-
-    def _put(self, key: str, values: np.ndarray) -> dict[str, float]:
-        return dict(zip(self._names[key], map(float, values), strict=True))
+        self.platform_psi, self.h = (p.platform_psi or None), self.context.step
 
     def setup(self, start_time: float) -> None:
+        eq = self.context.equilibrium
+        if eq is not None:  # start from the plant's holding tensions
+            r = self.robot
+            self.T_prev = eq.array("tau_hold") / r.lever - (
+                r.cable_weight_offsets(r.start) if self.cable_weight else 0.0)
         self._dob = None
         if self.platform_psi:
             num, den = q_filter(self.platform_psi)
@@ -104,16 +98,16 @@ class FeedForwardController(PySlave):
             self._q_force = DiscreteFilter(*tustin(num, den, self.h), 3)
             self._a_prev = None
 
-    def step(self, t: float, h: float) -> dict[str, float]:
+    def step(self, t: float, h: float) -> dict[str, np.ndarray]:
         r = self.robot
-        omega = self._get("omega")
+        omega = self.input("omega")
         if self.estimator is None:
-            X, V = self._get("X"), self._get("V")
+            X, V = self.input("X"), self.input("V")
         else:
-            X, V = self.estimator.estimate(self._get("phi"), omega,
+            X, V = self.estimator.estimate(self.input("phi"), omega,
                                            self.T_prev if self.T_prev is not None else None)
-        e, e_dot = self._get("X_d") - X, self._get("V_d") - V
-        a = self._get("A_d") + self.Kp * e + self.Kd * e_dot
+        e, e_dot = self.input("X_d") - X, self.input("V_d") - V
+        a = self.input("A_d") + self.Kp * e + self.Kd * e_dot
         if self.platform_psi:
             if self._a_prev is None:  # at rest: start the filters in their steady state
                 self._q_pos = DiscreteFilter(self._q_pos.b, self._q_pos.a, 3, initial=X)
@@ -139,8 +133,7 @@ class FeedForwardController(PySlave):
         tau = (r.motor_torques(pulley_T, L_dot, L_ddot)
                + self.Kw * (phi_dot_ref - omega))
         self.T_prev = T
-        return {**self._put("tau", tau), **self._put("T_cmd", pulley_T),
-                **self._put("X_est", X)}
+        return {"tau": tau, "T_cmd": pulley_T, "X_est": X}
 
     def save(self) -> object:
         return None if self.T_prev is None else self.T_prev.copy()

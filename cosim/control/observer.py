@@ -1,4 +1,5 @@
-"""The disturbance observer of eqs. (11)-(13) as a co-simulation slave, one per motor.
+"""The disturbance observer of eqs. (11)-(13) as a loop element (role observer), one
+per motor.
 
 Nominal drive: A_n omega_dot + C_n omega = u - (r_w/n) T_cmd - d, i.e. Gn(s) = 1/(A_n s + C_n)
 with the load the controller already fed forward (its commanded pulley-end tension T_cmd)
@@ -21,49 +22,70 @@ on three degrees of freedom would fight each other).
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
+from cosim.control.element import LoopContext, LoopElement
 from cosim.control.filters import DiscreteFilter, q_filter, q_over_gn, tustin
 from cosim.control.observer_stability import (
     DRIVE_INERTIA_RANGE,
     sampled_observer_radius,
     smallest_stable_psi,
 )
-from cosim.engine.slave import PySlave
-from cosim.robot import CameraRobot
+from cosim.control.parameters import Schema, parameter
+from cosim.control.signals import Signal
 
-__all__ = ["DisturbanceObserver"]
+__all__ = ["DisturbanceObserver", "default_psi"]
 
-def _vec(name: str, n: int) -> list[str]:
-    return [f"{name}[{k}]" for k in range(1, n + 1)]
+LIGHT_CABLES_BELOW = 0.2
+"""kg/m: the cable density below which the observer's derived psi is the light-cable one."""
 
 
-class DisturbanceObserver(PySlave):
-    """Observer slave.
+def default_psi(cable_rho: float) -> float:
+    """The observer's psi (s) when none is given, from the eigenvalue check of the observer loop
+    on the linearized plant FMU (``cablecam dob-design``): 0.3 s for light cables (stable from
+    0.2 s), 1.0 s for Table 1's 0.456 kg/m cables (stable from 0.63 s only)."""
+    return 0.3 if cable_rho < LIGHT_CABLES_BELOW else 1.0
 
-    Inputs: ``tau1[i]`` (controller), ``T_cmd[i]``, ``omega[i]`` (measured speeds),
-    ``X[k]`` (position for the projection).
+
+class DisturbanceObserver(LoopElement):
+    """Observer element.
+
+    Inputs: ``tau1[i]`` (the controller's tau_1), ``T_cmd[i]``, ``omega[i]`` (measured
+    speeds), ``X[k]`` (the controller's position, for the projection).
     Outputs: ``tau[i]`` (= tau_1 + tau_2, to the plant), ``tau2[i]``, ``d_hat[i]``.
-
-    Parameters
-    ----------
-    robot : CameraRobot
-        Nominal drive data (A_n, C_n, r_w/n).
-    psi : float
-        Q filter time constant (s); keep it >= about 5 communication steps.
-    step : float
-        Communication step h (s) the filters are discretized for.
-    enabled : bool
-        False passes tau_1 through (the observer still estimates d for the records).
-    project : bool
-        Remove the null-space component of the compensation.
+    Nominal drive data (A_n, C_n, r_w/n) and the communication step the filters are
+    discretized for come from the context. A psi that makes the observer's own sampled loop
+    unstable at that step is refused before any run.
     """
 
-    def __init__(self, robot: CameraRobot, psi: float = 0.05, step: float = 1e-3,
-                 enabled: bool = True, project: bool = True) -> None:
-        q_filter(psi)  # validates psi
-        if not (np.isfinite(step) and step > 0):
-            raise ValueError(f"step = {step!r} s must be a positive communication step")
+    role = "observer"
+    inputs = {"tau1": "tau", "T_cmd": "T_cmd", "omega": "motor.omega", "X": "X_est"}
+    outputs = {"tau": "tau",
+               "tau2": Signal("tau2", 4, "N.m", "the observer's compensation tau_2"),
+               "d_hat": Signal("d_hat", 4, "N.m", "estimated drive disturbance")}
+
+    class Parameters(Schema):
+        psi: float | None = parameter(
+            None, "Q filter time constant (eq. 13); none: 0.3 s for cables lighter than "
+            f"{LIGHT_CABLES_BELOW:g} kg/m, else 1.0 s (the eigenvalue check of dob-design)",
+            "s", gt=0)
+        enabled: bool = parameter(
+            True, "add the compensation tau_2 (off: pass tau_1 through, still estimating d "
+            "for the records)", aliases=("dob",))
+        project: bool = parameter(
+            True, "remove the null-space component of the compensation")
+
+    @classmethod
+    def resolve(cls, params: Schema, context: LoopContext) -> Schema:
+        if params.psi is None:
+            return params.model_copy(update={"psi": default_psi(context.cable_rho)})
+        return params
+
+    @classmethod
+    def check(cls, params: Schema, context: LoopContext) -> None:
+        robot, step, psi = context.robot, context.step, float(params.psi)
         for i in range(4):
             for k in DRIVE_INERTIA_RANGE:
                 radius = sampled_observer_radius(psi, step, k * robot.motor_A[i],
@@ -75,18 +97,11 @@ class DisturbanceObserver(PySlave):
                         f"step {step:g} s: on motor {i + 1} with {k:g} x its nominal inertia "
                         f"the sampled observer loop has a pole at |z| = {radius:.4f} >= 1; "
                         f"use psi >= {smallest_stable_psi(step, robot):.3g} s at this step")
-        ins = {n: (0.0, u) for names, u in ((_vec("tau1", 4), "N.m"), (_vec("T_cmd", 4), "N"),
-                                              (_vec("omega", 4), "rad/s"),
-                                              (_vec("X", 3), "m")) for n in names}
-        outs = {n: (0.0, "N.m") for n in _vec("tau", 4) + _vec("tau2", 4) + _vec("d_hat", 4)}
-        super().__init__(ins, outs, feedthrough=True)
-        self.robot, self.psi, self.h = robot, float(psi), float(step)
-        self.enabled, self.project = enabled, project
-        self._n = {k: _vec(k, 4) for k in ("tau1", "T_cmd", "omega", "tau", "tau2", "d_hat")}
-        self._n["X"] = _vec("X", 3)
 
-    def _get(self, key: str) -> np.ndarray:
-        return np.array([self.values[n] for n in self._n[key]], dtype=float)
+    def __init__(self, context: LoopContext | None = None, **parameters: Any) -> None:
+        super().__init__(context, **parameters)
+        self.psi, self.h = float(self.params.psi), float(self.context.step)
+        self.enabled, self.project = self.params.enabled, self.params.project
 
     def setup(self, start_time: float) -> None:
         r = self.robot
@@ -96,9 +111,9 @@ class DisturbanceObserver(PySlave):
         self._T_prev: np.ndarray | None = None
         self._u = np.zeros(4)
 
-    def step(self, t: float, h: float) -> dict[str, float]:
+    def step(self, t: float, h: float) -> dict[str, np.ndarray]:
         r = self.robot
-        omega, T_cmd = self._get("omega"), self._get("T_cmd")
+        omega, T_cmd = self.input("omega"), self.input("T_cmd")
         u = np.clip(self._u, r.tau_min, r.tau_max)  # what the drive applied last step
         # u was applied over the last step, with the tension commanded then; the first call
         # starts from rest in equilibrium (no disturbance seen yet)
@@ -108,15 +123,12 @@ class DisturbanceObserver(PySlave):
         d_hat = self._q(load) - speed
         tau2 = d_hat
         if self.project:
-            h_vec = r.null_vector(self._get("X"))
+            h_vec = r.null_vector(self.input("X"))
             tau2 = tau2 - h_vec * (h_vec @ tau2)
         if not self.enabled:
             tau2 = np.zeros(4)
-        self._u = self._get("tau1") + tau2
-        out = dict(zip(self._n["tau"], map(float, self._u), strict=True))
-        out.update(zip(self._n["tau2"], map(float, tau2), strict=True))
-        out.update(zip(self._n["d_hat"], map(float, d_hat), strict=True))
-        return out
+        self._u = self.input("tau1") + tau2
+        return {"tau": self._u, "tau2": tau2, "d_hat": d_hat}
 
     def save(self) -> object:
         return ([f.z.copy() for f in (self._q, *self._qgn)],

@@ -1,328 +1,222 @@
-"""The loop's Python slaves as pythonfmu Co-Simulation slaves (FMI 2.0).
+"""A loop's elements and its trajectory generator as FMI 2.0 Co-Simulation FMUs, so a closed loop
+ships as an SSP and runs in third-party masters.
 
-Each class here wraps one existing slave -- :class:`~cosim.loop.trajectory_slave.TrajectorySlave`,
-:class:`~cosim.control.feedforward.FeedForwardController`,
-:class:`~cosim.control.observer.DisturbanceObserver` -- and adds nothing to its logic: the FMU's
-inputs and outputs are the slave's ports (same names, units in the descriptions), its
-parameters are what the in-process loop passes to the slave's constructor, and ``do_step`` is
-the slave's ``do_step``. What the in-process loop derives before the run (the plan from
-waypoints, durations and planner; the nominal robot; the controller's initial tension choice
-from the plant's holding torques) the FMU derives from its parameters in initialization, with
-the loop's own :func:`cosim.loop.assembly.control_slaves`.
+Any :class:`~cosim.control.LoopElement` class exports the same way (:func:`element_fmu`): the
+FMU's inputs and outputs are the element's ports, its parameters are the element's declared
+parameters (bare names: ``psi``, ``bandwidth``) plus the loop context every element gets
+(``loop.cable_rho``, ``loop.r_start[k]``, ``loop.step``, ``loop.durations``, ``loop.seed`` and
+the plant's equilibrium at the start, ``loop.equilibrium.tau_hold[i]`` ...), all derived from the
+one schema. :func:`fmu_parameter_values` gives the values of one element in a loop, so the FMU
+builds exactly the element the in-process loop builds. The trajectory FMU takes the path as
+String parameters (``waypoints``, ``durations``, ``planner``; see :mod:`cosim.loop.codec`).
 
-FMI details that matter to masters:
-
-* parameters are ``fixed`` (set before or in initialization mode; SSP engines differ: Ecos
-  applies its parameter set after ``fmi2EnterInitializationMode``), so the wrapped slave is
-  (re)built lazily from the current parameter values whenever an output is read in
-  initialization mode, and once more, for good, in ``exit_initialization_mode``;
-* outputs are ``initial="exact"`` with the slave's start values; during initialization they
-  already show the values at the start time (the trajectory's start point);
-* ModelStructure lists every output with the ``dependencies`` the Python slave declares as
-  feed-through (pythonfmu writes none, which FMI reads as "depends on every input" and would
-  make the trajectory look feed-through); Gauss-Seidel masters order the slaves by it;
-* invalid parameters (unknown planner, bad waypoint text, psi <= 0, ...) are logged as an
-  fmi2Error message naming the FMU and instance, and the first ``fmi2DoStep`` is refused
-  (fmi2Discard): pythonfmu 0.7 mishandles Python exceptions (see ``_fail``), so none leaves.
-
-The classes are bases: an exported FMU's slave module defines a subclass with a unique name
-(``cosim.engine.fmu_export``), because every Python FMU loaded in one process shares
-``sys.modules``.
+Schema fields map onto FMI types: numbers and flags as Real, Integer and Boolean; choices and
+strings as String; a fixed-length vector as Real ``name[1]``.. ``name[n]``; a list of numbers as
+a String (``"10.0,5.0,5.0"``, exact); a nested schema with its fields under ``name.``; anything
+else as JSON text.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass
-from xml.etree.ElementTree import Element
+import inspect
+import json
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
 
-import numpy as np
-from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Real, String
-from pythonfmu.enums import Fmi2Initial, Fmi2Status
-
+import fmus
+from cosim.control.element import LoopContext, LoopElement, element_spec, load_element
+from cosim.control.parameters import ParameterInfo, Schema, parameter_infos
+from cosim.engine.fmu_export import FmuParameter, export_slave_fmu
 from cosim.engine.slave import PySlave
-from cosim.loop.assembly import LoopOptions, control_slaves
 from cosim.loop.codec import format_numbers, format_points, parse_numbers, parse_points
 from cosim.loop.trajectory_slave import TrajectorySlave
-from cosim.robot.trajectory import paper_triangle, plan
+from cosim.robot.trajectory import PLANNERS, paper_triangle, plan
+from fmus.table import TABLE_PATH
 
 __all__ = [
-    "ControllerFmu",
-    "ObserverFmu",
-    "Parameter",
-    "TrajectoryFmu",
-    "WrappedSlaveFmu",
-    "hold_namespace",
+    "CONTEXT_PREFIX",
+    "ElementFactory",
+    "TrajectoryFactory",
+    "element_factory",
+    "element_fmu",
+    "fmu_identifier",
+    "fmu_parameter_values",
+    "trajectory_factory",
+    "trajectory_fmu",
+    "trajectory_parameter_values",
 ]
 
-_HELD: list[dict] = []
+CONTEXT_PREFIX = "loop."
+_COSIM = Path(__file__).resolve().parents[1]
 
 
-def hold_namespace(namespace: dict) -> None:
-    """Keep one more reference to an FMU slave module's namespace.
+def _schema_of(info: ParameterInfo) -> type[Schema] | None:
+    import typing
 
-    pythonfmu 0.7's binary, at every ``fmi2Instantiate``, re-executes the slave module's code
-    in the module's namespace to find the class and then releases a reference to that namespace
-    it never owned (``Py_DECREF`` of ``PyModule_GetDict``'s borrowed result). A module whose
-    dict has few other owners (a short module without functions, like ours) has it freed after
-    a few instantiations: the next one fails with "module has no attribute ..." and the process
-    crashes in the garbage collector. The slave module calls this on every execution, which
-    balances the stray release exactly.
-    """
-    _HELD.append(namespace)
+    for candidate in (info.annotation, *typing.get_args(info.annotation)):
+        if isinstance(candidate, type) and issubclass(candidate, Schema):
+            return candidate
+    return None
 
 
-_VARIABLE = {"Real": Real, "Boolean": Boolean, "String": String}
-_CAST: dict[str, Callable[[object], object]] = {"Real": float, "Boolean": bool, "String": str}
+def _fields(model: type[Schema], prefix: str) -> Iterator[tuple[str, ParameterInfo, str, int]]:
+    """(FMU name, info, FMI type, vector index or 0) of every FMU parameter of ``model``."""
+    for name, info in parameter_infos(model).items():
+        full = f"{prefix}{name}"
+        nested = _schema_of(info)
+        if nested is not None:
+            yield from _fields(nested, f"{full}.")
+        elif info.kind == "vector":
+            for k in range(1, info.size + 1):
+                yield f"{full}[{k}]", info, "Real", k
+        else:
+            kind = {"float": "Real", "int": "Integer", "bool": "Boolean"}.get(info.kind, "String")
+            yield full, info, kind, 0
 
 
-@dataclass(frozen=True)
-class Parameter:
-    """One FMU parameter: name, FMI type, default, unit (for the description) and meaning."""
-
-    name: str
-    type: str
-    default: object
-    description: str
-    unit: str = ""
-
-
-def _vector(name: str, n: int, default: np.ndarray | float, description: str,
-            unit: str) -> list[Parameter]:
-    values = np.broadcast_to(np.asarray(default, dtype=float), (n,))
-    return [Parameter(f"{name}[{k + 1}]", "Real", float(values[k]), f"{description} ({k + 1})",
-                      unit) for k in range(n)]
-
-
-def _gather(values: dict[str, object], name: str, n: int) -> np.ndarray:
-    return np.array([values[f"{name}[{k}]"] for k in range(1, n + 1)], dtype=float)
-
-
-class WrappedSlaveFmu(Fmi2Slave):
-    """An FMI 2.0 Co-Simulation slave around a :class:`~cosim.engine.slave.PySlave`.
-
-    Subclasses give ``PARAMETERS`` and ``make_slave(values)``, which builds the Python slave
-    from a dict of parameter values (raising ValueError on bad values).
-    """
-
-    PARAMETERS: tuple[Parameter, ...] = ()
-    description = "cablecam Python slave"
-
-    @classmethod
-    def make_slave(cls, values: dict[str, object]) -> PySlave:
-        raise NotImplementedError
-
-    def __init__(self, **kwargs: object) -> None:
-        super().__init__(**kwargs)
-        self.author = "cablecam"
-        self._params = {p.name: p.default for p in self.PARAMETERS}
-        self._start_time = 0.0
-        self._dirty = True
-        self._error: str | None = None
-        self._slave = self._build()  # defaults: gives the ports and the start values
-        for p in self.PARAMETERS:
-            self.register_variable(_VARIABLE[p.type](
-                p.name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
-                description=f"{p.description} [{p.unit}]" if p.unit else p.description,
-                start=p.default, getter=self._param_getter(p.name),
-                setter=self._param_setter(p.name, _CAST[p.type])))
-        self._inputs = [n for n, port in self._slave.ports.items() if port.causality == "input"]
-        self._outputs = [n for n, port in self._slave.ports.items()
-                         if port.causality == "output"]
-        for name in self._inputs:
-            port = self._slave.ports[name]
-            self.register_variable(Real(
-                name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
-                description=f"[{port.unit}]" if port.unit else None, start=float(port.start),
-                getter=self._value_getter(name), setter=self._input_setter(name)))
-        for name in self._outputs:
-            port = self._slave.ports[name]
-            self.register_variable(Real(
-                name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
-                initial=Fmi2Initial.exact, description=f"[{port.unit}]" if port.unit else None,
-                getter=self._output_getter(name)))
-
-    # ------------------------------------------------------------------ accessors
-    def _param_getter(self, name: str) -> Callable[[], object]:
-        return lambda: self._params[name]
-
-    def _param_setter(self, name: str, cast: Callable[[object], object]) -> Callable:
-        def setter(value: object) -> None:
-            self._params[name] = cast(value)
-            self._dirty = True
-        return setter
-
-    def _value_getter(self, name: str) -> Callable[[], object]:
-        return lambda: self._slave.values[name]
-
-    def _input_setter(self, name: str) -> Callable[[float], None]:
-        def setter(value: float) -> None:
-            self._slave.values[name] = float(value)
-        return setter
-
-    def _output_getter(self, name: str) -> Callable[[], float]:
-        def getter() -> float:
-            if self._dirty:  # a parameter changed in initialization mode: show its effect
-                try:
-                    self._slave = self._build()
-                except Exception as exc:  # keep the last good outputs; reported at the step
-                    self._dirty = False
-                    self._fail("invalid parameters", exc)
-            return self._slave.values[name]
-        return getter
-
-    def _build(self) -> PySlave:
-        """The Python slave for the current parameters, initialized at the start time, with
-        the inputs carried over from the previous one."""
-        slave = self.make_slave(dict(self._params))
-        previous = getattr(self, "_slave", None)
-        if previous is not None:
-            for name in self._inputs:
-                slave.values[name] = previous.values[name]
-        slave.name = self.instance_name
-        slave.initialize(self._start_time)
-        self._dirty = False
-        return slave
-
-    # ------------------------------------------------------------------ FMI
-    # No Python exception may leave these methods. pythonfmu 0.7 turns one into fmi2Fatal with
-    # its text, but on that path it releases its references to the class, the instance and the
-    # log queue, and again when the instance is freed: the process later crashes in the garbage
-    # collector. So a failure is logged as an fmi2Error message, and the next fmi2DoStep
-    # returns false (fmi2Discard), which masters report as a failed step.
-    def _fail(self, what: str, exc: Exception) -> None:
-        self._error = f"{self.modelName} instance {self.instance_name!r}: {what}: {exc}"
-        self.log(self._error, Fmi2Status.error)
-
-    def setup_experiment(self, start_time: float, stop_time: float | None = None,
-                         tolerance: float | None = None) -> None:
-        self._start_time = float(start_time)
-        self._dirty = True
-
-    def exit_initialization_mode(self) -> None:
-        try:
-            self._slave = self._build()  # the final parameters, at the start time
-            self._error = None
-        except Exception as exc:
-            self._fail("initialization failed", exc)
-
-    def do_step(self, current_time: float, step_size: float) -> bool:
-        if self._error is not None:
-            self.log(f"no step taken: {self._error}", Fmi2Status.error)
-            return False
-        try:
-            self._slave.do_step(current_time, step_size)
-        except Exception as exc:
-            self._fail(f"step at t = {current_time:.6g} s failed", exc)
-            return False
-        return True
-    def to_xml(self, model_options: dict[str, str] | None = None) -> Element:
-        """pythonfmu's description plus each output's ``dependencies`` (1-based indices of
-        the inputs it feeds through, as the Python slave declares)."""
-        root = super().to_xml({} if model_options is None else model_options)
-        index = {v.name: i + 1 for i, v in enumerate(self.vars.values())}
-        feed = self._slave.feedthrough()
-        outputs = root.find("ModelStructure/Outputs")
-        for unknown in [] if outputs is None else list(outputs):
-            name = next(v.name for v in self.vars.values()
-                        if index[v.name] == int(unknown.get("index")))
-            unknown.set("dependencies", " ".join(str(index[i]) for i in self._inputs
-                                                 if i in feed[name]))
-        return root
+def _to_fmu(model: type[Schema], values: dict[str, Any], prefix: str) -> dict[str, Any]:
+    """FMU parameter values of a parameter set (``values`` as from ``model_dump()``)."""
+    out: dict[str, Any] = {}
+    for name, info in parameter_infos(model).items():
+        full, value = f"{prefix}{name}", values.get(name)
+        nested = _schema_of(info)
+        if nested is not None:
+            out.update(_to_fmu(nested, value or nested().model_dump(), f"{full}."))
+        elif info.kind == "vector":
+            out.update({f"{full}[{k + 1}]": float(v) for k, v in enumerate(value)})
+        elif info.kind in ("float", "int", "bool"):
+            out[full] = {"float": float, "int": int, "bool": bool}[info.kind](value)
+        elif info.kind in ("str", "choice"):
+            out[full] = str(value)
+        elif info.kind == "numbers":
+            out[full] = format_numbers(value)
+        else:
+            out[full] = json.dumps(value)
+    return out
 
 
-_TRIANGLE = paper_triangle()
-_DEFAULTS = LoopOptions()
-
-_NOMINAL = (
-    Parameter("cable_rho", "Real", float(_DEFAULTS.cable_density),
-              "cable density of the nominal model", "kg/m"),
-    *_vector("r_start", 3, _TRIANGLE[0][0], "start position of the platform (first waypoint)",
-             "m"),
-    Parameter("step", "Real", float(_DEFAULTS.step),
-              "communication step the filters are discretized for", "s"),
-)
-
-
-def _control_slaves(values: dict[str, object], **options: object) -> tuple[PySlave, PySlave]:
-    """The loop's own controller and observer (:func:`cosim.loop.assembly.control_slaves`) for
-    the parameter ``values``: the nominal model, gains and initial tension choice are built
-    exactly as in the in-process loop."""
-    start = _gather(values, "r_start", 3)
-    opts = LoopOptions(cable_density=float(values["cable_rho"]), step=float(values["step"]),
-                       waypoints=np.array([start, start]), **options)
-    equilibrium = {"tau_hold": _gather(values, "tau_hold", 4) if "tau_hold[1]" in values
-                   else np.zeros(4),
-                   "L0": _gather(values, "L0_start", 4) if "L0_start[1]" in values
-                   else np.zeros(4)}
-    return control_slaves(opts, equilibrium, start)
+def _from_fmu(model: type[Schema], values: dict[str, Any], prefix: str) -> dict[str, Any]:
+    """The parameter set's values from FMU parameter values (inverse of :func:`_to_fmu`)."""
+    out: dict[str, Any] = {}
+    for name, info in parameter_infos(model).items():
+        full = f"{prefix}{name}"
+        nested = _schema_of(info)
+        if nested is not None:
+            out[name] = _from_fmu(nested, values, f"{full}.")
+        elif info.kind == "vector":
+            out[name] = tuple(float(values[f"{full}[{k}]"]) for k in range(1, info.size + 1))
+        elif info.kind in ("float", "int", "bool", "str", "choice"):
+            out[name] = values[full]
+        elif info.kind == "numbers":
+            out[name] = tuple(parse_numbers(str(values[full]), full).tolist())
+        else:
+            out[name] = json.loads(str(values[full]))
+    return out
 
 
-class TrajectoryFmu(WrappedSlaveFmu):
+def _defaults(model: type[Schema], prefix: str, instance: Schema) -> list[FmuParameter]:
+    values = _to_fmu(model, instance.model_dump(), prefix)
+    return [FmuParameter(name, kind, values[name],
+                         info.description + (f" ({k})" if k else ""), info.unit)
+            for name, info, kind, k in _fields(model, prefix)]
+
+
+class ElementFactory:
+    """The FMU side of one element class: its FMU parameters and the element for values."""
+
+    def __init__(self, spec: str) -> None:
+        self.cls = load_element(spec)
+        context = LoopContext()
+        params = self.cls.configure({}, context)
+        self.description = (f"cablecam {self.cls.role} {self.cls.__qualname__}: "
+                            + (inspect.getdoc(self.cls) or "").split("\n")[0])
+        self.parameters = (_defaults(LoopContext, CONTEXT_PREFIX, context)
+                           + _defaults(self.cls.Parameters, "", params))
+
+    def make(self, values: dict[str, object]) -> PySlave:
+        context = LoopContext(**_from_fmu(LoopContext, values, CONTEXT_PREFIX))
+        return self.cls(context, **_from_fmu(self.cls.Parameters, values, ""))
+
+
+def element_factory(spec: str) -> ElementFactory:
+    """The :class:`~cosim.engine.fmu_export.SlaveFactory` of the element class ``spec``."""
+    return ElementFactory(spec)
+
+
+class TrajectoryFactory:
     """The trajectory generator: X_d, V_d, A_d, J_d of the path planned from ``waypoints``,
     ``durations`` and ``planner`` (no inputs)."""
 
     description = "cablecam trajectory generator (planned path X_d, V_d, A_d, J_d)"
-    PARAMETERS = (
-        Parameter("waypoints", "String", format_points(_TRIANGLE[0]),
-                  "waypoints 'x,y,z;x,y,z;...' in m"),
-        Parameter("durations", "String", format_numbers(_TRIANGLE[1]),
-                  "duration of each edge 'd1,d2,...' in s"),
-        Parameter("planner", "String", _DEFAULTS.planner,
-                  "transition planner: none, parabolic, cubic, quintic or septic"),
-    )
 
-    @classmethod
-    def make_slave(cls, values: dict[str, object]) -> PySlave:
+    def __init__(self, argument: str = "") -> None:
+        waypoints, durations = paper_triangle()
+        self.parameters = (
+            FmuParameter("waypoints", "String", format_points(waypoints),
+                         "waypoints 'x,y,z;x,y,z;...'", "m"),
+            FmuParameter("durations", "String", format_numbers(durations),
+                         "duration of each edge 'd1,d2,...'", "s"),
+            FmuParameter("planner", "String", "quintic",
+                         f"transition planner: {', '.join(PLANNERS)}"),
+        )
+
+    def make(self, values: dict[str, object]) -> PySlave:
         waypoints = parse_points(str(values["waypoints"]), "waypoints")
         durations = parse_numbers(str(values["durations"]), "durations")
         return TrajectorySlave(plan(waypoints, durations, str(values["planner"])))
 
 
-class ControllerFmu(WrappedSlaveFmu):
-    """The PD modified feed-forward controller (eq. 10) on the nominal robot."""
-
-    description = "cablecam PD modified feed-forward controller (eq. 10)"
-    PARAMETERS = (
-        *_NOMINAL,
-        Parameter("bandwidth", "Real", float(_DEFAULTS.bandwidth),
-                  "platform loop bandwidth (critically damped)", "rad/s"),
-        Parameter("winch_damping", "Real", 0.02, "collocated winch damping K_w", "N.m.s/rad"),
-        Parameter("cable_weight", "Boolean", bool(_DEFAULTS.cable_weight_feedforward),
-                  "feed forward the cables' weight and inertia"),
-        Parameter("measure", "String", _DEFAULTS.measure,
-                  "platform position from the 'tracker' or estimated from the 'winch' angles"),
-        Parameter("platform_psi", "Real", float(_DEFAULTS.platform_psi),
-                  "time constant of the platform-level observer (0: off)", "s"),
-        *_vector("tau_hold", 4, 0.0, "plant's holding torque at the start (sets the initial "
-                 "tension choice)", "N.m"),
-        *_vector("L0_start", 4, 0.0, "plant's unstretched cable length at phi = 0 (for "
-                 "measure='winch')", "m"),
-    )
-
-    @classmethod
-    def make_slave(cls, values: dict[str, object]) -> PySlave:
-        ctrl, _ = _control_slaves(
-            values, bandwidth=float(values["bandwidth"]),
-            winch_damping=float(values["winch_damping"]),
-            cable_weight_feedforward=bool(values["cable_weight"]),
-            measure=str(values["measure"]), platform_psi=float(values["platform_psi"]))
-        return ctrl
+def trajectory_factory(argument: str = "") -> TrajectoryFactory:
+    """The :class:`~cosim.engine.fmu_export.SlaveFactory` of the trajectory generator."""
+    return TrajectoryFactory(argument)
 
 
-class ObserverFmu(WrappedSlaveFmu):
-    """The disturbance observer (eqs. 11-13), one per motor, on the nominal drives."""
+def _out_dir() -> Path:
+    return fmus.build_dir() / "python"
 
-    description = "cablecam disturbance observer (eqs. 11-13)"
-    PARAMETERS = (
-        *_NOMINAL,
-        Parameter("psi", "Real", 0.3, "Q filter time constant", "s"),
-        Parameter("enabled", "Boolean", bool(_DEFAULTS.dob),
-                  "add the compensation tau_2 (false: pass tau_1 through)"),
-    )
 
-    @classmethod
-    def make_slave(cls, values: dict[str, object]) -> PySlave:
-        _, obs = _control_slaves(values, psi=float(values["psi"]),
-                                 dob=bool(values["enabled"]))
-        return obs
+def _sources(cls: type | None = None) -> list[Path]:
+    files = [*sorted(_COSIM.rglob("*.py")), TABLE_PATH]
+    if cls is not None:
+        own = inspect.getsourcefile(cls)
+        if own is not None and Path(own).resolve() not in files:
+            files.append(Path(own).resolve())
+    return files
+
+
+def fmu_identifier(cls: type[LoopElement]) -> str:
+    """The model identifier of ``cls``'s FMU: ``Cablecam<Class>``, with a short hash of its
+    module for classes from outside cablecam (two classes of one name stay apart)."""
+    import hashlib
+
+    name = f"Cablecam{cls.__qualname__.replace('.', '_')}"
+    if cls.__module__.split(".")[0] not in ("cosim", "analysis"):
+        name += "_" + hashlib.sha256(element_spec(cls).encode()).hexdigest()[:6]
+    return name
+
+
+def element_fmu(spec: str | type[LoopElement], rebuild: bool = False) -> Path:
+    """The FMU of an element class (built when missing or stale)."""
+    cls = load_element(spec)
+    return export_slave_fmu(fmu_identifier(cls), f"{__name__}:element_factory",
+                            element_spec(cls), _out_dir(), _sources(cls), rebuild)
+
+
+def trajectory_fmu(rebuild: bool = False) -> Path:
+    """The trajectory generator's FMU (built when missing or stale)."""
+    return export_slave_fmu("CablecamTrajectory", f"{__name__}:trajectory_factory", "",
+                            _out_dir(), _sources(), rebuild)
+
+
+def fmu_parameter_values(element: LoopElement) -> dict[str, Any]:
+    """The FMU parameter values that make ``element`` (its context and its parameters)."""
+    cls = type(element)
+    return {**_to_fmu(LoopContext, element.context.model_dump(), CONTEXT_PREFIX),
+            **_to_fmu(cls.Parameters, element.params.model_dump(), "")}
+
+
+def trajectory_parameter_values(waypoints: Any, durations: Any, planner: str) -> dict[str, Any]:
+    """The trajectory FMU's parameter values for a path (exact text)."""
+    return {"waypoints": format_points(waypoints), "durations": format_numbers(durations),
+            "planner": str(planner)}

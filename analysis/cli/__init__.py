@@ -1,15 +1,24 @@
-"""The ``cablecam`` command line: each command a thin layer over one function."""
+"""The ``cablecam`` command line: each command a thin layer over one function.
+
+The loop's flags (``run``, ``export-ssp``, ``dob-design``) are derived from the options schema
+(:mod:`analysis.cli.flags`): every loop option, every parameter of the loop's elements
+(including plug-ins named with ``--controller``, ``--observer``, ``--element``), ``--param`` and
+``--set``. Plug-ins are imported by ``package.module:Class`` (the current directory is on the
+import path) or ``path/to/file.py:Class``.
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
+from analysis.cli.flags import add_loop_flags, options_from_args
 from analysis.study.statics import equilibrium_report, format_report
 from cosim.engine.fmu_slave import FmuError
 from fmus import BuildError, plant_fmu, plant_source_fmu
@@ -77,17 +86,28 @@ def _cmd_durations(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_run(args: argparse.Namespace) -> int:
-    from analysis.study.run import options_from_args, run_and_write
+def _describe(opts: object) -> str:
+    ctrl = opts.controller.rpartition(":")[2]
+    obs = "no observer" if opts.observer is None else (
+        f"observer {'on' if opts.param('obs.enabled', True) else 'off'}")
+    return f"{ctrl}, {opts.planner}, {obs}, rho {opts.cable_density:g} kg/m"
 
-    opts = options_from_args(args, measure=args.measure, gust=args.gust, noise=args.noise)
-    out = _writable_dir(args.out)
-    run, m = run_and_write(opts, out)
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from analysis.study.run import prepare, run_and_write
+
+    opts = options_from_args(args)  # refused here, before anything runs or is written
+    loop = prepare(opts)
+    try:
+        out = _writable_dir(args.out)
+    except ValueError:
+        loop.close()
+        raise
+    run, m = run_and_write(loop, out)
     tp = ", ".join("n/a" if x is None else f"{x:.4f}" for x in m["turning_point_errors_m"])
-    print(f"{args.planner}, observer {'on' if args.dob else 'off'}, rho {args.cable_density:g} "
-          f"kg/m: mean error {m['mean_error_m']:.4f} m, max {m['max_error_m']:.4f} m, turning "
-          f"points {tp} m; wall {m['wall_time_s']:.1f} s for {m['sim_time_s']:.1f} s; "
-          f"written to {out}")
+    print(f"{_describe(opts)}: mean error {m['mean_error_m']:.4f} m, max "
+          f"{m['max_error_m']:.4f} m, turning points {tp} m; wall {m['wall_time_s']:.1f} s for "
+          f"{m['sim_time_s']:.1f} s; written to {out}")
     if run.error:
         print(f"cablecam run: the run failed part-way: {run.error}", file=sys.stderr)
         return 1
@@ -96,6 +116,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from analysis.study.reproduce import reproduce
+    from cosim.control.element import load_element
     from cosim.robot.trajectory import PLANNERS
 
     try:
@@ -110,16 +131,21 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     if unknown:
         raise ValueError(f"--planners: unknown planner(s) {unknown}; choose from "
                          f"{', '.join(PLANNERS)}")
+    controllers = tuple(args.controller or ())
+    for spec in controllers:
+        if load_element(spec).role != "controller":
+            raise ValueError(f"--controller {spec}: not a controller element")
     out = _writable_dir(args.out)
-    reproduce(out, densities=densities, planners=planners)
+    reproduce(out, densities=densities, planners=planners, controllers=controllers)
     print(f"report written to {out / 'report.md'}")
     return 0
 
 
 def _cmd_dob_design(args: argparse.Namespace) -> int:
     from analysis.design.dob_design import dob_design
+    from cosim.loop.codec import parse_points
 
-    out = _writable_dir(args.out)
+    options = options_from_args(args)
     psis = None
     if args.psi:
         psis = [float(p) for p in args.psi]
@@ -127,22 +153,26 @@ def _cmd_dob_design(args: argparse.Namespace) -> int:
             raise ValueError(f"--psi values {args.psi} must be positive (seconds)")
     poses = None
     if args.poses:
-        from analysis.study.run import parse_waypoints
-
-        try:
-            poses = parse_waypoints(args.poses + ";" + args.poses) if ";" not in args.poses \
-                else parse_waypoints(args.poses)
-        except ValueError as exc:
-            raise ValueError(f"--poses: {exc}".replace("waypoint", "pose")) from None
-        poses = np.unique(poses, axis=0)
+        poses = np.unique(parse_points(args.poses, "--poses"), axis=0)
+    out = _writable_dir(args.out)
     report = dob_design(out, psis=psis, pose=None if args.pose is None else np.array(args.pose),
-                        rho=args.cable_density, with_fmu=not args.no_fmu, poses=poses)
+                        options=options, with_fmu=not args.no_fmu, poses=poses)
     print(f"psi range {report['psi_range_s']} s, recommended {report['recommended_psi_s']} s: "
           f"{report['recommended_psi_reason']}. Small-gain test (eq. 12): "
           f"{report['psi_range_small_gain_s']} s with the FMU models, "
           f"{report['psi_range_parametric_s']} s for the parametric drive models alone; "
           f"continuous observer loop stable for psi in {report['psi_range_eigen_s']} s; "
           f"written to {out}")
+    return 0
+
+
+def _cmd_export_ssp(args: argparse.Namespace) -> int:
+    from cosim.loop.ssp_export import PARAMETER_SET, closed_loop_ssp
+
+    opts = options_from_args(args)
+    path = closed_loop_ssp(opts, args.out)
+    print(f"wrote {path} (plant FMU, trajectory and {len(opts.element_setups)} element FMUs; "
+          f"step {opts.step:g} s; parameter set '{PARAMETER_SET}')")
     return 0
 
 
@@ -165,8 +195,9 @@ def _cmd_statics(args: argparse.Namespace) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``cablecam``."""
+def build_parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
+    """The argument parser of ``cablecam``; ``argv`` decides which elements' parameter flags
+    the loop commands get (default: the paper's controller and observer)."""
     parser = argparse.ArgumentParser(
         prog="cablecam",
         description="Simulate and design the motion control of cable-driven camera robots.")
@@ -206,65 +237,119 @@ def build_parser() -> argparse.ArgumentParser:
                     help="leave out the heavy-cable correction")
     du.set_defaults(func=_cmd_durations)
 
-    from cosim.robot.trajectory import PLANNERS
-
     rn = sub.add_parser("run", help="run one closed loop (the paper's triangle by default)")
-    rn.add_argument("--planner", choices=PLANNERS, default="quintic")
-    rn.add_argument("--dob", action=argparse.BooleanOptionalAction, default=True,
-                    help="disturbance observer on (default) or off")
-    rn.add_argument("--psi", type=float, default=None,
-                    help="observer time constant (s); default 0.3 s for light cables and 1.0 s "
-                    "for Table 1's (the eigenvalue check of cablecam dob-design)")
-    rn.add_argument("--nodes", type=int, default=10, help="lumped nodes per cable")
-    rn.add_argument("--step", type=float, default=1e-3, help="communication step (s)")
-    rn.add_argument("--waypoints", help='"x,y,z;x,y,z;..." from start to end')
-    rn.add_argument("--durations", help='"10,5,5": one duration per edge')
-    rn.add_argument("--cable-density", type=float, default=0.456, metavar="KG_PER_M")
-    rn.add_argument("--measure", choices=("tracker", "winch"), default="tracker")
-    rn.add_argument("--gust", type=float, default=0.0, metavar="N", help="gust amplitude")
-    rn.add_argument("--noise", type=float, default=0.0, metavar="RAD_PER_S",
-                    help="motor-speed noise standard deviation")
+    add_loop_flags(rn, argv)
     rn.add_argument("--out", default="out/run", help="output directory")
     rn.set_defaults(func=_cmd_run)
+
+    from cosim.robot.trajectory import PLANNERS
 
     rp = sub.add_parser("reproduce", help="the paper's experiment matrix and report.md")
     rp.add_argument("--out", default="out/reproduce", help="output directory")
     rp.add_argument("--densities", default="0.0456,0.456", help="cable densities, kg/m")
     rp.add_argument("--planners", default=",".join(PLANNERS), help="planners to run")
+    rp.add_argument("--controller", action="append", metavar="MODULE:CLASS",
+                    help="also run this controller (quintic, without and, when it writes what "
+                    "the observer reads, with the observer) as more rows; repeatable")
     rp.set_defaults(func=_cmd_reproduce)
 
     dd = sub.add_parser("dob-design", help="frequency-domain observer design: ||Delta Q||inf "
-                        "over practical drive models, the psi range, dob.json and figures")
+                        "over practical drive models, the sampled loop's eigenvalues, the psi "
+                        "range, dob.json and figures")
     dd.add_argument("--psi", nargs="+", help="psi values to evaluate (s); default a sweep")
     dd.add_argument("--pose", type=_vector, default=None, help="x,y,z for the FMU model")
     dd.add_argument("--poses", default=None, metavar='"x,y,z;..."',
                     help="operating points of the loop eigenvalue check (default the paper's "
                     "triangle p1, p2, p3, or --pose)")
-    dd.add_argument("--cable-density", type=float, default=0.456, metavar="KG_PER_M")
     dd.add_argument("--no-fmu", action="store_true", help="leave out the FMU-linearized models")
     dd.add_argument("--out", default="out/dob", help="output directory")
+    add_loop_flags(dd, argv, exclude=("psi", "planner", "waypoints", "durations", "gust",
+                                      "noise", "torque_disturbance", "seed"))
     dd.set_defaults(func=_cmd_dob_design)
 
-    from cosim.loop.ssp_export import add_command as add_export_ssp
+    ex = sub.add_parser("export-ssp", help="write the closed loop as an SSP 1.0 archive (plant "
+                        "FMU, trajectory and every element as FMUs) for third-party masters")
+    add_loop_flags(ex, argv)
+    ex.add_argument("--out", default="out/ssp", help="output directory (closed_loop.ssp)")
+    ex.set_defaults(func=_cmd_export_ssp)
 
-    add_export_ssp(sub)
-
-    from analysis.study.sweep import add_command as add_sweep
-
-    add_sweep(sub)
+    _add_sweep(sub)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``cablecam`` console script."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if os.getcwd() not in sys.path:  # plug-ins by module name from where the user works
+        sys.path.append(os.getcwd())
+    command = next((a for a in argv if not a.startswith("-")), "cablecam")
     try:
+        parser = build_parser(argv)
+        args = parser.parse_args(argv)
         return args.func(args)
     except (FmuError, BuildError, ValueError, KeyError) as exc:
-        print(f"cablecam {args.command}: error: {exc}", file=sys.stderr)
+        print(f"cablecam {command}: error: {exc}", file=sys.stderr)
         return 2
 
 
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number >= 1")
+    return value
+
+
+def _add_sweep(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    sw = sub.add_parser(
+        "sweep", help="parameter sweep or Monte Carlo of the closed loop on Dask",
+        description="Run a grid or a random sample of closed loops (config: a TOML file with "
+        "[base] and [grid] or [random], see analysis/study/sweeps/example.toml); results.csv, "
+        "cases/<id>/metrics.json and summary.png in --out. Run it again to resume.")
+    sw.add_argument("config", help="the sweep config (TOML)")
+    sw.add_argument("--out", default="out/sweep", help="output directory (default out/sweep)")
+    where = sw.add_mutually_exclusive_group()
+    where.add_argument("--scheduler", metavar="ADDRESS",
+                       help="a running Dask scheduler, e.g. tcp://10.0.0.5:8786 (default: a "
+                       "LocalCluster on this machine)")
+    where.add_argument("--serial", action="store_true", help="no Dask: one case after another")
+    sw.add_argument("--workers", type=_positive_int, default=None,
+                    help="worker processes of the LocalCluster (default: the CPU count)")
+    sw.add_argument("--max-cases", type=int, default=None, metavar="K",
+                    help="run at most K of the remaining cases now (resume later)")
+    sw.add_argument("--retry-failed", action="store_true",
+                    help="run the cases recorded as failed again")
+    sw.add_argument("--no-progress", dest="progress", action="store_false",
+                    help="no progress bar")
+    sw.set_defaults(func=_cmd_sweep)
+    return sw
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    """The ``cablecam sweep`` command: 0 when the sweep ran (failed cases are results too), 130
+    when interrupted (what finished is kept; the same command resumes)."""
+    from analysis.study.sweep import run_sweep
+    from analysis.study.sweep_config import load_config
+
+    config = load_config(args.config)
+    try:
+        outcome = run_sweep(config, args.out, scheduler=args.scheduler, workers=args.workers,
+                            serial=args.serial, max_cases=args.max_cases,
+                            retry_failed=args.retry_failed, progress=args.progress)
+    except OSError as exc:
+        raise ValueError(f"output directory {args.out}: {exc.strerror or exc}") from exc
+    except KeyboardInterrupt:
+        print(f"cablecam sweep: interrupted; finished cases are in {args.out}/results.csv, "
+              "run the same command again to resume")
+        return 130
+    print(f"{outcome.total} cases: {outcome.skipped} done before, {outcome.ran} run now "
+          f"({outcome.ok} ok, {outcome.failed} failed), {outcome.remaining} left; "
+          f"{outcome.wall_time_s:.1f} s; results in {outcome.out / 'results.csv'}"
+          + (f", figure {outcome.figure}" if outcome.figure else ""))
+    return 0
