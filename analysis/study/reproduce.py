@@ -19,7 +19,9 @@ import numpy as np
 
 from analysis.study.figures import compare_planners, compare_tracking, run_figures
 from analysis.study.metrics import loop_metrics
-from cosim.loop.assembly import LoopOptions, LoopRun, run_closed_loop
+from cosim.control.element import load_element
+from cosim.loop.assembly import LoopRun, run_closed_loop
+from cosim.loop.options import LoopOptions
 from cosim.robot.trajectory import PLANNERS, paper_triangle, plan
 
 __all__ = ["PAPER", "experiment_matrix", "planner_times", "reproduce"]
@@ -31,14 +33,26 @@ DENSITIES = (0.0456, 0.456)
 
 
 def experiment_matrix(densities: tuple[float, ...] = DENSITIES,
-                      planners: tuple[str, ...] = PLANNERS) -> dict[str, LoopOptions]:
-    """Named runs of the report."""
+                      planners: tuple[str, ...] = PLANNERS,
+                      controllers: tuple[str, ...] = ()) -> dict[str, LoopOptions]:
+    """Named runs of the report; each of ``controllers`` (plug-in specs) adds quintic rows at
+    every density: without an observer, and with the paper's observer when the controller
+    writes what the observer reads (``T_cmd``, ``X_est``)."""
     runs = {}
     for rho in densities:
         for p in planners:
             runs[f"{p} nodob rho={rho:g}"] = LoopOptions(planner=p, dob=False, cable_density=rho)
         runs[f"quintic dob rho={rho:g}"] = LoopOptions(planner="quintic", dob=True,
                                                        cable_density=rho)
+        for spec in controllers:
+            name = load_element(spec).__qualname__
+            runs[f"{name} quintic rho={rho:g}"] = LoopOptions(
+                controller=spec, observer=None, cable_density=rho)
+            try:
+                runs[f"{name} quintic dob rho={rho:g}"] = LoopOptions(controller=spec,
+                                                                      cable_density=rho)
+            except ValueError:  # it does not write what the observer reads
+                pass
     light = min(densities)
     for dob in (True, False):
         tag = "dob" if dob else "nodob"
@@ -49,8 +63,8 @@ def experiment_matrix(densities: tuple[float, ...] = DENSITIES,
     return runs
 
 
-def _run(opts: LoopOptions) -> LoopRun:
-    return run_closed_loop(opts)
+def _run(options: dict) -> LoopRun:
+    return run_closed_loop(LoopOptions(**options))
 
 
 def planner_times() -> dict[str, float]:
@@ -66,15 +80,18 @@ def planner_times() -> dict[str, float]:
 
 
 def reproduce(out: Path, densities: tuple[float, ...] = DENSITIES,
-              planners: tuple[str, ...] = PLANNERS, workers: int | None = None) -> dict:
+              planners: tuple[str, ...] = PLANNERS, workers: int | None = None,
+              controllers: tuple[str, ...] = ()) -> dict:
     """Run the matrix (in parallel processes), write ``report.md``, ``summary.json`` and the
-    figures into ``out``, and return the metrics by run name."""
+    figures into ``out``, and return the metrics by run name. ``controllers`` (plug-in specs,
+    ``package.module:Class``) add rows of their own."""
+    matrix = experiment_matrix(densities, planners, controllers)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    matrix = experiment_matrix(densities, planners)
     workers = workers or min(len(matrix), os.cpu_count() or 1)
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        runs = dict(zip(matrix, pool.map(_run, matrix.values()), strict=True))
+        done = pool.map(_run, [o.as_dict() for o in matrix.values()])
+        runs = dict(zip(matrix, done, strict=True))
     metrics = {name: loop_metrics(run) for name, run in runs.items()}
     (out / "summary.json").write_text(json.dumps(metrics, indent=2))
     figures = []
@@ -105,12 +122,16 @@ def _fmt(x: float | None) -> str:
 
 def _report(metrics: dict, densities, planners, times: dict, figures: list[Path],
             out: Path) -> str:
+    d = LoopOptions()
+    psis = " / ".join(f"{LoopOptions(cable_density=rho).param('obs.psi'):g} s ({rho:g} kg/m)"
+                      for rho in densities)
     lines = ["# cablecam: the paper's experiments, reproduced", "",
-             "Triangle p1 -> p2 -> p3 -> p1 (10/5/5 s), 1 ms communication step, plant FMU with "
-             "10 nodes per cable, cable damping 20 N s/m, tracker measurement, observer psi "
-             "0.3 s (light) / 1.0 s (Table 1) from the eigenvalue check of `cablecam "
-             "dob-design`, "
-             "platform loop 6 rad/s. Errors are |X - X_d| of the true platform position.", ""]
+             f"Triangle p1 -> p2 -> p3 -> p1 ({'/'.join(f'{t:g}' for t in d.durations)} s), "
+             f"{1e3 * d.step:g} ms communication step, plant FMU with {d.nodes} nodes per cable, "
+             f"cable damping {d.cable_damping:g} N s/m, {d.param('ctrl.measure')} measurement, "
+             f"observer psi {psis} from the eigenvalue check of `cablecam dob-design`, platform "
+             f"loop {d.param('ctrl.bandwidth'):g} rad/s. Errors are |X - X_d| of the true "
+             "platform position.", ""]
     head = ("| run | turning errors (m) | mean (m) | max (m) | final (m) | T min (N) | "
             "T max (N) | max |tau| (N m) | max dT/step (N) | slack % | done |")
     lines += [head, "|" + "---|" * 11]
