@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import csv
 import json
 import shutil
 import subprocess
@@ -74,6 +75,29 @@ def test_run_writes_timeseries_metrics_and_figures(tmp_path):
         p.name for p in tmp_path.iterdir()}
 
 
+def test_run_sets_any_plant_parameter_and_element_parameter(tmp_path):
+    """--set reaches the plant FMU (checked by rigid statics: with massless cables the start
+    tensions hold the 30 kg platform, W T = m g), --param and derived flags reach the elements,
+    and metrics.json's options say what ran."""
+    from cosim.robot import CameraRobot
+
+    assert main(["run", "--nodes", "0", "--cable-density", "0.0456", "--waypoints",
+                 "10,10,5;11,10,5", "--durations", "2", "--set", "platform.m=30",
+                 "--torque-disturbance", "0.5", "--param", "obs.psi=0.4", "--no-project",
+                 "--out", str(tmp_path)]) == 0
+    options = json.loads((tmp_path / "metrics.json").read_text())["options"]
+    assert options["plant_parameters"] == {"platform.m": 30.0}
+    assert options["torque_disturbance"] == 0.5
+    assert options["params"]["obs.psi"] == 0.4 and options["params"]["obs.project"] is False
+    assert options["params"]["dist.start"] == 0.5  # a quarter of the run, derived
+    rows = list(csv.DictReader((tmp_path / "timeseries.csv").open()))
+    T = np.array([float(rows[0][f"plant.cable[{i}].T_platform"]) for i in range(1, 5)])
+    robot = CameraRobot.paper()
+    force = robot.structure_matrix(np.array([10.0, 10.0, 5.0])) @ T
+    np.testing.assert_allclose(force, [0.0, 0.0, 30.0 * robot.gravity], atol=1e-6 * T.sum())
+    assert float(rows[-1]["dist.tau[1]"]) - float(rows[-1]["obs.tau[1]"]) == pytest.approx(0.5)
+
+
 def test_reproduce_writes_the_report(tmp_path):
     """A reduced matrix (one planner, the light cables) to keep the suite short; the full one
     is the README's `cablecam reproduce`."""
@@ -94,7 +118,7 @@ def test_a_run_that_fails_part_way_keeps_what_it_recorded(tmp_path):
     plant diverges after about 0.09 s; the rows before it and a metrics file saying where and
     why are on disk."""
     from analysis.study.run import run_and_write
-    from cosim.loop.assembly import LoopOptions
+    from cosim.loop import LoopOptions
 
     opts = LoopOptions(cable_density=0.0456, nodes=20, plant_parameters={"h_internal": 1e-3},
                        waypoints=np.array([[10.0, 10.0, 5.0], [11.0, 10.0, 5.0]]),
@@ -111,32 +135,48 @@ def test_a_run_that_fails_part_way_keeps_what_it_recorded(tmp_path):
 
 
 @pytest.mark.parametrize(("args", "text"), [
-    (["run", "--waypoints", "10,10;20,20,5", "--durations", "5"], "waypoint 1 '10,10' is not"),
-    (["run", "--waypoints", "10,10,5;20,20,5", "--durations", "a,b"],
-     "must be numbers separated by commas"),
-    (["run", "--step", "0"], "must be a positive communication step"),
+    (["run", "--waypoints", "10,10;20,20,5", "--durations", "5"],
+     "point 1 '10,10' is not x,y,z"),
+    (["run", "--waypoints", "10,10,5;20,20,5", "--durations", "a,b"], "is not a finite number"),
+    (["run", "--step", "0"], "step = 0.0 is outside its range (> 0 s)"),
     (["run", "--waypoints", "10,10,5;10.5,10,5", "--durations", "0.05"],  # peaks mid-edge
      "leaves the wrench-feasible workspace at t = 0.00 s"),
-    (["run", "--nodes", "99", "--out", "/tmp/cc-bad"], "N_nodes = 99 is outside 0..50"),
-    (["run", "--cable-density", "-1", "--out", "/tmp/cc-bad"],
-     "cable.rho = -1 is outside its range"),
+    (["run", "--nodes", "99"], "nodes = 99 is outside its range (0..50)"),
+    (["run", "--cable-density", "-1"], "cable_density = -1.0 is outside its range (>= 0 kg/m)"),
+    (["run", "--bandwidth", "-6"], "ctrl.bandwidth = -6.0 is outside its range (> 0 rad/s)"),
+    (["run", "--param", "obs.psy=0.3"], "unknown parameter 'obs.psy'; did you mean psi?"),
+    (["run", "--param", "psi"], "--param 'psi': write NAME=VALUE"),
+    (["run", "--set", "platform.mm=30"], "unknown plant parameter 'platform.mm'; did you mean "
+     "platform.m"),
+    (["run", "--set", "cable.rho=0.1"], "set by the loop option 'cable_density'"),
+    (["run", "--set", "motor[*].A=fast"], "plant parameter motor[*].A = 'fast' is not valid"),
+    (["run", "--controller", "cosim.control.observer:DisturbanceObserver"],
+     "is an element of role observer; controller takes a controller"),
+    (["run", "--controller", "no_such_module:PD"], "cannot import no_such_module"),
     (["run", "--out", "/proc/cablecam"], "cannot be written"),
     (["reproduce", "--planners", "quintic,foo"], "unknown planner(s) ['foo']; choose from"),
     (["reproduce", "--densities", "abc"], "must be cable densities in kg/m"),
-    (["dob-design", "--poses", "1,2", "--no-fmu"], "pose 1 '1,2' is not x,y,z"),
+    (["dob-design", "--poses", "1,2", "--no-fmu"], "--poses: point 1 '1,2' is not x,y,z"),
     (["export-ssp", "--waypoints", "10,10,5;11,10,5", "--durations", "1,2"],
      "gives 2 values for 1 edges"),
     (["run", "--waypoints", "10,10,5;20,20,5", "--durations", "5,5"],
      "gives 2 values for 1 edges"),
-    (["run", "--waypoints", "10,10,5;20,20,5", "--durations", "-5"], "must be positive"),
+    (["run", "--waypoints", "10,10,5;20,20,5", "--durations", "-5"],
+     "every duration must be a positive number"),
     (["run", "--waypoints", "10,10,5;20,20,5"], "--waypoints needs --durations"),
-    (["run", "--waypoints", "10,10,5;30,25,10", "--durations", "0.5", "--out", "/tmp/cc-bad"],
+    (["run", "--waypoints", "10,10,5;30,25,10", "--durations", "0.5"],
      "leaves the wrench-feasible workspace at t = "),
     (["run", "--psi", "0.0004"], "makes the observer unstable at the communication step"),
 ])
-def test_run_refuses_bad_input_before_running(capsys, args, text):
+def test_run_refuses_bad_input_before_running(capsys, tmp_path, args, text):
+    """Refused with the parameter, its range and the value, before anything runs or any
+    output folder is created."""
+    out = tmp_path / "out"
+    if "--out" not in args:
+        args = [*args, "--out", str(out)]
     assert main(args) == 2
     assert text in capsys.readouterr().err
+    assert not out.exists()
 
 
 @pytest.mark.parametrize(("args", "text"), [

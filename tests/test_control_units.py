@@ -56,7 +56,7 @@ def test_filter_starts_in_steady_state():
 
 def _observer(psi: float = 0.05, project: bool = True, enabled: bool = True
               ) -> DisturbanceObserver:
-    obs = DisturbanceObserver(ROBOT, psi=psi, step=1e-3, project=project, enabled=enabled)
+    obs = DisturbanceObserver(psi=psi, project=project, enabled=enabled)  # Table 1, 1 ms
     obs.initialize(0.0)
     return obs
 
@@ -115,14 +115,14 @@ def test_observer_refuses_a_psi_that_makes_it_unstable():
     psi_min = smallest_stable_psi(1e-3, ROBOT)
     assert 3e-4 < psi_min < 1e-3  # about half a step at 1 ms
     with pytest.raises(ValueError, match=r"makes the observer unstable .* use psi >= "):
-        DisturbanceObserver(ROBOT, psi=0.9 * psi_min, step=1e-3)
-    DisturbanceObserver(ROBOT, psi=1.1 * psi_min, step=1e-3)
+        DisturbanceObserver(psi=0.9 * psi_min)  # the default context: 1 ms
+    DisturbanceObserver(psi=1.1 * psi_min)
     # the threshold scales with the step
     assert smallest_stable_psi(1e-2, ROBOT) == pytest.approx(10 * psi_min, rel=0.05)
 
 
 def test_controller_at_rest_commands_the_static_tensions():
-    ctrl = FeedForwardController(ROBOT, cable_weight=False)
+    ctrl = FeedForwardController(cable_weight=False)  # Table 1 at p1, no plant equilibrium
     ctrl.initialize(0.0)
     X = ROBOT.start
     ctrl.set({**{f"X_d[{k}]": X[k - 1] for k in range(1, 4)},

@@ -1,16 +1,15 @@
-"""The closed loop as SSP for third-party masters (cosim.export, cosim.loop.ssp_export,
-cosim.engine.ssp_runners): the exported trajectory, controller and observer FMUs pass fmpy's
-validation; the SSP validates and carries the in-process loop's wiring and parameters; run in
-our master it reproduces the in-process loop exactly (Gauss-Seidel and Jacobi); libcosim and
-Ecos, both Jacobi, agree with our Jacobi run within 1 mm on the platform path; bad input gives
-clear errors.
+"""The closed loop as SSP for third-party masters (cosim.loop.element_fmu, cosim.loop.ssp_export,
+cosim.engine.fmu_export, cosim.engine.ssp_runners): the exported trajectory, controller and
+observer FMUs pass fmpy's validation; the SSP validates and carries the paper's data flow and
+the plant's own equilibrium; run in our master it reproduces the in-process loop exactly
+(Gauss-Seidel and Jacobi, also with disturbance elements); libcosim and Ecos, both Jacobi, agree
+with our Jacobi run within 1 mm on the platform path; bad input gives clear errors.
 
 Scenario: 1.5 m edge with a rise of 0.5 m in 2 s (quintic), light cables, 2 nodes, 1 ms step.
 """
 
 from __future__ import annotations
 
-import argparse
 import re
 import subprocess
 import sys
@@ -22,14 +21,18 @@ import numpy as np
 import pytest
 from fmpy.validation import validate_fmu
 
-from cosim.engine.fmu_export import export_fmus
+from analysis.cli import main
+from cosim import Plant
+from cosim.control.feedforward import FeedForwardController
+from cosim.control.observer import DisturbanceObserver
 from cosim.engine.fmu_slave import FmuError, FmuSlave
 from cosim.engine.master import Master
 from cosim.engine.ssp import NS, read_ssp, validate_ssd
 from cosim.engine.ssp_runners import run_ecos, run_libcosim, run_ours
-from cosim.loop.assembly import LoopOptions, build_closed_loop
+from cosim.loop import LoopOptions, build_closed_loop
+from cosim.loop.element_fmu import element_fmu, trajectory_fmu
 from cosim.loop.plant import per_axis, per_cable
-from cosim.loop.ssp_export import PARAMETER_SET, add_command, closed_loop_ssp
+from cosim.loop.ssp_export import PARAMETER_SET, closed_loop_ssp
 
 STOP = 2.0
 PATH = [f"plant.{n}" for n in per_axis("platform.r[{k}]")]
@@ -47,7 +50,8 @@ def options(**changes) -> LoopOptions:
 
 @pytest.fixture(scope="module")
 def fmu_paths() -> dict[str, Path]:
-    return export_fmus()
+    return {"trajectory": trajectory_fmu(), "controller": element_fmu(FeedForwardController),
+            "observer": element_fmu(DisturbanceObserver)}
 
 
 @pytest.fixture(scope="module")
@@ -55,13 +59,14 @@ def ssp(tmp_path_factory, fmu_paths) -> Path:
     return closed_loop_ssp(options(), tmp_path_factory.mktemp("ssp"))
 
 
-def in_process(algorithm: str) -> np.ndarray:
-    system, _, _ = build_closed_loop(options())
+def in_process(algorithm: str, opts: LoopOptions | None = None,
+               record: list[str] = RECORD) -> np.ndarray:
+    loop = build_closed_loop(opts or options())
     try:
-        return Master(system, 1e-3, algorithm=algorithm).run(STOP, record=RECORD,
-                                                              progress=False)
+        return Master(loop.system, 1e-3, algorithm=algorithm).run(STOP, record=record,
+                                                                   progress=False)
     finally:
-        system.close()
+        loop.close()
 
 
 @pytest.fixture(scope="module")
@@ -104,7 +109,8 @@ def test_model_descriptions_declare_what_masters_need(fmu_paths):
     Python slave has it (the trajectory has none, the controller's outputs see its inputs)."""
     roots = {role: _description(p) for role, p in fmu_paths.items()}
     names = {r.find("CoSimulation").get("modelIdentifier") for r in roots.values()}
-    assert names == {"CablecamTrajectory", "CablecamController", "CablecamObserver"}
+    assert names == {"CablecamTrajectory", "CablecamFeedForwardController",
+                     "CablecamDisturbanceObserver"}
     for root in roots.values():
         scalars = root.find("ModelVariables").findall("ScalarVariable")
         for sv in scalars:
@@ -128,7 +134,8 @@ def test_model_descriptions_declare_what_masters_need(fmu_paths):
 @pytest.mark.parametrize(("role", "parameters", "message"), [
     ("trajectory", {"planner": "warp"}, r"CablecamTrajectory instance 'x'.*'warp'.*quintic"),
     ("trajectory", {"waypoints": "10,10,5;11,10"}, r"waypoints: point 2 '11,10' is not x,y,z"),
-    ("observer", {"psi": -1.0}, r"CablecamObserver instance 'x'.*psi = -1.0 s must be a positive"),
+    ("observer", {"psi": -1.0}, r"CablecamDisturbanceObserver instance 'x'.*psi = -1.0 is "
+     r"outside its range \(> 0 s\)"),
 ])
 def test_a_bad_fmu_parameter_fails_the_first_step_naming_it(fmu_paths, role, parameters,
                                                             message):
@@ -174,25 +181,47 @@ def test_trajectory_fmu_outputs_the_start_point_already_in_initialization(fmu_pa
 
 # ------------------------------------------------------------------------------ the SSP
 
-def test_ssp_validates_and_carries_the_in_process_loop(ssp):
+def _paper_wiring() -> set[tuple[str, str, str, str]]:
+    """The paper's data flow (trajectory -> controller (eq. 10) -> observer (eqs. 11-13) ->
+    plant, the measurements back), written out by hand: what the archive must connect."""
+    wires = set()
+    for k in (1, 2, 3):
+        for key in ("X_d", "V_d", "A_d"):
+            wires.add(("traj", f"{key}[{k}]", "ctrl", f"{key}[{k}]"))
+        wires.add(("plant", f"platform.r[{k}]", "ctrl", f"X[{k}]"))
+        wires.add(("plant", f"platform.v[{k}]", "ctrl", f"V[{k}]"))
+        wires.add(("ctrl", f"X_est[{k}]", "obs", f"X[{k}]"))
+    for i in range(1, 5):
+        wires.add(("plant", f"motor[{i}].phi", "ctrl", f"phi[{i}]"))
+        wires.add(("plant", f"motor[{i}].omega", "ctrl", f"omega[{i}]"))
+        wires.add(("plant", f"motor[{i}].omega", "obs", f"omega[{i}]"))
+        wires.add(("ctrl", f"tau[{i}]", "obs", f"tau1[{i}]"))
+        wires.add(("ctrl", f"T_cmd[{i}]", "obs", f"T_cmd[{i}]"))
+        wires.add(("obs", f"tau[{i}]", "plant", f"motor[{i}].tau"))
+    return wires
+
+
+def test_ssp_validates_and_carries_the_paper_loop(ssp):
     assert validate_ssd(ssp) == []
     description = read_ssp(ssp)
-    system, _, facts = build_closed_loop(options())
-    try:
-        wiring = {(c.source, c.source_var, c.target, c.target_var) for c in system.connections}
-    finally:
-        system.close()
     assert {(c.start_element, c.start_connector, c.end_element, c.end_connector)
-            for c in description.connections} == wiring
+            for c in description.connections} == _paper_wiring()
     comps = {c.name: c for c in description.components}
     assert sorted(comps) == ["ctrl", "obs", "plant", "traj"]
     plant = comps["plant"].parameters
     assert plant["N_nodes"] == 2 and plant["cable.rho"] == 0.0456
-    tau_hold = facts["equilibrium"]["tau_hold"]
-    assert [plant[f"motor[{i}].tau"] for i in range(1, 5)] == list(tau_hold)
-    assert [comps["ctrl"].parameters[f"tau_hold[{i}]"] for i in range(1, 5)] == list(tau_hold)
+    # the plant starts held in its own equilibrium, solved here by the plant FMU itself
+    with Plant({"N_nodes": 2, "cable.rho": 0.0456, "cable.c": 20.0,
+                **dict(zip(per_axis("platform.r_start[{k}]"), [10.0, 10.0, 5.0],
+                           strict=True))}) as probe:
+        probe.initialize()
+        tau_hold = list(probe.equilibrium()["tau_hold"])
+    assert [plant[f"motor[{i}].tau"] for i in range(1, 5)] == tau_hold
+    ctrl = comps["ctrl"].parameters
+    assert [ctrl[f"loop.equilibrium.tau_hold[{i}]"] for i in range(1, 5)] == tau_hold
+    assert ctrl["bandwidth"] == 6.0 and ctrl["loop.step"] == 1e-3
     assert comps["traj"].parameters["waypoints"] == "10.0,10.0,5.0;11.5,10.0,5.5"
-    assert comps["obs"].parameters["psi"] == 0.3  # the light-cable default of the loop
+    assert comps["obs"].parameters["psi"] == 0.3  # the light-cable default of the observer
     assert description.default_experiment == (0.0, STOP) and description.step_size == 1e-3
     with zipfile.ZipFile(ssp) as zf:
         root = ElementTree.fromstring(zf.read("SystemStructure.ssd"))
@@ -228,11 +257,25 @@ def test_libcosim_and_ecos_agree_with_our_jacobi_run(runs):
         assert max_difference(runs[name].result, jacobi, RECORD) < 1e-6
 
 
+def test_disturbance_elements_ship_in_the_ssp_too(tmp_path):
+    """Every element is an FMU like any other: a loop with a gust and a torque disturbance,
+    from its archive in our master, is the in-process loop exactly."""
+    opts = options(gust=40.0, torque_disturbance=0.5)
+    path = closed_loop_ssp(opts, tmp_path)
+    comps = {c.name: c.parameters for c in read_ssp(path).components}
+    assert sorted(comps) == ["ctrl", "dist", "gust", "obs", "plant", "traj"]
+    assert comps["gust"]["amplitude"] == 40.0 and comps["dist"]["start"] == STOP / 4
+    record = PATH + [f"dist.tau[{i}]" for i in range(1, 5)] + ["gust.F[1]"]
+    run = run_ours(path, record)
+    assert max_difference(run.result, in_process("gauss-seidel", opts, record), record) == 0.0
+    assert run.result["gust.F[1]"].max() > 0.0
+
+
 # ------------------------------------------------------------------------------ bad input
 
 @pytest.mark.parametrize(("changes", "message"), [
     ({"planner": "warp"}, "warp"),
-    ({"gust": 5.0}, r"\['gust'\].*not exported"),
+    ({"psi": -1.0}, r"obs.psi = -1.0 is outside its range"),
     ({"durations": np.array([1.0, 1.0])}, "duration"),
 ])
 def test_bad_options_are_refused(tmp_path, changes, message):
@@ -241,32 +284,22 @@ def test_bad_options_are_refused(tmp_path, changes, message):
     assert not (tmp_path / "closed_loop.ssp").exists()
 
 
-def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="cablecam")
-    add_command(parser.add_subparsers(dest="command", required=True))
-    return parser
-
-
 def test_command_writes_the_ssp(tmp_path, fmu_paths):
-    args = _parser().parse_args(["export-ssp", "--planner", "cubic", "--no-dob", "--nodes", "1",
-                                 "--waypoints", "10,10,5;11,10,5", "--durations", "1.5",
-                                 "--cable-density", "0.0456", "--out", str(tmp_path)])
-    assert args.func(args) == 0
+    assert main(["export-ssp", "--planner", "cubic", "--no-dob", "--nodes", "1",
+                 "--waypoints", "10,10,5;11,10,5", "--durations", "1.5",
+                 "--cable-density", "0.0456", "--out", str(tmp_path)]) == 0
     description = read_ssp(tmp_path / "closed_loop.ssp")
     comps = {c.name: c.parameters for c in description.components}
     assert comps["traj"]["planner"] == "cubic" and comps["obs"]["enabled"] is False
     assert comps["plant"]["N_nodes"] == 1 and description.default_experiment == (0.0, 1.5)
 
 
-def test_command_bad_input(tmp_path):
-    parser = _parser()
-    args = parser.parse_args(["export-ssp", "--waypoints", "10,10,5;11,10,5", "--durations",
-                              "1,2", "--out", str(tmp_path)])
-    with pytest.raises(ValueError, match="one per edge"):
-        args.func(args)
-    args = parser.parse_args(["export-ssp", "--waypoints", "10,10,5;11,10,5", "--out",
-                              str(tmp_path)])
-    with pytest.raises(ValueError, match="--waypoints needs --durations"):
-        args.func(args)
+def test_command_bad_input(tmp_path, capsys):
+    assert main(["export-ssp", "--waypoints", "10,10,5;11,10,5", "--durations", "1,2",
+                 "--out", str(tmp_path)]) == 2
+    assert "one per edge" in capsys.readouterr().err
+    assert main(["export-ssp", "--waypoints", "10,10,5;11,10,5", "--out", str(tmp_path)]) == 2
+    assert "--waypoints needs --durations" in capsys.readouterr().err
     with pytest.raises(SystemExit):  # argparse names the valid planners
-        parser.parse_args(["export-ssp", "--planner", "warp"])
+        main(["export-ssp", "--planner", "warp"])
+    assert not (tmp_path / "closed_loop.ssp").exists()

@@ -1,4 +1,4 @@
-"""The sampled loop linearized as it runs (analysis/sampled_loop.py) against independent
+"""The sampled loop linearized as it runs (analysis/design/sampled_loop.py) against independent
 references: scipy's ZOH and, above all, the nonlinear co-simulation itself."""
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from analysis.design.sampled_loop import (
     operating_point,
     zoh,
 )
-from cosim.loop.assembly import LoopOptions, run_closed_loop
+from cosim.loop import LoopOptions, run_closed_loop
 
 P1 = np.array([10.0, 10.0, 5.0])
 # at rest at p1 (a 1 mm reference edge), light cables, 3 nodes (the linearization's too);

@@ -4,7 +4,6 @@ light cables, no interior nodes)."""
 
 from __future__ import annotations
 
-import argparse
 import csv
 import json
 import os
@@ -13,11 +12,12 @@ import tomllib
 import numpy as np
 import pytest
 
+from analysis.cli import build_parser
 from analysis.study.metrics import loop_metrics
-from analysis.study.sweep import add_command, read_results, run_case, run_sweep
+from analysis.study.sweep import read_results, run_case, run_sweep
 from analysis.study.sweep_config import ConfigError, load_config, parse_config
 from analysis.study.sweep_figure import metric_value, summary_figure
-from cosim.loop.assembly import LoopOptions, run_closed_loop
+from cosim.loop import LoopOptions, run_closed_loop
 
 WAYPOINTS = [[10.0, 10.0, 5.0], [11.5, 10.0, 5.0]]
 BASE = {"waypoints": WAYPOINTS, "durations": [1.5], "cable_density": 0.0456, "nodes": 0}
@@ -40,18 +40,14 @@ def config(grid: dict | None = None, random: dict | None = None, base: dict | No
 def reference(**fields) -> dict:
     """The metrics of a direct run_closed_loop of the tiny loop with ``fields`` changed."""
     opts = LoopOptions(waypoints=np.array(WAYPOINTS), durations=np.array([1.5]),
-                       cable_density=0.0456, nodes=0)
-    for key, value in fields.items():
-        setattr(opts, key, value)
+                       cable_density=0.0456, nodes=0, **fields)
     metrics = loop_metrics(run_closed_loop(opts))
     metrics.pop("wall_time_s")
     return metrics
 
 
 def cli(*argv: str) -> int:
-    parser = argparse.ArgumentParser(prog="cablecam")
-    add_command(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(list(argv))
+    args = build_parser(argv).parse_args(list(argv))
     return args.func(args)
 
 
@@ -65,8 +61,8 @@ def case_metrics(out, case_id: str) -> dict:
 @pytest.mark.parametrize(("text", "expected"), [
     ("[grid]\n\"plattform.m\" = [20, 30]", ["unknown parameter 'plattform.m'",
                                              "did you mean platform.m", "motor[*].A", "psi"]),
-    ("[grid]\npsi = []", ["grid.psi is empty", "a number or \"default\""]),
-    ("[grid]\nnodes = [1, 2.5]", ["grid.nodes[2] = 2.5", "an integer in 0..50"]),
+    ("[grid]\npsi = []", ["grid.psi is empty", "a number (> 0 s) or none"]),
+    ("[grid]\nnodes = [1, 2.5]", ["grid.nodes[2] = 2.5", "a whole number in 0..50"]),
     ("[grid]\nplanner = [\"quintic\", \"fifth\"]", ["grid.planner[2] = 'fifth'", "'septic'"]),
     ("[grid]\ndob = [1, 0]", ["grid.dob[1] = 1", "true or false"]),
     ("[grid]\npsi = 0.3", ["a grid parameter takes a list", "[base]"]),
@@ -82,7 +78,7 @@ def case_metrics(out, case_id: str) -> dict:
     ("[random]\nsamples = 3\nseed = {integers = [0, 9]}\npsi = {uniform = [0.2, 0.5]}",
      ["sampler's seed", "noise_seed"]),
     ("[random]\nsamples = 40\nseed = 2\ncable_density = {normal = [0.02, 0.05]}",
-     ["random draw", "of cable_density", "is not positive"]),
+     ["random draw", "of cable_density", "is outside its range (>= 0 kg/m)"]),
     ("metrics = [\"mean_eror_m\"]\n[grid]\npsi = [0.3]", ["unknown metric 'mean_eror_m'",
                                                           "did you mean mean_error_m"]),
     ("metrics = [\"mean_error_m[1]\"]\n[grid]\npsi = [0.3]", ["only list metrics take an "
@@ -91,8 +87,8 @@ def case_metrics(out, case_id: str) -> dict:
     ("workers = 2\n[grid]\npsi = [0.3]", ["unknown top-level key(s) 'workers'"]),
     ("[base]\npsi = 0.3\n[grid]\npsi = [0.3, 0.5]", ["psi in both [base] and [grid]"]),
     ("[grid]\nseed = [1, 2]\nnoise_seed = [3]", ["seed and noise_seed both set seed"]),
-    ("[grid]\ndurations = [[1.0, 1.0]]", ["2 durations for 4 waypoints",
-                                           "one duration per edge"]),
+    ("[grid]\ndurations = [[1.0, 1.0]]", ["durations gives 2 values for 3 edges",
+                                           "one per edge"]),
 ])
 def test_config_errors_name_the_key_and_what_is_right(tmp_path, text, expected):
     path = tmp_path / "bad.toml"
@@ -230,27 +226,30 @@ def test_resume_runs_only_the_rest(tmp_path, capsys):
 
 
 def test_failing_cases_are_recorded_and_the_rest_finish(tmp_path):
-    # a negative psi the observer refuses; speed 3 (1.5 m in 0.5 s) leaves the wrench-feasible
-    # workspace, which the path check refuses before the run; only (0.3, 1) runs.
-    cfg = config(grid={"psi": [-0.1, 0.3], "speed": [1.0, 3.0]})
+    # a negative platform mass the plant FMU refuses when it starts; speed 3 (1.5 m in 0.5 s)
+    # leaves the wrench-feasible workspace, which the path check refuses before the run; only
+    # (25, 1) runs. (A value the schema refuses, such as psi = -0.1, is a config error.)
+    with pytest.raises(ConfigError, match=r"grid.psi\[1\] = -0.1 is outside its range"):
+        config(grid={"psi": [-0.1, 0.3]})
+    cfg = config(grid={"platform.m": [-1.0, 25.0], "speed": [1.0, 3.0]})
     outcome = run_sweep(cfg, tmp_path, serial=True, progress=False)
     assert (outcome.ran, outcome.ok, outcome.failed) == (4, 1, 3)
-    rows = {(r["psi"], r["speed"]): r for r in read_results(tmp_path)}
-    refused = rows[("-0.1", "1.0")]
+    rows = {(r["platform.m"], r["speed"]): r for r in read_results(tmp_path)}
+    refused = rows[("-1.0", "1.0")]
     assert refused["status"] == "failed"
-    assert "ValueError" in refused["error"] and "psi = -0.1" in refused["error"]
-    for psi in ("-0.1", "0.3"):
-        assert rows[(psi, "3.0")]["status"] == "failed"
-        assert "wrench-feasible workspace" in rows[(psi, "3.0")]["error"]
-    good = rows[("0.3", "1.0")]
+    assert "FmuError" in refused["error"] and "platform.m = -1" in refused["error"]
+    for mass in ("-1.0", "25.0"):
+        assert rows[(mass, "3.0")]["status"] == "failed"
+        assert "wrench-feasible workspace" in rows[(mass, "3.0")]["error"]
+    good = rows[("25.0", "1.0")]
     assert good["status"] == "ok" and good["error"] == ""
-    assert float(good["mean_error_m"]) == reference(psi=0.3)["mean_error_m"]
+    assert float(good["mean_error_m"]) == reference()["mean_error_m"]
     saved = case_metrics(tmp_path, refused["case"])
     assert saved["status"] == "failed" and saved["metrics"] is None
     # the summary heat map shows the one value and leaves the failed cells empty
     info = summary_figure(read_results(tmp_path), cfg.parameters, "mean_error_m", "grid",
                           tmp_path / "s.png")
-    assert info.kind == "heatmap" and info.x == ["-0.1", "0.3"] and info.y == ["1.0", "3.0"]
+    assert info.kind == "heatmap" and info.x == ["-1.0", "25.0"] and info.y == ["1.0", "3.0"]
     assert info.values[0, 1] == float(good["mean_error_m"])
     assert np.isnan(info.values[0, 0]) and np.isnan(info.values[1]).all()
     # retry_failed runs the failed ones again (still failing: their new rows supersede)

@@ -350,6 +350,7 @@ def growth_rates(point: OperatingPoint, psis: list[float]) -> dict:
     (``full``), and of the full loop with the observer's compensation off (``pd_only``)."""
     h = point.step
     return {"psi_s": [float(p) for p in psis],
-            "observer": [growth_rate(loop_matrix(point, psi=p, outer=False), h) for p in psis],
-            "full": [growth_rate(loop_matrix(point, psi=p), h) for p in psis],
+            "observer": [growth_rate(loop_matrix(point, psi=p, dob=True, outer=False), h)
+                         for p in psis],
+            "full": [growth_rate(loop_matrix(point, psi=p, dob=True), h) for p in psis],
             "pd_only": growth_rate(loop_matrix(point, psi=psis[0], dob=False), h)}

@@ -263,9 +263,8 @@ def _message(error: dict, infos: Mapping[str, ParameterInfo], owner: str) -> str
     if error["type"] in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
         return (f"{shown} is outside its range ({info.range_text()})"
                 f"{': ' + info.description if info.description else ''}")
-    if error["type"] == "value_error":
-        msg = str(error.get("msg", "")).removeprefix("Value error, ")
-        return msg if msg.startswith(name) else f"{shown}: {msg}"
+    if error["type"] == "value_error":  # a validator's own message says it all
+        return str(error.get("msg", "")).removeprefix("Value error, ")
     return f"{shown} is not valid: {what}"
 
 

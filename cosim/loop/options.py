@@ -162,8 +162,10 @@ class LoopOptions(Schema):
     params: dict[str, Any] = parameter(
         {}, "element parameters by name: slot.name (obs.psi) or a unique bare name (psi)",
         strict=False)
-    plant_parameters: dict[str, Any] = parameter(
-        {}, "plant FMU parameters by FMU name (the plant only: a model mismatch)", strict=False)
+    plant_parameters: Annotated[dict[str, Any], AfterValidator(
+        lambda values: check_plant_parameters(values))] = parameter(
+        {}, "plant FMU parameters by FMU name, motor[*].A for every index (the plant only: "
+        "a model mismatch)", strict=False)
 
     _setups: tuple[ElementSetup, ...] = PrivateAttr(default=())
 
@@ -204,7 +206,6 @@ class LoopOptions(Schema):
             raise ValueError(f"durations gives {len(self.durations)} values for "
                              f"{len(self.waypoints) - 1} edges (one per edge: one fewer than "
                              "the waypoints)")
-        check_plant_parameters(self.plant_parameters)
         context = self.context()
         setups = []
         for slot, spec, element, owned in element_plan(self.model_dump(exclude={"params"})):
@@ -257,7 +258,7 @@ class LoopOptions(Schema):
                                   "cable.c": float(self.cable_damping)}
         values.update({f"platform.r_start[{k + 1}]": float(x)
                        for k, x in enumerate(self.waypoints[0])})
-        values.update(check_plant_parameters(self.plant_parameters))
+        values.update(self.plant_parameters)
         return values
 
     def replace(self, **changes: Any) -> LoopOptions:
