@@ -158,24 +158,61 @@ def test_static_motor_torque_is_the_tension_lever():
     np.testing.assert_allclose(tau, ROBOT.lever * d.tensions)
 
 
-@pytest.mark.parametrize(("rho", "tolerance"), [(0.0456, 0.01), (0.456, 0.25)])
+def _line_residual(T0: np.ndarray, h: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """Relative distance, cable by cable, of tensions T from the line T0 + lambda h (h unit):
+    independent of where on the line either side chose to be."""
+    r = T - T0 - ((T - T0) @ h) * h
+    return np.abs(r) / T
+
+
+def _most_robust_lambda(robot: CameraRobot, d, delta: np.ndarray) -> float:
+    """The FMU's tension_split = 0.5 criterion (variables.toml) applied to the robot's line: the
+    lambda with the largest smallest margin to T_min at the platform end, T_max and the motor
+    torques at the pulley end (margins in N, linear in lambda), by an LP in (lambda, s)."""
+    T0, h = d.minimum_norm, d.null_vector
+    a = np.r_[T0 - delta - robot.T_min, robot.T_max - T0 - delta,
+              robot.tau_max / robot.lever - T0 - delta, T0 + delta - robot.tau_min / robot.lever]
+    b = np.r_[h, -h, -h, h]  # margin_k = a_k + b_k lambda >= s
+    res = linprog([0.0, -1.0], A_ub=np.c_[-b, np.ones(16)], b_ub=a, bounds=[(None, None)] * 2)
+    assert res.status == 0 and -res.fun > 0, res.message
+    return float(res.x[0])
+
+
+@pytest.mark.parametrize(("rho", "tolerance"), [(0.0456, 0.01), (0.456, 0.23)])
 def test_cable_weight_correction_against_the_plant_fmu(rho, tolerance):
     """The parabolic correction against the FMU's exact heavy chains (N = 20) at p1: within
-    1 % for a real steel rope and 25 % for Table 1's cables that sag 6-7 m; massless statics
-    are off by far more for the heavy cables."""
+    1 % for a real steel rope and 23 % for Table 1's cables that sag 6-7 m (measured: 0.68 % and
+    22.1 %, the platform end of the two slackest cables); massless statics are off by far more.
+
+    Nothing is copied from the FMU into the robot's choice: (1) the FMU's platform-end tensions
+    + delta and pulley-end tensions - delta lie on the robot's line T0 + lambda h, whatever
+    lambda; (2) the robot's own most robust point (the FMU's documented tension_split = 0.5
+    criterion, solved by an LP on the robot's model) gives the FMU's tensions at split 0.5."""
     robot = ROBOT.replace(cable_rho=rho)
-    with Plant({"cable.rho": rho, "N_nodes": 20}) as plant:
+    with Plant({"cable.rho": rho, "N_nodes": 20, "tension_split": 0.5}) as plant:
         plant.initialize()
         eq = plant.equilibrium()
+    platform, pulley = eq["T_platform"], eq["T_pulley"]
     delta = robot.cable_weight_offsets(robot.start)
-    heavy = robot.distribute_tensions(robot.start, method="closest", cable_weight=True,
-                                      previous=eq["T_platform"] + delta)
-    np.testing.assert_allclose(heavy.tensions - delta, eq["T_platform"], rtol=tolerance)
-    np.testing.assert_allclose(heavy.tensions + delta, eq["T_pulley"], rtol=tolerance)
-    light = robot.distribute_tensions(robot.start, method="closest", previous=eq["T_platform"])
-    err_heavy = np.abs(heavy.tensions - delta - eq["T_platform"]).max()
-    err_light = np.abs(light.tensions - eq["T_platform"]).max()
-    assert err_heavy < err_light
+    heavy = robot.distribute_tensions(robot.start, cable_weight=True)
+    T0, h = heavy.minimum_norm, heavy.null_vector
+    err_platform = _line_residual(T0 - delta, h, platform)
+    err_pulley = _line_residual(T0 + delta, h, pulley)
+    assert err_platform.max() < tolerance and err_pulley.max() < tolerance
+
+    T = T0 + _most_robust_lambda(robot, heavy, delta) * h
+    assert heavy.interval[0] <= (T - T0) @ h <= heavy.interval[1]
+    np.testing.assert_allclose(T - delta, platform, rtol=tolerance)
+    np.testing.assert_allclose(T + delta, pulley, rtol=tolerance)
+
+    light = robot.distribute_tensions(robot.start)
+    light_platform = _line_residual(light.minimum_norm, light.null_vector, platform)
+    light_pulley = _line_residual(light.minimum_norm, light.null_vector, pulley)
+    assert light_platform.max() > 2 * err_platform.max()
+    assert light_pulley.max() > 2 * err_pulley.max()
+    lam_light = _most_robust_lambda(robot, light, np.zeros(4))
+    T_light = light.minimum_norm + lam_light * light.null_vector
+    assert np.abs(T_light / platform - 1).max() > 2 * np.abs((T - delta) / platform - 1).max()
 
 
 def test_bad_arguments():
