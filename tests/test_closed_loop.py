@@ -60,9 +60,12 @@ def test_quintic_cuts_turning_point_errors_at_least_5x(m, prefix):
     assert np.all(none >= 5 * quintic), (none, quintic)
 
 
-@pytest.mark.parametrize("prefix", ["", "other "])
-def test_observer_rejects_a_torque_disturbance_at_least_3x(m, prefix):
-    assert m[f"{prefix}torque"]["mean_error_m"] >= 3 * m[f"{prefix}torque+dob"]["mean_error_m"]
+@pytest.mark.parametrize(("prefix", "factor"), [("", 5.0), ("other ", 3.5)])
+def test_observer_rejects_a_torque_disturbance(m, prefix, factor):
+    """1 N m at the drives, mean error without / with the observer: measured 5.3x on the
+    paper's triangle (0.142 -> 0.027 m), 3.9x on the other one (0.126 -> 0.032 m)."""
+    ratio = m[f"{prefix}torque"]["mean_error_m"] / m[f"{prefix}torque+dob"]["mean_error_m"]
+    assert ratio >= factor, ratio
 
 
 def test_observer_does_not_cut_the_model_mismatch_error(m):

@@ -20,7 +20,8 @@ Choices documented here (DESIGN.md asks for them):
 - observer psi from the eigenvalue check of the observer loop on the FMU-linearized plant at p1
   (`cablecam dob-design`): 0.3 s for light cables (stable from 0.2 s; in the runs 0.02 s
   diverged, 0.05-0.1 s let interior segments chatter slack, 0.3 s keeps every segment taut and
-  rejects a 1 N m torque disturbance 5x) and 1.0 s for Table 1's 0.456 kg/m (stable from
+  rejects a 1 N m torque disturbance 5.3x on the paper's triangle, 3.9x on the second triangle
+  of tests/test_closed_loop.py) and 1.0 s for Table 1's 0.456 kg/m (stable from
   0.63 s only), chosen when ``psi`` is None.
 """
 
