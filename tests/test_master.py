@@ -167,23 +167,58 @@ def test_model_exchange_fmu_with_cvode_and_scipy(plant_path):
                                    runs["cs"]["plant.platform.r[3]"], atol=1e-6)
 
 
-def test_multi_rate_steps_slow_slaves_less_often():
-    calls = {"fast": 0, "slow": 0}
-
-    def counter(key):
+def _logged_pair(log: dict[str, list]) -> System:
+    """fast.y -> slow.u; each slave logs (t, h, u) per call; fast outputs y = t + h (the time
+    its step ends: a clock), slow y = u."""
+    def logged(key, out):
         def step(t, h, u):
-            calls[key] += 1
-            return {"y": u + h}
+            log[key].append((t, h, u))
+            return {"y": out(t, h, u)}
         return step
 
     system = System()
-    system.add("fast", PySlave.from_function(counter("fast"), {"u": 0.0}, {"y": 0.0}))
-    system.add("slow", PySlave.from_function(counter("slow"), {"u": 0.0}, {"y": 0.0}))
+    system.add("fast", PySlave.from_function(logged("fast", lambda t, h, u: t + h),
+                                             {"u": 0.0}, {"y": 0.0}))
+    system.add("slow", PySlave.from_function(logged("slow", lambda t, h, u: u),
+                                             {"u": 0.0}, {"y": 0.0}))
     system.connect("fast.y", "slow.u")
-    res = Master(system, 0.01, rates={"slow": 10}).run(1.0, record=["slow.y"])
-    assert calls == {"fast": 100, "slow": 10}
+    return system
+
+
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+def test_multi_rate_steps_slow_slaves_less_often(algorithm):
+    """Rate 10 at a 0.01 s base step: the slow slave steps at t = 0, 0.1, ... by 0.1 s, the fast
+    one at every 0.01 s by 0.01 s. When the slow one steps, its input is the fast one's output
+    after its step from the same t (Gauss-Seidel: fast is feed-through, so it steps first) or
+    before it (Jacobi); its output is held between its steps."""
+    log: dict[str, list] = {"fast": [], "slow": []}
+    master = Master(_logged_pair(log), 0.01, algorithm=algorithm, rates={"slow": 10})
+    res = master.run(1.0, record=["slow.y"])
+    fast, slow = np.array(log["fast"]), np.array(log["slow"])
+    assert fast.shape == (100, 3) and slow.shape == (10, 3)
+    np.testing.assert_allclose(fast[:, 0], 0.01 * np.arange(100), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(fast[:, 1], 0.01, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(slow[:, 0], 0.1 * np.arange(10), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(slow[:, 1], 0.1, rtol=0, atol=1e-15)
+    # the fast slave's output at the slow one's steps: t + 0.01 after its own step, t before
+    expected = slow[:, 0] + 0.01 if algorithm == "gauss-seidel" else slow[:, 0]
+    np.testing.assert_allclose(slow[:, 2], expected, rtol=0, atol=1e-12)
     y = res["slow.y"]
-    assert np.all(y[1:11] == y[1])  # held between its steps
+    np.testing.assert_allclose(res["time"], 0.01 * np.arange(101), rtol=0, atol=1e-12)
+    for k in range(10):  # after the step from 0.1 k the output is held until the next one
+        np.testing.assert_array_equal(y[10 * k + 1:10 * k + 11], slow[k, 2])
+
+
+def test_multi_rate_last_slow_step_ends_at_the_stop_time():
+    """0.25 s is no whole number of the slow slave's 0.1 s steps: its last step is 0.05 s (it
+    used to step to 0.3 s, past the stop time an FMU was set up with)."""
+    log: dict[str, list] = {"fast": [], "slow": []}
+    res = Master(_logged_pair(log), 0.01, rates={"slow": 10}).run(0.25, record=["slow.y"])
+    slow = np.array(log["slow"])
+    np.testing.assert_allclose(slow[:, 0], [0.0, 0.1, 0.2], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(slow[:, 1], [0.1, 0.1, 0.05], rtol=0, atol=1e-15)
+    assert slow[-1, 0] + slow[-1, 1] == pytest.approx(0.25, abs=1e-12)
+    assert len(log["fast"]) == 25 and res["time"][-1] == pytest.approx(0.25)
 
 
 def test_algebraic_loop_is_reported_with_its_variables(fmu_dir):

@@ -296,6 +296,8 @@ class Master:
             for n in range(n_steps):
                 t = start_time + n * self.step
                 due = [s for s in self.order if n % self.rates[s] == 0]
+                # a slow slave's last step ends at stop_time, not past it
+                due = {s: min(self.rates[s], n_steps - n) for s in due}
                 self._advance(due, transfers, t, self.step)
                 recorder.sample(start_time + (n + 1) * self.step)
                 if bar is not None and n % 1000 == 999:
@@ -319,8 +321,9 @@ class Master:
 
     _failing = ""
 
-    def _advance(self, due: list[str], transfers: dict, t: float, h: float,
+    def _advance(self, due: dict[str, int], transfers: dict, t: float, h: float,
                  depth: int = 0) -> None:
+        """Step the due slaves from t, each by its multiple of h (due: name -> multiple)."""
         slaves = self.system.slaves
         saved = {s: slaves[s].get_state() for s in due} if self.rollback else {}
         try:
@@ -337,7 +340,7 @@ class Master:
             for s, state in saved.items():
                 slaves[s].free_state(state)
 
-    def _one_step(self, due: list[str], transfers: dict, t: float, h: float) -> None:
+    def _one_step(self, due: dict[str, int], transfers: dict, t: float, h: float) -> None:
         slaves = self.system.slaves
         if self.algorithm == "jacobi":
             for s in due:
@@ -346,7 +349,7 @@ class Master:
             self._failing = s
             if self.algorithm == "gauss-seidel":
                 transfers[s]()
-            slaves[s].do_step(t, h * self.rates[s])
+            slaves[s].do_step(t, h * due[s])
         self._failing = ""
 
 
