@@ -98,19 +98,7 @@ def test_run_sets_any_plant_parameter_and_element_parameter(tmp_path):
     assert float(rows[-1]["dist.tau[1]"]) - float(rows[-1]["obs.tau[1]"]) == pytest.approx(0.5)
 
 
-def test_reproduce_writes_the_report(tmp_path):
-    """A reduced matrix (one planner, the light cables) to keep the suite short; the full one
-    is the README's `cablecam reproduce`."""
-    proc = _cablecam("reproduce", "--planners", "quintic", "--densities", "0.0456",
-                     "--out", str(tmp_path))
-    assert proc.returncode == 0, proc.stderr
-    report = (tmp_path / "report.md").read_text()
-    assert "| quintic nodob rho=0.0456 |" in report and "| quintic dob rho=0.0456 |" in report
-    assert "paper 0.16 vs 0.04 m" in report and "0.33 s" in report
-    summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["quintic nodob torque rho=0.0456"]["mean_error_m"] > 3 * summary[
-        "quintic dob torque rho=0.0456"]["mean_error_m"]
-    assert (tmp_path / "fig8_dob_rho=0.0456.png").exists()
+# cablecam reproduce: tests/test_plugin_elements.py::test_reproduce_gives_it_its_own_rows
 
 
 def test_a_run_that_fails_part_way_keeps_what_it_recorded(tmp_path):

@@ -1,0 +1,156 @@
+"""The options schema (cosim.loop.options, cosim.control.parameters): every option and element
+parameter declared once, refused with its name, range and value before anything runs; element
+parameters by qualified name, bare name or alias; plant parameters checked against the FMU's own
+variable table; the signal routing checked up front; plug-ins from a module or a file."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cosim.control import LoopElement, ParameterError, Schema, parameter
+from cosim.control.feedforward import FeedForwardController
+from cosim.control.observer import DisturbanceObserver, default_psi
+from cosim.control.parameters import parameter_infos
+from cosim.loop import LoopOptions
+from cosim.loop.options import loop_parameters
+from fmus.table import load_table
+
+TABLE = load_table().by_name()
+
+
+def test_defaults_are_the_papers_scenario_and_declared_once():
+    opts = LoopOptions()
+    assert opts.planner == "quintic" and opts.durations == (10.0, 5.0, 5.0)
+    assert np.allclose(opts.waypoints[1], [30.0, 25.0, 10.0])
+    # from the FMU's variable table (Table 1), not written again
+    assert opts.nodes == TABLE["N_nodes"].start and opts.cable_density == TABLE["cable.rho"].start
+    assert opts.param("ctrl.bandwidth") == 6.0 and opts.param("ctrl.winch_damping") == 0.02
+    # the observer's psi is derived from the cable density, by the observer's own rule
+    assert opts.param("obs.psi") == default_psi(0.456) == 1.0
+    assert LoopOptions(cable_density=0.0456).param("obs.psi") == default_psi(0.0456) == 0.3
+    # what a slave gets is what the schema holds
+    ctrl = FeedForwardController()
+    assert (ctrl.Kp, ctrl.Kd, ctrl.Kw) == (36.0, 12.0, 0.02)
+    info = parameter_infos(DisturbanceObserver.Parameters)["psi"]
+    assert info.unit == "s" and info.bounds == (("gt", 0.0),) and info.optional
+
+
+@pytest.mark.parametrize(("options", "message"), [
+    ({"step": 0.0}, "step = 0.0 is outside its range (> 0 s): communication step"),
+    ({"nodes": 51}, "nodes = 51 is outside its range (0..50)"),
+    ({"nodes": 2.0}, "nodes = 2.0 is not valid: nodes takes a whole number in 0..50"),
+    ({"cable_density": True}, "cable_density = True is not valid"),
+    ({"planner": "fifth"}, "planner = 'fifth' is not valid: planner takes one of 'none'"),
+    ({"durations": [1.0, 2.0]}, "durations gives 2 values for 3 edges"),
+    ({"waypoints": [[1.0, 2.0, 3.0]], "durations": [1.0]}, "at least two finite points"),
+    ({"noise": -0.1}, "noise = -0.1 is outside its range (>= 0 rad/s)"),
+    ({"gust": float("nan")}, "gust = nan is not valid"),
+    ({"psi": -0.3}, "obs.psi = -0.3 is outside its range (> 0 s)"),
+    ({"obs.psi": 0.0004}, "psi = 0.0004 s makes the observer unstable"),
+    ({"bandwidth": 0.0}, "ctrl.bandwidth = 0.0 is outside its range (> 0 rad/s)"),
+    ({"measure": "gps"}, "ctrl.measure = 'gps' is not valid: ctrl.measure takes one of "
+                         "'tracker', 'winch'"),
+    ({"dob": "yes"}, "obs.enabled = 'yes' is not valid: obs.enabled takes true or false"),
+    ({"psy": 0.3}, "unknown option or parameter 'psy'; did you mean psi"),
+    ({"params": {"obs.bandwidth": 3.0}}, "unknown parameter 'obs.bandwidth'"),
+    ({"params": {"gust.amplitude": 3.0}, "gust": 5.0},
+     "gust.amplitude is set by the loop option 'gust'"),
+    ({"plant_parameters": {"platform.mass": 30.0}}, "unknown plant parameter 'platform.mass'; "
+                                                    "did you mean platform.m"),
+    ({"plant_parameters": {"cable.rho": 0.1}}, "set by the loop option 'cable_density'"),
+    ({"plant_parameters": {"N_nodes": 60}}, "set by the loop option 'nodes'"),
+    ({"plant_parameters": {"tension_split": 2.0}}, "plant parameter tension_split = 2.0 is "
+                                                  "outside its range"),
+    ({"plant_parameters": {"motor[*].A": "big"}}, "motor[*].A = 'big' is not valid: it takes "
+                                                  "a number"),
+    ({"controller": "cosim.control.observer:DisturbanceObserver"},
+     "is an element of role observer; controller takes a controller"),
+    ({"controller": "cosim.control.feedforward:Nothing"}, "has no 'Nothing'"),
+    ({"controller": "not a spec"}, "write it as package.module:Class"),
+    ({"elements": ("cosim.control.disturbances:Gust",), "gust": 3.0}, "two elements in slot "
+                                                                     "'gust'"),
+])
+def test_bad_values_are_refused_naming_what_is_wrong(options, message):
+    with pytest.raises(ParameterError) as err:
+        LoopOptions(**options)
+    assert message in str(err.value)
+
+
+def test_element_parameters_by_qualified_name_bare_name_and_alias():
+    a = LoopOptions(psi=0.5, dob=False, bandwidth=4.0)
+    b = LoopOptions(params={"obs.psi": 0.5, "obs.enabled": False, "ctrl.bandwidth": 4.0})
+    assert a.as_dict() == b.as_dict() and a.params == b.params
+    assert a.param("obs.enabled") is False and a.param("ctrl.bandwidth") == 4.0
+    # replace: a later value wins, other options are kept, derived defaults follow
+    c = a.replace(psi=0.7, cable_density=0.0456)
+    assert c.param("obs.psi") == 0.7 and c.param("ctrl.bandwidth") == 4.0
+    assert LoopOptions(psi=None).replace(cable_density=0.0456).param("obs.psi") == 0.3
+    # as_dict is the whole loop: building from it gives the same loop
+    assert LoopOptions(**c.as_dict()).as_dict() == c.as_dict()
+    # every name the command line and sweeps know, with its declaration
+    names = loop_parameters(LoopOptions(gust=10.0))
+    assert {"planner", "ctrl.bandwidth", "obs.psi", "gust.direction"} <= set(names)
+    assert "gust.amplitude" not in names  # the loop option `gust` sets it
+    assert names["gust.duration"].unit == "s" and names["nodes"].range_text() == "0..50"
+
+
+def test_plant_parameters_against_the_fmus_table():
+    opts = LoopOptions(plant_parameters={"motor[*].A": 1e-3, "platform.m": 30})
+    values = opts.plant_values()
+    assert [values[f"motor[{i}].A"] for i in range(1, 5)] == [1e-3] * 4
+    assert values["platform.m"] == 30.0 and isinstance(values["platform.m"], float)
+    # the options the loop owns come first, from their own options
+    assert values["cable.rho"] == opts.cable_density and values["N_nodes"] == opts.nodes
+    assert values["platform.r_start[2]"] == opts.waypoints[0][1]
+
+
+class _Echo(LoopElement):
+    """Reads the commanded tensions (which only the paper's controller writes)."""
+
+    role = "actuator"
+    inputs = {"T": "T_cmd", "tau_in": "tau"}
+    outputs = {"tau": "tau"}
+
+    class Parameters(Schema):
+        gain: float = parameter(1.0, "a gain", ge=0)
+
+    def step(self, t, h):
+        return {"tau": self.params.gain * self.input("tau_in")}
+
+
+def test_the_signal_routing_is_checked_before_anything_runs():
+    spec = f"{__name__}:_Echo"
+    opts = LoopOptions(elements=(spec,), params={"_echo.gain": 2.0})
+    assert [s.slot for s in opts.element_setups] == ["ctrl", "obs", "_echo"]
+    with pytest.raises(ParameterError, match=r"_echo \(_Echo\) reads the signal 'T_cmd'"):
+        LoopOptions(controller="tests.test_plugin_elements:PlainPD", observer=None,
+                    elements=(spec,))
+
+
+def test_a_plug_in_from_a_file(tmp_path):
+    path = tmp_path / "my_element.py"
+    path.write_text("from cosim.control import LoopElement, Schema, parameter\n\n"
+                    "class Scale(LoopElement):\n"
+                    "    role = 'actuator'\n"
+                    "    inputs = {'tau_in': 'tau'}\n"
+                    "    outputs = {'tau': 'tau'}\n\n"
+                    "    class Parameters(Schema):\n"
+                    "        k: float = parameter(1.0, 'scale', gt=0)\n\n"
+                    "    def step(self, t, h):\n"
+                    "        return {'tau': self.params.k * self.input('tau_in')}\n")
+    opts = LoopOptions(elements=(f"{path}:Scale",), k=0.5)
+    assert opts.param("scale.k") == 0.5
+    with pytest.raises(ParameterError, match=r"scale.k = -1.0 is outside its range \(> 0\)"):
+        LoopOptions(elements=(f"{path}:Scale",), k=-1.0)
+    with pytest.raises(ParameterError, match="cannot import"):
+        LoopOptions(elements=(f"{tmp_path / 'missing.py'}:Scale",))
+
+
+def test_an_element_class_is_checked_when_it_is_written():
+    with pytest.raises(TypeError, match="role 'brain' is not one of sensor, controller"):
+        type("Bad", (LoopElement,), {"role": "brain"})
+    with pytest.raises(KeyError, match="'Xd' is not a loop signal; did you mean X_d"):
+        type("Bad", (LoopElement,), {"inputs": {"x": "Xd"}})
+    with pytest.raises(TypeError, match="both inputs and outputs"):
+        type("Bad", (LoopElement,), {"inputs": {"tau": "tau"}, "outputs": {"tau": "tau"}})
