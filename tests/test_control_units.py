@@ -1,12 +1,12 @@
-"""Controller, observer and estimator pieces against independent references: python-control's
-Tustin discretization, the analytic step response of Q, robot statics, inverse kinematics and
-the plant FMU's heavy-cable equilibrium."""
+"""Controller, observer and estimator pieces against independent references: Tustin's
+frequency map, scipy's lfilter, the analytic step response of Q, robot statics, inverse
+kinematics and the plant FMU's heavy-cable equilibrium."""
 
 from __future__ import annotations
 
-import control as ct
 import numpy as np
 import pytest
+from scipy.signal import lfilter, lfilter_zi
 
 from cosim import Plant
 from cosim.control.estimation import WinchEstimator
@@ -19,14 +19,79 @@ from cosim.robot import CameraRobot
 ROBOT = CameraRobot.paper()
 
 
-@pytest.mark.parametrize("psi", [0.01, 0.05, 0.2])
-def test_tustin_filters_match_python_control(psi):
+EPS = np.finfo(float).eps
+
+
+def _kappa(p: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Condition number of evaluating the polynomial ``p`` at ``x``: a relative change eps of
+    its coefficients moves p(x) by up to eps * kappa relatively."""
+    return np.polyval(np.abs(p), np.abs(x)) / np.abs(np.polyval(p, x))
+
+
+@pytest.mark.parametrize("psi", [5e-4, 0.01, 0.05, 1.0])
+def test_tustin_is_the_bilinear_frequency_map(psi):
+    """Tustin maps s = (2/h)(z - 1)/(z + 1): on the unit circle H_d(e^{j w h}) equals
+    H_c(j (2/h) tan(w h / 2)) exactly. Checked at 1000 frequencies up to 0.99 Nyquist, to
+    1e-12 where evaluating the four polynomials is well conditioned (eps kappa < 1e-13) and
+    within the rounding bound 4 eps kappa everywhere (near z = 1 Q's triple pole makes a(z)
+    cancel: the coefficients themselves only fix H_d to eps kappa there)."""
     h = 1e-3
-    for num, den in (q_filter(psi), q_over_gn(psi, 7.52e-4, 1.88e-4)):
+    w = np.geomspace(1e-3, 0.99 * np.pi / h, 1000)
+    z = np.exp(1j * w * h)
+    s = 1j * (2 / h) * np.tan(w * h / 2)
+    num_q, den_q = q_filter(psi)
+    for num, den in ((num_q, den_q), q_over_gn(psi, 7.52e-4, 1.88e-4),
+                     (np.polymul(num_q, [ROBOT.mass, 0, 0]), den_q)):  # feed-forward's
         b, a = tustin(num, den, h)
-        ref = ct.c2d(ct.tf(num, den), h, "tustin")
-        np.testing.assert_allclose(b, ref.num[0][0] / ref.den[0][0][0], rtol=1e-10, atol=1e-14)
-        np.testing.assert_allclose(a, ref.den[0][0] / ref.den[0][0][0], rtol=1e-10, atol=1e-14)
+        assert a[0] == 1.0 and len(b) == len(a) == len(den)
+        hd = np.polyval(b, z) / np.polyval(a, z)  # b, a in powers of z^-1, same length
+        hc = np.polyval(num, s) / np.polyval(den, s)
+        err = np.abs(hd / hc - 1)
+        kappa = _kappa(b, z) + _kappa(a, z) + _kappa(num, s) + _kappa(den, s)
+        good = EPS * kappa < 1e-13
+        assert good.sum() > 100
+        assert err[good].max() < 1e-12
+        assert np.all(err <= 4 * EPS * kappa)
+
+
+def test_tustin_edge_cases():
+    h = 1e-3
+    # a zero of num at s = 2/h makes b[0] = 0: b keeps its length
+    b, a = tustin([1.0, -2 / h], [1.0, 1.0], h)
+    assert b[0] == 0.0 and len(b) == 2
+    # H_c(0) = -2/h, H_c(inf) = 1 map to z = 1 and z = -1
+    assert np.polyval(b, 1.0) / np.polyval(a, 1.0) == pytest.approx(-2 / h, rel=1e-12)
+    assert np.polyval(b, -1.0) / np.polyval(a, -1.0) == pytest.approx(1.0, rel=1e-12)
+    # tiny coefficients (|b| < 1e-14) are not dropped: the result scales with num
+    num, den = q_filter(0.05)
+    b1, a1 = tustin(num, den, h)
+    b2, a2 = tustin(num * 2.0 ** -80, den, h)
+    np.testing.assert_array_equal(b2, b1 * 2.0 ** -80)
+    np.testing.assert_array_equal(a2, a1)
+    with pytest.raises(ValueError, match="improper"):
+        tustin([1.0, 0.0, 0.0], [1.0, 1.0], h)
+
+
+@pytest.mark.parametrize("psi", [5e-4, 0.05, 1.0])
+def test_discrete_filter_matches_lfilter(psi):
+    """DiscreteFilter on three channels against scipy.signal.lfilter, from rest and from the
+    steady state of a constant input (lfilter_zi scaled by it). Both are direct form II
+    transposed but round in another order; the rounding bound is eps (sum|b| + sum|a|)
+    max|signal| times the l1 norm of 1/a(z) (1.3e5 at psi = 50 h: poles near z = 1)."""
+    h = 1e-3
+    rng = np.random.default_rng(1)
+    for b, a in (tustin(*q_filter(psi), h), tustin(*q_over_gn(psi, 7.52e-4, 1.88e-4), h)):
+        gain = np.abs(lfilter([1.0], a, np.r_[1.0, np.zeros(round(200 * psi / h) + 200)])).sum()
+        x0 = np.array([1.0, -2.0, 5.0])
+        x = rng.normal(size=(2000, 3))
+        for initial, xs in ((0.0, x), (x0, x0 + 0.1 * x)):
+            f = DiscreteFilter(b, a, 3, initial=initial)
+            y = np.array([f(row).copy() for row in xs])
+            zi = np.outer(lfilter_zi(b, a), np.broadcast_to(initial, 3))
+            ref, _ = lfilter(b, a, xs, axis=0, zi=zi)
+            bound = (EPS * gain * (np.abs(b).sum() + np.abs(a).sum())
+                     * max(np.abs(ref).max(), np.abs(xs).max()))
+            assert np.abs(y - ref).max() <= bound
 
 
 def test_q_filter_step_response_and_dc_gain():

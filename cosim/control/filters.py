@@ -8,7 +8,10 @@ with Tustin (never invert a discretized Gn: its sampling zeros).
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
+from scipy.signal import BadCoefficients, bilinear
 
 __all__ = ["DiscreteFilter", "q_filter", "q_over_gn", "tustin"]
 
@@ -28,24 +31,26 @@ def q_over_gn(psi: float, inertia: float, friction: float) -> tuple[np.ndarray, 
 
 def tustin(num: np.ndarray, den: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
     """Tustin (bilinear) discretization s = (2/h)(z - 1)/(z + 1) of a proper rational function;
-    returns (b, a) in powers of z^-1 with a[0] = 1."""
+    returns (b, a) in powers of z^-1 with a[0] = 1 and len(b) == len(a).
+
+    ``scipy.signal.bilinear`` substitutes s in the polynomials directly. (``cont2discrete`` and
+    ``control.c2d`` go through a state space and back with ``ss2tf``, whose eigenvalue route
+    loses up to 8 digits on Q's triple pole near z = 1 when psi >> h.)
+    """
     num = np.atleast_1d(np.asarray(num, dtype=float))
     den = np.atleast_1d(np.asarray(den, dtype=float))
-    n = len(den) - 1
     if len(num) > len(den):
         raise ValueError("improper transfer function")
-    num = np.concatenate([np.zeros(len(den) - len(num)), num])
-    c = 2.0 / h
-    b, a = np.zeros(n + 1), np.zeros(n + 1)
-    # sum_k p_k s^(n-k) with s = c (1 - q)/(1 + q), q = z^-1, times (1 + q)^n
-    for k in range(n + 1):
-        power = n - k
-        term = np.polymul(np.polynomial.polynomial.polypow([1.0, -1.0], power) * c ** power,
-                          np.polynomial.polynomial.polypow([1.0, 1.0], n - power))
-        term = np.pad(term, (0, n + 1 - len(term)))
-        b += num[k] * term
-        a += den[k] * term
-    return b / a[0], a / a[0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", BadCoefficients)
+        b, a = bilinear(num, den, fs=1.0 / h)
+        if len(b) < len(a) and np.any(b):
+            # normalize() dropped leading |b_k| <= 1e-14 (absolute): redo with num scaled by a
+            # power of 2 (exact) that brings max |b| near 1, and scale back
+            e = -int(np.frexp(np.abs(b).max())[1])
+            b = np.ldexp(bilinear(np.ldexp(num, e), den, fs=1.0 / h)[0], -e)
+    # a leading b_k that is 0 (num has a zero at s = 2/h) is dropped too: keep n + 1 of them
+    return np.pad(b, (len(a) - len(b), 0)), a
 
 
 class DiscreteFilter:
