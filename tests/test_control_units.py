@@ -4,6 +4,8 @@ kinematics and the plant FMU's heavy-cable equilibrium."""
 
 from __future__ import annotations
 
+from fractions import Fraction
+
 import numpy as np
 import pytest
 from scipy.signal import lfilter, lfilter_zi
@@ -158,22 +160,98 @@ def test_observer_estimates_a_load_deviation_and_projects_out_the_null_space():
     assert abs(h @ tau2) < 1e-9 and abs(h @ d_hat) > 0.1
 
 
-@pytest.mark.parametrize(("k", "psi"), [(0.8, 5e-4), (0.5, 5e-4), (0.3, 1e-3), (1.25, 0.3)])
-def test_sampled_observer_radius_matches_python_control(k, psi):
-    """The observer's own loop (ZOH drive, Tustin Q on the last torque, Tustin Q/Gn on the
-    speed) against python-control's discrete feedback of the same blocks."""
-    import control as ct
+def _zoh_drive(inertia: float, friction: float, h: float) -> tuple[float, float]:
+    """omega+ = ad omega + bd u for 1/(J s + C) with u held over the step (analytic)."""
+    return float(np.exp(-friction * h / inertia)), float(-np.expm1(-friction * h / inertia)
+                                                         / friction)
 
-    from cosim.control.filters import q_filter, q_over_gn, tustin
 
+def _observer_loop_polynomial(psi: float, h: float, inertia: float, friction: float,
+                              nominal_inertia: float, nominal_friction: float) -> list[Fraction]:
+    """The observer loop's characteristic polynomial (z powers, highest first), exact in
+    rational arithmetic from the double coefficients the observer runs: with Q = bq/aq,
+    Q/Gn = bf/af, G = bd/(z - ad) and u = Q z^-1 u - (Q/Gn) G u,
+    P = aq af z (z - ad) - bq af (z - ad) + bf aq bd z (8 roots: 3 + 3 filter states, the
+    drive and the one-step delay)."""
+    def mul(p, q):
+        out = [Fraction(0)] * (len(p) + len(q) - 1)
+        for i, x in enumerate(p):
+            for j, y in enumerate(q):
+                out[i + j] += x * y
+        return out
+
+    def add(*ps):
+        n = max(map(len, ps))
+        return [sum(c) for c in zip(*([Fraction(0)] * (n - len(p)) + p for p in ps),
+                                    strict=True)]
+
+    bq, aq = ([Fraction(x) for x in v] for v in tustin(*q_filter(psi), h))
+    bf, af = ([Fraction(x) for x in v]
+              for v in tustin(*q_over_gn(psi, nominal_inertia, nominal_friction), h))
+    ad, bd = map(Fraction, _zoh_drive(inertia, friction, h))
+    z, z_ad = [Fraction(1), Fraction(0)], [Fraction(1), -ad]
+    return add(mul(mul(mul(aq, af), z), z_ad), [-x for x in mul(mul(bq, af), z_ad)],
+               mul(mul(bf, aq), [bd, Fraction(0)]))
+
+
+def _roots_inside(p: list[Fraction], r: Fraction) -> bool:
+    """Every root of p (highest power first) has |z| < r: the Schur-Cohn test of p(r z),
+    exact. c_0 / c_n is the reflection coefficient; the reduced polynomial is
+    (c_n p(w) - c_0 p*(w)) / w."""
+    n = len(p) - 1
+    c = [x * r ** (n - i) for i, x in enumerate(p)][::-1]  # c[i]: coefficient of w^i
+    while len(c) > 1:
+        if abs(c[0]) >= abs(c[-1]):
+            return False
+        c = [c[-1] * x - c[0] * y for x, y in zip(c, c[::-1], strict=True)][1:]
+    return True
+
+
+@pytest.mark.parametrize(("h", "psi", "k"), [
+    (1e-3, 5e-4, 0.8), (1e-3, 5e-4, 1.25), (1e-3, 1e-3, 0.3), (1e-3, 0.05, 0.8),
+    (1e-3, 1.0, 1.25), (1e-4, 1.0, 0.8), (1e-2, 0.3, 0.3)])
+def test_sampled_observer_radius_is_exact(h, psi, k):
+    """The radius against an exact reference: the loop's characteristic polynomial in
+    rational arithmetic and the Schur-Cohn test, all roots inside r + 1e-9 and not all
+    inside r - 1e-9. (The top eigenvalue has condition number up to 1e11: another state
+    order of the same matrix is off by 1e-5 at psi = 1 s.)"""
+    A, C = ROBOT.motor_A[0], ROBOT.motor_C[0]
+    r = sampled_observer_radius(psi, h, k * A, C, A, C)
+    p = _observer_loop_polynomial(psi, h, k * A, C, A, C)
+    assert _roots_inside(p, Fraction(r + 1e-9))
+    assert not _roots_inside(p, Fraction(r - 1e-9))
+
+
+@pytest.mark.parametrize(("psi", "k", "steps", "rtol"), [
+    (5e-4, 0.8, 3000, 5e-4), (5e-4, 0.5, 3000, 5e-4), (1e-3, 0.3, 3000, 5e-4),
+    (0.3, 1.25, 30000, 1e-8), (0.05, 0.8, 10000, 1e-8)])
+def test_sampled_observer_radius_predicts_the_loop_in_time(psi, k, steps, rtol):
+    """The observer loop run in time with DiscreteFilter (the observer's filters) and the
+    analytic ZOH drive, from a speed of 1 rad/s: it grows (radius > 1) or decays at the rate
+    the radius gives (envelope ratio over the second half; the state is rescaled to stay
+    finite). Measured 5e-5 to 1.3e-4 where complex modes dominate, 1e-10 otherwise."""
     h, A, C = 1e-3, ROBOT.motor_A[0], ROBOT.motor_C[0]
-    qd = ct.ss(ct.tf(*tustin(*q_filter(psi), h), dt=h))
-    fd = ct.ss(ct.tf(*tustin(*q_over_gn(psi, A, C), h), dt=h))
-    gd = ct.ss(ct.c2d(ct.tf([1.0], [k * A, C]), h, "zoh"))
-    delay = ct.ss(ct.tf([1.0], [1.0, 0.0], dt=h))
-    loop = ct.feedback(1, fd * gd - qd * delay)
-    expected = np.abs(np.linalg.eigvals(ct.ss(loop).A)).max()
-    assert sampled_observer_radius(psi, h, k * A, C, A, C) == pytest.approx(expected, rel=1e-8)
+    ad, bd = _zoh_drive(k * A, C, h)
+    q = DiscreteFilter(*tustin(*q_filter(psi), h), 1)
+    f = DiscreteFilter(*tustin(*q_over_gn(psi, A, C), h), 1)
+    omega, u = np.array([1.0]), np.array([0.0])
+    log_size = np.empty(steps)
+    scale = 0.0  # log of the rescaling so far
+    for n in range(steps):
+        u = q(u) - f(omega)  # d_hat from the last applied torque and the speed, applied
+        omega = ad * omega + bd * u
+        size = abs(omega[0]) + abs(u[0])
+        log_size[n] = scale + np.log(size)
+        if size > 1e100:
+            omega, u, scale = omega / size, u / size, scale + np.log(size)
+            q.z /= size
+            f.z /= size
+    m = steps // 10  # windows of m steps at 40-50 % and 90-100 %
+    lo, hi = log_size[4 * m:5 * m].max(), log_size[-m:].max()
+    rate = np.exp((hi - lo) / (5 * m))
+    radius = sampled_observer_radius(psi, h, k * A, C, A, C)
+    assert rate == pytest.approx(radius, rel=rtol)
+    assert (rate > 1) == (radius > 1)
 
 
 def test_observer_refuses_a_psi_that_makes_it_unstable():
