@@ -8,7 +8,6 @@ and writers hold their value-reference and value arrays once and call the C func
 from __future__ import annotations
 
 import ctypes
-import difflib
 import platform
 import shutil
 import sys
@@ -28,6 +27,7 @@ from fmpy.fmi2 import (
 )
 
 from cosim.engine.slave import Port, Slave, SlaveError
+from cosim.engine.suggest import did_you_mean
 
 __all__ = ["FmuError", "FmuSlave", "RealAccess"]
 
@@ -273,9 +273,8 @@ class FmuSlave(Slave):
         try:
             return self._vars[name]
         except KeyError:
-            close = difflib.get_close_matches(name, self._vars, n=3)
-            hint = f"; did you mean {', '.join(close)}?" if close else ""
-            raise KeyError(f"{self.name} has no variable {name!r}{hint}") from None
+            raise KeyError(f"{self.name} has no variable {name!r}"
+                           f"{did_you_mean(name, self._vars)}") from None
 
     def port(self, name: str) -> Port:
         self.variable(name)

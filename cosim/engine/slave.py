@@ -17,6 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cosim.engine.suggest import did_you_mean
+
 __all__ = ["Port", "PySlave", "Slave", "SlaveError"]
 
 TYPES = ("Real", "Integer", "Boolean", "String")
@@ -117,11 +119,8 @@ class Slave(ABC):
         try:
             return self.ports[name]
         except KeyError:
-            import difflib
-
-            close = difflib.get_close_matches(name, list(self.ports), n=3)
-            hint = f"; did you mean {', '.join(close)}?" if close else ""
-            raise KeyError(f"slave {self.name!r} has no variable {name!r}{hint}") from None
+            raise KeyError(f"slave {self.name!r} has no variable {name!r}"
+                           f"{did_you_mean(name, self.ports)}") from None
 
 
 def _port_spec(name: str, spec: object, causality: str) -> tuple[Port, object]:

@@ -3,11 +3,11 @@ and SSP import/export."""
 
 from __future__ import annotations
 
-import difflib
 from dataclasses import dataclass
 from pathlib import Path
 
 from cosim.engine.slave import Port, Slave
+from cosim.engine.suggest import did_you_mean
 
 __all__ = ["Connection", "ConnectionError", "System"]
 
@@ -62,10 +62,9 @@ class System:
         if not dot or not var:
             raise KeyError(f"{full_name!r} is not of the form 'slave.variable'")
         if slave_name not in self.slaves:
-            close = difflib.get_close_matches(slave_name, list(self.slaves), n=3)
-            hint = f"; did you mean {', '.join(close)}?" if close else ""
             raise KeyError(f"no slave {slave_name!r} in the system (have "
-                           f"{', '.join(self.slaves) or 'none'}){hint}")
+                           f"{', '.join(self.slaves) or 'none'})"
+                           f"{did_you_mean(slave_name, self.slaves)}")
         return slave_name, self.slaves[slave_name].port(var)
 
     def connect(self, source: str, target: str) -> Connection:
