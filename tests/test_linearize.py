@@ -4,7 +4,10 @@
   eigenvalue (many cable modes are marginal: their damping is ~0);
 - a small torque step: the linear model against the FMU's own Co-Simulation response;
 - the collocated torque -> speed SISO model: no rigid winch mode (zero DC gain, positive static
-  compliance), passive (Re G >= 0) and the motor inertia's 1/(A s) high-frequency asymptote.
+  compliance), passive (Re G >= 0) and the motor inertia's 1/(A s) high-frequency asymptote;
+- non-state outputs (the pulley tensions): against the Co-Simulation response (an error
+  proportional to the step), the statics (torque = lever x pulley tension) and the Model
+  Exchange slave's response to one random perturbation of all states and inputs.
 """
 
 from __future__ import annotations
@@ -16,7 +19,9 @@ import pytest
 from scipy.linalg import expm
 
 from analysis.design.linearize import LinearPlant, linearize_plant
-from cosim import Plant
+from cosim import FmuSlave, Plant
+from cosim.engine.fmu_slave import FmuError
+from cosim.robot import CameraRobot
 from fmus import plant_fmu
 
 MAX_NODES = 10
@@ -122,3 +127,119 @@ def test_transfer_function_of_a_small_model():
     ss = np.squeeze(lin.siso(2).frequency_response(w).complex)
     tf = np.squeeze(lin.siso(2, tf=True).frequency_response(w).complex)
     np.testing.assert_allclose(tf, ss, rtol=1e-6)
+
+
+TENSIONS = [f"cable[{i}].T_pulley" for i in range(1, 5)]
+
+
+@cache
+def _linear_tensions(case: str) -> LinearPlant:
+    return linearize_plant(CASES[case], max_nodes=MAX_NODES, n_nodes=10,
+                           outputs=[*TENSIONS, "motor[2].omega"])
+
+
+def _tension_step(case: str, du: np.ndarray, h: float, steps: int) -> np.ndarray:
+    """Pulley tensions' deviations in the FMU's Co-Simulation after a torque step ``du``."""
+    with Plant({**CASES[case], "N_nodes": 10}, fmu=plant_fmu(max_nodes=MAX_NODES)) as plant:
+        plant.initialize()
+        hold = plant.hold().copy()
+        tensions = plant.real_access(TENSIONS)
+        y0 = tensions.get().copy()
+        rows = [np.zeros(4)]
+        plant.tau.set(hold + du)
+        for _ in range(steps):
+            plant.advance(h)
+            rows.append(tensions.get() - y0)
+    return np.array(rows)
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_pulley_tension_output_matches_co_simulation(case):
+    """Non-state outputs (``outputs=``): the pulley tensions' C, D against the FMU's own
+    Co-Simulation response to a small torque step on motor 1 (as for the speeds above). The
+    heavy cables' tensions are nonlinear: the mismatch is proportional to the step (measured
+    0.5 % of the peak at 5 mN m, 2 % at 20 mN m on Table 1's cables), the signature of an
+    exact first-order model. A state output stays a selection."""
+    h, T = 1e-3, 2.0
+    lin = _linear_tensions(case)
+    assert lin.output_names == [*TENSIONS, "motor[2].omega"]
+    assert lin.C.shape == (5, lin.A.shape[0]) and lin.D.shape == (5, 4)
+    omega2 = np.zeros(lin.A.shape[0])
+    omega2[lin.state_names.index("motor[2].omega")] = 1.0
+    np.testing.assert_array_equal(lin.C[4], omega2)
+    np.testing.assert_array_equal(lin.D[4], 0.0)
+    steps = round(T / h)
+    mismatch = {}
+    for step in (0.005, 0.02):
+        du = np.array([step, 0.0, 0.0, 0.0])
+        fmu = _tension_step(case, du, h, steps)
+        linear = _linear_step(lin, du, h, steps)[:, :4]
+        linear[1:] += lin.D[:4] @ du  # the FMU's first row is before the step
+        peak = np.abs(fmu).max(axis=0)
+        assert peak.min() > 0.1 * peak[0] > 0.01 * step / CameraRobot.paper().lever[0]
+        mismatch[step] = np.abs(fmu - linear).max() / peak.max()
+    assert mismatch[0.005] < 0.01, mismatch
+    assert 3.0 < mismatch[0.02] / mismatch[0.005] < 5.0, mismatch
+
+
+def test_pulley_tension_static_gain():
+    """In statics the motor torque balances its cable's pulley tension through the lever
+    r_w / n (to the cable's strain, ~1e-3 here): the linear model's DC gain from torques to
+    pulley tensions is n / r_w times the identity."""
+    lin = _linear_tensions("steel-rope")
+    K = lin.D - lin.C @ np.linalg.solve(lin.A, lin.B)
+    lever = CameraRobot.paper().lever
+    np.testing.assert_allclose(K[:4] * lever[:, None], np.eye(4), atol=1e-2)
+    assert np.abs(K[4]).max() < 1e-9 * np.abs(K[:4]).max()  # the speed settles to 0
+
+
+def test_output_rows_against_the_model_exchange_slave():
+    """C and D of the pulley tensions against the FMU's small-signal response to one random
+    perturbation of every active state and input at once (FmuSlave's Model Exchange API:
+    set the states, read the outputs), a step 10x larger than linearize_plant's."""
+    lin = _linear_tensions("steel-rope")
+    rng = np.random.default_rng(7)
+    with FmuSlave(plant_fmu(max_nodes=MAX_NODES), "me", interface="me") as slave:
+        slave.set({**CASES["steel-rope"], "N_nodes": 10})
+        slave.initialize()
+        names = slave.state_names()
+        assert len(names) == len(slave.continuous_states()) == len(slave.state_nominals())
+        idx = [names.index(n) for n in lin.state_names]
+        x0 = slave.continuous_states()
+        np.testing.assert_array_equal(x0[idx], lin.x0)
+        tau, y = slave.real_access(lin.input_names), slave.real_access(TENSIONS)
+        scale = np.maximum(np.abs(x0[idx]), slave.state_nominals()[idx])
+        dx, du = rng.normal(size=len(idx)) * scale, rng.normal(size=4)
+        eps = 1e-5
+
+        def response(sign: float) -> np.ndarray:
+            x = x0.copy()
+            x[idx] += sign * eps * dx
+            slave.set_continuous_states(x)
+            tau.set(lin.u0 + sign * eps * du)
+            return y.get().copy()
+
+        measured = (response(1.0) - response(-1.0)) / (2 * eps)
+    predicted = lin.C[:4] @ dx + lin.D[:4] @ du
+    np.testing.assert_allclose(measured, predicted, rtol=1e-5)
+
+
+def test_outputs_and_model_exchange_calls_are_checked():
+    with pytest.raises(ValueError, match=r"no variable 'cable\[1\].T_pully'.*did you mean "
+                                         r"cable\[1\].T_pulley"):
+        linearize_plant(max_nodes=MAX_NODES, n_nodes=0, outputs=["cable[1].T_pully"])
+    with pytest.raises(ValueError, match=r"motor\[1\].tau \(input, Real\) cannot be an output"):
+        linearize_plant(max_nodes=MAX_NODES, n_nodes=0, outputs=["motor[1].tau"])
+    with pytest.raises(ValueError, match=r"unknown FMU variables: \['cable.rhoo'\]"):
+        linearize_plant({"cable.rhoo": 1.0}, max_nodes=MAX_NODES, n_nodes=0)
+    with FmuSlave(plant_fmu(max_nodes=MAX_NODES), "cs") as cs:
+        assert cs.state_names()[:3] == ["platform.r[1]", "platform.r[2]", "platform.r[3]"]
+        cs.initialize()
+        with pytest.raises(FmuError, match="needs the Model Exchange interface"):
+            cs.continuous_states()
+    with FmuSlave(plant_fmu(max_nodes=MAX_NODES), "me", interface="me") as me:
+        with pytest.raises(FmuError, match=r"needs an initialized.*call initialize\(\)"):
+            me.derivatives()
+        me.initialize()
+        with pytest.raises(ValueError, match="shape"):
+            me.set_continuous_states([1.0, 2.0])

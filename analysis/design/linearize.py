@@ -2,8 +2,10 @@
 
 The plant is initialized at ``platform.r_start`` (heavy-cable statics), held there by its
 holding torques, and its right-hand side ``dx/dt = f(x, u)`` is differentiated by central
-differences through ``fmi2SetContinuousStates`` / ``fmi2GetDerivatives``. Inputs ``u`` are the
-four motor torques, outputs ``y`` the four motor speeds.
+differences through the engine's Model Exchange slave (:class:`cosim.engine.FmuSlave` with
+``interface="me"``: ``set_continuous_states`` / ``derivatives``). Inputs ``u`` are the four
+motor torques; outputs ``y`` the four motor speeds by default, or any Real variables of the
+FMU (a state is a selection, other outputs are differenced through the FMU's own values).
 
 Only the *active* states are kept: the energy integrals (``energy.*``, which never feed back)
 and the node slots beyond ``N_nodes`` (constant) are dropped.
@@ -11,17 +13,16 @@ and the node slots beyond ``N_nodes`` (constant) are dropped.
 
 from __future__ import annotations
 
-import ctypes
 import re
-import shutil
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import control
 import numpy as np
-from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Model
 
+from cosim.engine.fmu_slave import FmuError, FmuSlave
+from cosim.engine.suggest import did_you_mean
 from fmus import plant_fmu
 
 __all__ = ["LinearPlant", "linearize_plant", "signal_name"]
@@ -39,13 +40,14 @@ class LinearPlant:
     Attributes
     ----------
     A, B, C, D : ndarray
-        State-space matrices over the active states (``n x n``, ``n x 4``, ``4 x n``, ``4 x 4``).
+        State-space matrices over the active states (``n x n``, ``n x 4``, ``p x n``, ``p x 4``
+        for ``p`` outputs).
     state_names : list of str
         FMU names of the active states, in the order of ``A``.
     input_names : list of str
         ``motor[i].tau`` (N m).
     output_names : list of str
-        ``motor[i].omega`` (rad/s).
+        FMU names of the outputs (default ``motor[i].omega``, rad/s).
     x0 : ndarray
         Equilibrium state (active states).
     u0 : ndarray
@@ -81,7 +83,8 @@ class LinearPlant:
 
     def siso(self, i: int, tf: bool = False,
              tol: float | None = None) -> control.StateSpace | control.TransferFunction:
-        """Torque of motor ``i`` to speed of motor ``i`` (``i`` = 1..4), in rad/s per N m.
+        """Torque of motor ``i`` to output ``i`` (``i`` = 1..4): with the default outputs the
+        speed of motor ``i``, in rad/s per N m.
 
         Parameters
         ----------
@@ -98,8 +101,9 @@ class LinearPlant:
             resonance peak; at ``1e-9 * max|eig|`` minreal drops such a pair and the frequency
             response is off by 20 % near 9 rad/s (rho = 0.0456 kg/m, 10 nodes).
         """
-        if not 1 <= i <= len(self.input_names):
-            raise ValueError(f"motor index {i} outside 1..{len(self.input_names)}")
+        top = min(len(self.input_names), len(self.output_names))
+        if not 1 <= i <= top:
+            raise ValueError(f"motor index {i} outside 1..{top}")
         j = i - 1
         sys = control.ss(self.A, self.B[:, j:i], self.C[j:i, :], self.D[j:i, j:i],
                          inputs=[signal_name(self.input_names[j])],
@@ -121,11 +125,6 @@ def signal_name(name: str) -> str:
     return name.replace(".", "_")
 
 
-def _pointer(a: np.ndarray) -> ctypes._Pointer:
-    """``a``'s buffer as the ``fmi2Real*`` fmpy's raw state functions take."""
-    return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
-
-
 def _active(name: str, n_nodes: int) -> bool:
     """State ``name`` is part of the dynamics with ``n_nodes`` nodes per cable."""
     if name.startswith("energy."):
@@ -135,7 +134,8 @@ def _active(name: str, n_nodes: int) -> bool:
 
 
 def linearize_plant(parameters: dict | None = None, max_nodes: int = 10, n_nodes: int = 10,
-                    rel_step: float = 1e-6, fmu: Path | None = None) -> LinearPlant:
+                    rel_step: float = 1e-6, fmu: Path | None = None,
+                    outputs: Sequence[str] | None = None) -> LinearPlant:
     """Linearize the plant FMU about its initial static equilibrium at ``platform.r_start``.
 
     Parameters
@@ -151,111 +151,100 @@ def linearize_plant(parameters: dict | None = None, max_nodes: int = 10, n_nodes
         ``max(|u|, 1)`` per input).
     fmu : Path, optional
         A CablePlatform FMU to use instead of the ``max_nodes`` build.
+    outputs : sequence of str, optional
+        Real variables of the FMU as the outputs ``y`` (default the four ``motor[i].omega``).
+        An active state gives a selection row of ``C`` (and a zero row of ``D``); any other
+        (``cable[1].T_pulley``, ``platform.a[3]``, ...) is differenced through the FMU's value
+        with the same steps as ``A`` and ``B``.
 
     Returns
     -------
     LinearPlant
-        ``A = df/dx``, ``B = df/du`` over the active states, ``C`` selecting the motor speeds,
-        ``D = 0``.
+        ``A = df/dx``, ``B = df/du`` over the active states, ``C = dy/dx``, ``D = dy/du``.
 
     Raises
     ------
     ValueError
-        ``n_nodes`` beyond ``max_nodes``, or an unknown parameter name.
+        ``n_nodes`` beyond ``max_nodes``, an unknown parameter name, or an output that is
+        unknown or not a computed Real (an input or a parameter).
     RuntimeError
-        The FMU fails (the fmpy exception is chained).
+        The FMU fails (the engine's ``FmuError`` is chained).
     """
     if fmu is None and not 0 <= n_nodes <= max_nodes:
         raise ValueError(f"n_nodes = {n_nodes} outside 0..max_nodes = {max_nodes}")
     path = Path(fmu) if fmu is not None else plant_fmu(max_nodes=max_nodes)
     params = {**(parameters or {}), "N_nodes": int(n_nodes)}
-    md = read_model_description(str(path))
-    variables = {v.name: v for v in md.modelVariables}
-    unknown = sorted(set(params) - set(variables))
-    if unknown:
-        raise ValueError(f"unknown FMU variables: {unknown}")
-    vr = {name: variables[name].valueReference for name in [*INPUTS, *OUTPUTS, *HOLD]}
-    # the FMI state vector is in ModelStructure/Derivatives order
-    states = [d.variable.derivative for d in md.derivatives]
-    all_names = [s.name for s in states]
-    slots = max((int(m.group(1)) for m in map(_NODE.match, all_names) if m), default=0)
-    if not 0 <= n_nodes <= slots:
-        raise ValueError(f"n_nodes = {n_nodes} outside 0..{slots} (node slots of {path.name})")
-    keep = np.array([_active(n, n_nodes) for n in all_names])
-    nx = len(states)
-
-    unzipped = extract(str(path))
-    model: FMU2Model | None = None
-    instantiated = False
+    output_names = list(OUTPUTS if outputs is None else outputs)
     try:
-        model = FMU2Model(guid=md.guid, unzipDirectory=unzipped,
-                          modelIdentifier=md.modelExchange.modelIdentifier,
-                          instanceName="linearize")
-        model.instantiate()
-        instantiated = True
-        model.setupExperiment(startTime=0.0)
-        for name, value in params.items():
-            v = variables[name]
-            if v.type == "Integer":
-                model.setInteger([v.valueReference], [int(value)])
-            elif v.type == "Boolean":
-                model.setBoolean([v.valueReference], [bool(value)])
-            else:
-                model.setReal([v.valueReference], [float(value)])
-        model.enterInitializationMode()
-        model.exitInitializationMode()
-        model.enterContinuousTimeMode()
-
-        u0 = np.array(model.getReal([vr[n] for n in HOLD]))
-        u_vr = [vr[n] for n in INPUTS]
-        model.setReal(u_vr, u0.tolist())  # holding torques: (x0, u0) is an equilibrium
-        x, dx, nominal = np.zeros(nx), np.zeros(nx), np.zeros(nx)
-        px, pdx = _pointer(x), _pointer(dx)
-        model.getContinuousStates(px, nx)
-        model.getNominalsOfContinuousStates(_pointer(nominal), nx)
-        x0 = x.copy()
-
-        def f(xs: np.ndarray, u: np.ndarray) -> np.ndarray:
-            x[:] = xs
-            model.setContinuousStates(px, nx)
-            model.setReal(u_vr, u.tolist())
-            model.getDerivatives(pdx, nx)
-            return dx.copy()
-
-        dx0 = f(x0, u0)
-        idx = np.flatnonzero(keep)
-        A = np.empty((idx.size, idx.size))
-        for col, n in enumerate(idx):
-            h = rel_step * (max(abs(x0[n]), abs(nominal[n])) or 1.0)
-            xp, xm = x0.copy(), x0.copy()
-            xp[n] += h
-            xm[n] -= h
-            A[:, col] = (f(xp, u0) - f(xm, u0))[idx] / (2 * h)
-        B = np.empty((idx.size, len(INPUTS)))
-        for col in range(len(INPUTS)):
-            h = rel_step * max(abs(u0[col]), 1.0)
-            up, um = u0.copy(), u0.copy()
-            up[col] += h
-            um[col] -= h
-            B[:, col] = (f(x0, up) - f(x0, um))[idx] / (2 * h)
-    except Exception as exc:
+        slave = FmuSlave(path, name="linearize", interface="me")
+    except FmuError as exc:
         raise RuntimeError(f"linearizing {path.name} failed: {exc}") from exc
-    finally:
-        if instantiated:
-            try:
-                model.terminate()
-            except Exception:  # an FMU in error may refuse terminate; free it anyway
-                pass
-            model.freeInstance()  # also unloads the library
-        elif model is not None:
-            model.freeLibrary()
-        shutil.rmtree(unzipped, ignore_errors=True)
+    with slave:
+        variables = slave.variables
+        unknown = sorted(set(params) - set(variables))
+        if unknown:
+            raise ValueError(f"unknown FMU variables: {unknown}")
+        for name in output_names:
+            v = variables.get(name)
+            if v is None:
+                raise ValueError(f"{path.name} has no variable {name!r} to use as an output"
+                                 f"{did_you_mean(name, variables)}")
+            if v.type != "Real" or v.causality not in ("output", "local"):
+                raise ValueError(f"{name} ({v.causality}, {v.type}) cannot be an output: "
+                                 "outputs are Real variables the FMU computes (outputs, "
+                                 "states, locals)")
+        all_names = slave.state_names()  # the FMI state vector's order
+        slots = max((int(m.group(1)) for m in map(_NODE.match, all_names) if m), default=0)
+        if not 0 <= n_nodes <= slots:
+            raise ValueError(f"n_nodes = {n_nodes} outside 0..{slots} (node slots of "
+                             f"{path.name})")
+        idx = np.flatnonzero([_active(n, n_nodes) for n in all_names])
+        state_names = [all_names[n] for n in idx]
+        selected = {name: state_names.index(name) for name in output_names
+                    if name in state_names}
+        differenced = [name for name in output_names if name not in selected]
+        slave.set(params)
+        try:
+            slave.initialize(0.0)
+            u0 = np.array(slave.get(HOLD), dtype=float)
+            u = slave.real_access(INPUTS)
+            u.set(u0)  # holding torques: (x0, u0) is an equilibrium
+            y = slave.real_access(differenced)
+            x0, nominal = slave.continuous_states(), slave.state_nominals()
 
-    state_names = [all_names[n] for n in idx]
-    C = np.zeros((len(OUTPUTS), idx.size))
-    for row, name in enumerate(OUTPUTS):
-        C[row, state_names.index(name)] = 1.0
-    return LinearPlant(A=A, B=B, C=C, D=np.zeros((len(OUTPUTS), len(INPUTS))),
-                       state_names=state_names, input_names=list(INPUTS),
-                       output_names=list(OUTPUTS), x0=x0[idx], u0=u0, dx0=dx0[idx],
+            def f(x: np.ndarray, inputs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                slave.set_continuous_states(x)
+                u.set(inputs)
+                return slave.derivatives()[idx], y.get().copy()
+
+            dx0, _ = f(x0, u0)
+            A, Cd = np.empty((idx.size, idx.size)), np.empty((len(differenced), idx.size))
+            for col, n in enumerate(idx):
+                h = rel_step * (max(abs(x0[n]), abs(nominal[n])) or 1.0)
+                xp, xm = x0.copy(), x0.copy()
+                xp[n] += h
+                xm[n] -= h
+                (fp, yp), (fm, ym) = f(xp, u0), f(xm, u0)
+                A[:, col], Cd[:, col] = (fp - fm) / (2 * h), (yp - ym) / (2 * h)
+            B, Dd = np.empty((idx.size, len(INPUTS))), np.empty((len(differenced), len(INPUTS)))
+            for col in range(len(INPUTS)):
+                h = rel_step * max(abs(u0[col]), 1.0)
+                up, um = u0.copy(), u0.copy()
+                up[col] += h
+                um[col] -= h
+                (fp, yp), (fm, ym) = f(x0, up), f(x0, um)
+                B[:, col], Dd[:, col] = (fp - fm) / (2 * h), (yp - ym) / (2 * h)
+        except FmuError as exc:
+            raise RuntimeError(f"linearizing {path.name} failed: {exc}") from exc
+
+    C = np.zeros((len(output_names), idx.size))
+    D = np.zeros((len(output_names), len(INPUTS)))
+    for row, name in enumerate(output_names):
+        if name in selected:
+            C[row, selected[name]] = 1.0
+        else:
+            k = differenced.index(name)
+            C[row], D[row] = Cd[k], Dd[k]
+    return LinearPlant(A=A, B=B, C=C, D=D, state_names=state_names, input_names=list(INPUTS),
+                       output_names=output_names, x0=x0[idx], u0=u0, dx0=dx0,
                        parameters=params)

@@ -1,5 +1,8 @@
 """FMUs as co-simulation slaves, through fmpy: FMI 2.0 and 3.0 Co-Simulation, and FMI 2.0
 Model Exchange integrated by a solver the user names (fmpy's CVode, scipy, or fixed-step RK4).
+A Model Exchange slave also gives its right-hand side to callers (linearization):
+``state_names()``, ``continuous_states()``, ``set_continuous_states(x)``, ``derivatives()``,
+``state_nominals()``; ``get`` and ``real_access`` read the outputs of the state set last.
 
 The hot path avoids fmpy's list wrappers (they build new ctypes arrays at every call): readers
 and writers hold their value-reference and value arrays once and call the C functions directly.
@@ -426,6 +429,61 @@ class FmuSlave(Slave):
             pass
 
     # -------------------------------------------------------------- Model Exchange
+    def state_names(self) -> list[str]:
+        """Names of the continuous states, in the order of the FMI state vector (the
+        ``ModelStructure/Derivatives`` order); available before initialization."""
+        return [d.variable.derivative.name for d in self.model_description.derivatives]
+
+    def _me_ready(self, what: str) -> None:
+        if self.interface != "me":
+            raise FmuError(f"{self.name}: {what} needs the Model Exchange interface "
+                           "(FmuSlave(..., interface='me'))")
+        if not self._initialized or self._closed:
+            raise FmuError(f"{self.name}: {what} needs an initialized, open instance "
+                           "(call initialize() first)")
+
+    def continuous_states(self) -> np.ndarray:
+        """The continuous state vector x (``fmi2GetContinuousStates``), a new array."""
+        self._me_ready("continuous_states()")
+        status = self._get_x(self.component, self._px, self._nx)
+        if status > 1:
+            self._raise("GetContinuousStates", status)
+        return self._x.copy()
+
+    def set_continuous_states(self, x: Iterable[float]) -> None:
+        """Set the state vector x (``fmi2SetContinuousStates``, at the current time). Outputs
+        read afterwards (:meth:`get`, :meth:`real_access`) and :meth:`derivatives` are those
+        of the new state; the next :meth:`do_step` integrates from it."""
+        self._me_ready("set_continuous_states()")
+        x = np.asarray(x, dtype=float)
+        if x.shape != (self._nx,):
+            raise ValueError(f"{self.name}: a state vector of shape {x.shape} given, the model "
+                             f"has {self._nx} states")
+        self._x[:] = x
+        status = self._set_x(self.component, self._px, self._nx)
+        if status > 1:
+            self._raise("SetContinuousStates", status)
+        self._inputs_changed = True  # an integrator with history (CVode) restarts
+
+    def derivatives(self) -> np.ndarray:
+        """dx/dt at the current time, states and inputs (``fmi2GetDerivatives``), a new
+        array."""
+        self._me_ready("derivatives()")
+        status = self._get_dx(self.component, self._pdx, self._nx)
+        if status > 1:
+            self._raise("GetDerivatives", status)
+        return self._dx.copy()
+
+    def state_nominals(self) -> np.ndarray:
+        """Nominal magnitudes of the states (``fmi2GetNominalsOfContinuousStates``)."""
+        self._me_ready("state_nominals()")
+        out = np.zeros(self._nx)
+        status = self.raw("fmi2GetNominalsOfContinuousStates")(
+            self.component, out.ctypes.data_as(ctypes.POINTER(ctypes.c_double)), self._nx)
+        if status > 1:
+            self._raise("GetNominalsOfContinuousStates", status)
+        return out
+
     def _setup_model_exchange(self, start_time: float) -> None:
         md = self.model_description
         if md.numberOfEventIndicators:
@@ -440,10 +498,12 @@ class FmuSlave(Slave):
         self._nx = md.numberOfContinuousStates
         self._x = np.zeros(self._nx)
         self._dx = np.zeros(self._nx)
-        px = self._x.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
-        pdx = self._dx.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
-        get_x, set_x = self.raw("fmi2GetContinuousStates"), self.raw("fmi2SetContinuousStates")
-        get_dx, set_t = self.raw("fmi2GetDerivatives"), self.raw("fmi2SetTime")
+        px = self._px = self._x.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        pdx = self._pdx = self._dx.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        get_x = self._get_x = self.raw("fmi2GetContinuousStates")
+        set_x = self._set_x = self.raw("fmi2SetContinuousStates")
+        get_dx = self._get_dx = self.raw("fmi2GetDerivatives")
+        set_t = self.raw("fmi2SetTime")
         comp = self.component
 
         def rhs(t: float, x: np.ndarray) -> np.ndarray:
