@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import hashlib
 import os
-import platform
 import shutil
 import subprocess
 import sys
@@ -236,10 +235,18 @@ def render_model_description(table: Table) -> str:
 
 
 def platform_folder() -> str:
-    """The FMI 2.0 binaries folder name of this machine (linux64, darwin64, win64)."""
-    bits = "64" if sys.maxsize > 2**32 else "32"
-    system = platform.system()
-    return {"Linux": "linux", "Darwin": "darwin", "Windows": "win"}.get(system, system) + bits
+    """The FMI 2.0 binaries folder name of this machine (linux64, darwin64, win64): fmpy's
+    ``fmpy.platform``, the folder fmpy loads the binary from."""
+    import fmpy
+
+    return fmpy.platform
+
+
+def shared_library_suffix() -> str:
+    """``.so``, ``.dylib`` or ``.dll``: fmpy's ``fmpy.sharedLibraryExtension``."""
+    import fmpy
+
+    return fmpy.sharedLibraryExtension
 
 
 def fmi_include_dir() -> Path:
@@ -325,8 +332,7 @@ def build_fmu(out_dir: Path, max_nodes: int | None = None, source_only: bool = F
         if not source_only:
             binaries = root / "binaries" / platform_folder()
             binaries.mkdir(parents=True)
-            suffix = {"Windows": ".dll", "Darwin": ".dylib"}.get(platform.system(), ".so")
-            compile_binary(root / "sources", binaries / f"{ident}{suffix}",
+            compile_binary(root / "sources", binaries / f"{ident}{shared_library_suffix()}",
                            extra_flags=extra_flags)
         # zip beside the target and rename: readers never see a half-written FMU
         partial = out_dir / f".{fmu.name}.{os.getpid()}.partial"

@@ -11,12 +11,11 @@ and writers hold their value-reference and value arrays once and call the C func
 from __future__ import annotations
 
 import ctypes
-import platform
 import shutil
-import sys
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 
+import fmpy
 import numpy as np
 from fmpy import extract, read_model_description, supported_platforms
 from fmpy.fmi1 import FMICallException
@@ -50,10 +49,9 @@ class FmuError(SlaveError):
 
 
 def _platform_names() -> set[str]:
-    bits = "64" if sys.maxsize > 2**32 else "32"
-    system = {"Linux": "linux", "Darwin": "darwin", "Windows": "win"}.get(platform.system(), "")
-    machine = {"AMD64": "x86_64", "arm64": "aarch64"}.get(platform.machine(), platform.machine())
-    return {system + bits, f"{machine}-{system}"}
+    """This machine's binaries folders: fmpy's FMI 2.0 name (``linux64``, what
+    ``supported_platforms`` reports) and its FMI 3.0 platform tuple (``x86_64-linux``)."""
+    return {fmpy.platform, fmpy.platform_tuple}
 
 
 class RealAccess:
