@@ -15,9 +15,9 @@ import sys
 import tempfile
 import uuid
 import xml.etree.ElementTree as ET
-import zipfile
 from pathlib import Path
 
+from cosim.engine.archive import write_zip
 from fmus.table import Table, Variable, dependency_indices, load_table
 
 SOURCE_DIR = Path(__file__).with_name("CablePlatform")
@@ -284,10 +284,10 @@ def compile_binary(src: Path, out: Path, cc: str | None = None,
 
 
 def _zip(folder: Path, fmu: Path) -> None:
-    with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:
-        for path in sorted(folder.rglob("*")):
-            if path.is_file():
-                z.write(path, path.relative_to(folder).as_posix())
+    """Zip the files under ``folder`` into ``fmu``, atomically: readers (another process that
+    builds or loads the same FMU) never see a half-written archive."""
+    write_zip(fmu, [(path.relative_to(folder).as_posix(), path)
+                    for path in sorted(folder.rglob("*")) if path.is_file()])
 
 
 def source_digest(max_nodes: int | None, extra_flags: tuple[str, ...] = ()) -> str:
@@ -334,13 +334,7 @@ def build_fmu(out_dir: Path, max_nodes: int | None = None, source_only: bool = F
             binaries.mkdir(parents=True)
             compile_binary(root / "sources", binaries / f"{ident}{shared_library_suffix()}",
                            extra_flags=extra_flags)
-        # zip beside the target and rename: readers never see a half-written FMU
-        partial = out_dir / f".{fmu.name}.{os.getpid()}.partial"
-        try:
-            _zip(root, partial)
-            os.replace(partial, fmu)
-        finally:
-            partial.unlink(missing_ok=True)
+        _zip(root, fmu)
     return fmu
 
 

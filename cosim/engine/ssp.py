@@ -47,6 +47,8 @@ import numpy as np
 from fmpy import read_model_description
 from lxml import etree
 
+from cosim.engine.archive import write_zip
+
 __all__ = [
     "ParameterValue",
     "SspComponent",
@@ -854,16 +856,8 @@ def write_ssp(path: str | Path, description: SspSystemDescription,
     data = etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
 
     files = dict(sources.values())  # archive member -> local file, once each
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        with zipfile.ZipFile(tmp, "w") as zf:
-            zf.writestr(SSD_NAME, data, compress_type=zipfile.ZIP_DEFLATED)
-            for member, file in files.items():
-                zf.write(file, member, compress_type=zipfile.ZIP_STORED)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    # the SSD deflated, the FMUs (zips themselves) stored
+    write_zip(path, {SSD_NAME: data, **{member: (Path(file), zipfile.ZIP_STORED)
+                                        for member, file in files.items()}})
     return path
 
