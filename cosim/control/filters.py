@@ -8,10 +8,7 @@ with Tustin (never invert a discretized Gn: its sampling zeros).
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
-from scipy.signal import BadCoefficients, bilinear
 
 __all__ = ["DiscreteFilter", "q_filter", "q_over_gn", "tustin"]
 
@@ -33,24 +30,31 @@ def tustin(num: np.ndarray, den: np.ndarray, h: float) -> tuple[np.ndarray, np.n
     """Tustin (bilinear) discretization s = (2/h)(z - 1)/(z + 1) of a proper rational function;
     returns (b, a) in powers of z^-1 with a[0] = 1 and len(b) == len(a).
 
-    ``scipy.signal.bilinear`` substitutes s in the polynomials directly. (``cont2discrete`` and
-    ``control.c2d`` go through a state space and back with ``ss2tf``, whose eigenvalue route
-    loses up to 8 digits on Q's triple pole near z = 1 when psi >> h.)
+    Expanded here, not through ``scipy.signal.bilinear`` (the same substitution; the tests
+    check the two agree to 1e-15 of each vector's largest coefficient): scipy rounds the
+    coefficients differently by up to 3 ulp, and the closed loop amplifies that into its
+    metrics (1e-9 to 1e-5 relative; 160 % in the winch-measured loop, which a one-ulp change of
+    one coefficient moves as much), so switching would move every recorded result.
+    ``scipy.signal.cont2discrete`` and ``control.c2d`` go through a state space and ``ss2tf``
+    and lose up to 8 digits on Q's triple pole near z = 1 when psi >> h.
     """
     num = np.atleast_1d(np.asarray(num, dtype=float))
     den = np.atleast_1d(np.asarray(den, dtype=float))
+    n = len(den) - 1
     if len(num) > len(den):
         raise ValueError("improper transfer function")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", BadCoefficients)
-        b, a = bilinear(num, den, fs=1.0 / h)
-        if len(b) < len(a) and np.any(b):
-            # normalize() dropped leading |b_k| <= 1e-14 (absolute): redo with num scaled by a
-            # power of 2 (exact) that brings max |b| near 1, and scale back
-            e = -int(np.frexp(np.abs(b).max())[1])
-            b = np.ldexp(bilinear(np.ldexp(num, e), den, fs=1.0 / h)[0], -e)
-    # a leading b_k that is 0 (num has a zero at s = 2/h) is dropped too: keep n + 1 of them
-    return np.pad(b, (len(a) - len(b), 0)), a
+    num = np.concatenate([np.zeros(len(den) - len(num)), num])
+    c = 2.0 / h
+    b, a = np.zeros(n + 1), np.zeros(n + 1)
+    # sum_k p_k s^(n-k) with s = c (1 - q)/(1 + q), q = z^-1, times (1 + q)^n
+    for k in range(n + 1):
+        power = n - k
+        term = np.polymul(np.polynomial.polynomial.polypow([1.0, -1.0], power) * c ** power,
+                          np.polynomial.polynomial.polypow([1.0, 1.0], n - power))
+        term = np.pad(term, (0, n + 1 - len(term)))
+        b += num[k] * term
+        a += den[k] * term
+    return b / a[0], a / a[0]
 
 
 class DiscreteFilter:

@@ -36,9 +36,10 @@ def sampled_observer_radius(psi: float, step: float, inertia: float, friction: f
     1e10 to 1e11 for psi >> step): the computed value depends on the realization and even on
     the state order, by up to 1e-4 at psi = 1 s, step = 0.1 ms (python-control's
     ``feedback(1, Q z^-1 - (Q/Gn) G)`` of the same blocks is that far off). The order kept
-    here, drive and delay first, the filters in direct form II transposed, gives it to about
-    1e-10 for psi up to 1 s at 0.1-1 ms, 1e-7 at psi = 2-5 s (against an exact rational
-    Schur-Cohn test of the same coefficients; tests/test_control_units.py).
+    here, drive and delay first, the filters in direct form II transposed, gives it as well as
+    the hand-built matrix before it did: within 1e-10 of an exact rational Schur-Cohn test of
+    the same coefficients for psi up to 1000 steps, about 1e-8 at 10^4, up to 4e-7 at 2 10^4
+    (tests/test_control_units.py).
     """
     drive = control.c2d(control.ss([[-friction / inertia]], [[1.0 / inertia]], [[1.0]],
                                    [[0.0]]), step, "zoh")
