@@ -209,13 +209,13 @@ def linearize_plant(parameters: dict | None = None, max_nodes: int = 10, n_nodes
             u0 = np.array(slave.get(HOLD), dtype=float)
             u = slave.real_access(INPUTS)
             u.set(u0)  # holding torques: (x0, u0) is an equilibrium
-            y = slave.real_access(differenced)
+            y = slave.real_access(differenced) if differenced else None
             x0, nominal = slave.continuous_states(), slave.state_nominals()
 
             def f(x: np.ndarray, inputs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
                 slave.set_continuous_states(x)
                 u.set(inputs)
-                return slave.derivatives()[idx], y.get().copy()
+                return slave.derivatives()[idx], (y.get().copy() if y else np.empty(0))
 
             dx0, _ = f(x0, u0)
             A, Cd = np.empty((idx.size, idx.size)), np.empty((len(differenced), idx.size))
