@@ -9,16 +9,15 @@ from __future__ import annotations
 
 import hashlib
 import os
-import platform
 import shutil
 import subprocess
 import sys
 import tempfile
 import uuid
 import xml.etree.ElementTree as ET
-import zipfile
 from pathlib import Path
 
+from cosim.engine.archive import write_zip
 from fmus.table import Table, Variable, dependency_indices, load_table
 
 SOURCE_DIR = Path(__file__).with_name("CablePlatform")
@@ -236,10 +235,18 @@ def render_model_description(table: Table) -> str:
 
 
 def platform_folder() -> str:
-    """The FMI 2.0 binaries folder name of this machine (linux64, darwin64, win64)."""
-    bits = "64" if sys.maxsize > 2**32 else "32"
-    system = platform.system()
-    return {"Linux": "linux", "Darwin": "darwin", "Windows": "win"}.get(system, system) + bits
+    """The FMI 2.0 binaries folder name of this machine (linux64, darwin64, win64): fmpy's
+    ``fmpy.platform``, the folder fmpy loads the binary from."""
+    import fmpy
+
+    return fmpy.platform
+
+
+def shared_library_suffix() -> str:
+    """``.so``, ``.dylib`` or ``.dll``: fmpy's ``fmpy.sharedLibraryExtension``."""
+    import fmpy
+
+    return fmpy.sharedLibraryExtension
 
 
 def fmi_include_dir() -> Path:
@@ -277,10 +284,10 @@ def compile_binary(src: Path, out: Path, cc: str | None = None,
 
 
 def _zip(folder: Path, fmu: Path) -> None:
-    with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:
-        for path in sorted(folder.rglob("*")):
-            if path.is_file():
-                z.write(path, path.relative_to(folder).as_posix())
+    """Zip the files under ``folder`` into ``fmu``, atomically: readers (another process that
+    builds or loads the same FMU) never see a half-written archive."""
+    write_zip(fmu, [(path.relative_to(folder).as_posix(), path)
+                    for path in sorted(folder.rglob("*")) if path.is_file()])
 
 
 def source_digest(max_nodes: int | None, extra_flags: tuple[str, ...] = ()) -> str:
@@ -325,16 +332,9 @@ def build_fmu(out_dir: Path, max_nodes: int | None = None, source_only: bool = F
         if not source_only:
             binaries = root / "binaries" / platform_folder()
             binaries.mkdir(parents=True)
-            suffix = {"Windows": ".dll", "Darwin": ".dylib"}.get(platform.system(), ".so")
-            compile_binary(root / "sources", binaries / f"{ident}{suffix}",
+            compile_binary(root / "sources", binaries / f"{ident}{shared_library_suffix()}",
                            extra_flags=extra_flags)
-        # zip beside the target and rename: readers never see a half-written FMU
-        partial = out_dir / f".{fmu.name}.{os.getpid()}.partial"
-        try:
-            _zip(root, partial)
-            os.replace(partial, fmu)
-        finally:
-            partial.unlink(missing_ok=True)
+        _zip(root, fmu)
     return fmu
 
 

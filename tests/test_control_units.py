@@ -1,12 +1,15 @@
-"""Controller, observer and estimator pieces against independent references: python-control's
-Tustin discretization, the analytic step response of Q, robot statics, inverse kinematics and
-the plant FMU's heavy-cable equilibrium."""
+"""Controller, observer and estimator pieces against independent references: Tustin's
+frequency map, scipy's bilinear and lfilter, an exact rational Schur-Cohn test, the analytic
+step response of Q, robot statics, inverse kinematics and the plant FMU's heavy-cable
+equilibrium."""
 
 from __future__ import annotations
 
-import control as ct
+from fractions import Fraction
+
 import numpy as np
 import pytest
+from scipy.signal import bilinear, lfilter, lfilter_zi
 
 from cosim import Plant
 from cosim.control.estimation import WinchEstimator
@@ -19,14 +22,97 @@ from cosim.robot import CameraRobot
 ROBOT = CameraRobot.paper()
 
 
-@pytest.mark.parametrize("psi", [0.01, 0.05, 0.2])
-def test_tustin_filters_match_python_control(psi):
+EPS = np.finfo(float).eps
+
+
+def _kappa(p: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Condition number of evaluating the polynomial ``p`` at ``x``: a relative change eps of
+    its coefficients moves p(x) by up to eps * kappa relatively."""
+    return np.polyval(np.abs(p), np.abs(x)) / np.abs(np.polyval(p, x))
+
+
+@pytest.mark.parametrize("psi", [5e-4, 0.01, 0.05, 1.0])
+def test_tustin_is_the_bilinear_frequency_map(psi):
+    """Tustin maps s = (2/h)(z - 1)/(z + 1): on the unit circle H_d(e^{j w h}) equals
+    H_c(j (2/h) tan(w h / 2)) exactly. Checked at 1000 frequencies up to 0.99 Nyquist, to
+    1e-12 where evaluating the four polynomials is well conditioned (eps kappa < 1e-13) and
+    within the rounding bound 4 eps kappa everywhere (near z = 1 Q's triple pole makes a(z)
+    cancel: the coefficients themselves only fix H_d to eps kappa there)."""
     h = 1e-3
-    for num, den in (q_filter(psi), q_over_gn(psi, 7.52e-4, 1.88e-4)):
+    w = np.geomspace(1e-3, 0.99 * np.pi / h, 1000)
+    z = np.exp(1j * w * h)
+    s = 1j * (2 / h) * np.tan(w * h / 2)
+    num_q, den_q = q_filter(psi)
+    for num, den in ((num_q, den_q), q_over_gn(psi, 7.52e-4, 1.88e-4),
+                     (np.polymul(num_q, [ROBOT.mass, 0, 0]), den_q)):  # feed-forward's
         b, a = tustin(num, den, h)
-        ref = ct.c2d(ct.tf(num, den), h, "tustin")
-        np.testing.assert_allclose(b, ref.num[0][0] / ref.den[0][0][0], rtol=1e-10, atol=1e-14)
-        np.testing.assert_allclose(a, ref.den[0][0] / ref.den[0][0][0], rtol=1e-10, atol=1e-14)
+        assert a[0] == 1.0 and len(b) == len(a) == len(den)
+        hd = np.polyval(b, z) / np.polyval(a, z)  # b, a in powers of z^-1, same length
+        hc = np.polyval(num, s) / np.polyval(den, s)
+        err = np.abs(hd / hc - 1)
+        kappa = _kappa(b, z) + _kappa(a, z) + _kappa(num, s) + _kappa(den, s)
+        good = EPS * kappa < 1e-13
+        assert good.sum() > 100
+        assert err[good].max() < 1e-12
+        assert np.all(err <= 4 * EPS * kappa)
+
+
+@pytest.mark.parametrize("h", [1e-4, 1e-3, 1e-2])
+def test_tustin_agrees_with_scipy_bilinear(h):
+    """scipy.signal.bilinear, the library's own substitution (polynomials in z, scaled by
+    sqrt(2 fs)), as a second method: the same coefficients to rounding (measured 6.5e-16 of
+    the largest) over psi from 0.1 ms to 2 s and the observer's and controller's filters."""
+    worst = 0.0
+    for psi in np.geomspace(1e-4, 2.0, 25):
+        num_q, den_q = q_filter(psi)
+        for num, den in ((num_q, den_q), q_over_gn(psi, 7.52e-4, 1.88e-4),
+                         (np.polymul(num_q, [ROBOT.mass, 0, 0]), den_q)):
+            b, a = tustin(num, den, h)
+            b_ref, a_ref = bilinear(num, den, fs=1 / h)
+            for x, ref in ((b, b_ref), (a, a_ref)):
+                assert x.shape == ref.shape
+                worst = max(worst, np.abs(x - ref).max() / np.abs(ref).max())
+    assert worst < 1e-15
+
+
+def test_tustin_edge_cases():
+    h = 1e-3
+    # a zero of num at s = 2/h makes b[0] = 0: b keeps its length
+    b, a = tustin([1.0, -2 / h], [1.0, 1.0], h)
+    assert b[0] == 0.0 and len(b) == 2
+    # H_c(0) = -2/h, H_c(inf) = 1 map to z = 1 and z = -1
+    assert np.polyval(b, 1.0) / np.polyval(a, 1.0) == pytest.approx(-2 / h, rel=1e-12)
+    assert np.polyval(b, -1.0) / np.polyval(a, -1.0) == pytest.approx(1.0, rel=1e-12)
+    # tiny coefficients (|b| < 1e-14) are not dropped: the result scales with num
+    num, den = q_filter(0.05)
+    b1, a1 = tustin(num, den, h)
+    b2, a2 = tustin(num * 2.0 ** -80, den, h)
+    np.testing.assert_array_equal(b2, b1 * 2.0 ** -80)
+    np.testing.assert_array_equal(a2, a1)
+    with pytest.raises(ValueError, match="improper"):
+        tustin([1.0, 0.0, 0.0], [1.0, 1.0], h)
+
+
+@pytest.mark.parametrize("psi", [5e-4, 0.05, 1.0])
+def test_discrete_filter_matches_lfilter(psi):
+    """DiscreteFilter on three channels against scipy.signal.lfilter, from rest and from the
+    steady state of a constant input (lfilter_zi scaled by it). Both are direct form II
+    transposed but round in another order; the rounding bound is eps (sum|b| + sum|a|)
+    max|signal| times the l1 norm of 1/a(z) (1.3e5 at psi = 50 h: poles near z = 1)."""
+    h = 1e-3
+    rng = np.random.default_rng(1)
+    for b, a in (tustin(*q_filter(psi), h), tustin(*q_over_gn(psi, 7.52e-4, 1.88e-4), h)):
+        gain = np.abs(lfilter([1.0], a, np.r_[1.0, np.zeros(round(200 * psi / h) + 200)])).sum()
+        x0 = np.array([1.0, -2.0, 5.0])
+        x = rng.normal(size=(2000, 3))
+        for initial, xs in ((0.0, x), (x0, x0 + 0.1 * x)):
+            f = DiscreteFilter(b, a, 3, initial=initial)
+            y = np.array([f(row).copy() for row in xs])
+            zi = np.outer(lfilter_zi(b, a), np.broadcast_to(initial, 3))
+            ref, _ = lfilter(b, a, xs, axis=0, zi=zi)
+            bound = (EPS * gain * (np.abs(b).sum() + np.abs(a).sum())
+                     * max(np.abs(ref).max(), np.abs(xs).max()))
+            assert np.abs(y - ref).max() <= bound
 
 
 def test_q_filter_step_response_and_dc_gain():
@@ -93,22 +179,100 @@ def test_observer_estimates_a_load_deviation_and_projects_out_the_null_space():
     assert abs(h @ tau2) < 1e-9 and abs(h @ d_hat) > 0.1
 
 
-@pytest.mark.parametrize(("k", "psi"), [(0.8, 5e-4), (0.5, 5e-4), (0.3, 1e-3), (1.25, 0.3)])
-def test_sampled_observer_radius_matches_python_control(k, psi):
-    """The observer's own loop (ZOH drive, Tustin Q on the last torque, Tustin Q/Gn on the
-    speed) against python-control's discrete feedback of the same blocks."""
-    import control as ct
+def _zoh_drive(inertia: float, friction: float, h: float) -> tuple[float, float]:
+    """omega+ = ad omega + bd u for 1/(J s + C) with u held over the step (analytic)."""
+    return float(np.exp(-friction * h / inertia)), float(-np.expm1(-friction * h / inertia)
+                                                         / friction)
 
-    from cosim.control.filters import q_filter, q_over_gn, tustin
 
+def _observer_loop_polynomial(psi: float, h: float, inertia: float, friction: float,
+                              nominal_inertia: float, nominal_friction: float) -> list[Fraction]:
+    """The observer loop's characteristic polynomial (z powers, highest first), exact in
+    rational arithmetic from the double coefficients the observer runs: with Q = bq/aq,
+    Q/Gn = bf/af, G = bd/(z - ad) and u = Q z^-1 u - (Q/Gn) G u,
+    P = aq af z (z - ad) - bq af (z - ad) + bf aq bd z (8 roots: 3 + 3 filter states, the
+    drive and the one-step delay)."""
+    def mul(p, q):
+        out = [Fraction(0)] * (len(p) + len(q) - 1)
+        for i, x in enumerate(p):
+            for j, y in enumerate(q):
+                out[i + j] += x * y
+        return out
+
+    def add(*ps):
+        n = max(map(len, ps))
+        return [sum(c) for c in zip(*([Fraction(0)] * (n - len(p)) + p for p in ps),
+                                    strict=True)]
+
+    bq, aq = ([Fraction(x) for x in v] for v in tustin(*q_filter(psi), h))
+    bf, af = ([Fraction(x) for x in v]
+              for v in tustin(*q_over_gn(psi, nominal_inertia, nominal_friction), h))
+    ad, bd = map(Fraction, _zoh_drive(inertia, friction, h))
+    z, z_ad = [Fraction(1), Fraction(0)], [Fraction(1), -ad]
+    return add(mul(mul(mul(aq, af), z), z_ad), [-x for x in mul(mul(bq, af), z_ad)],
+               mul(mul(bf, aq), [bd, Fraction(0)]))
+
+
+def _roots_inside(p: list[Fraction], r: Fraction) -> bool:
+    """Every root of p (highest power first) has |z| < r: the Schur-Cohn test of p(r z),
+    exact. c_0 / c_n is the reflection coefficient; the reduced polynomial is
+    (c_n p(w) - c_0 p*(w)) / w."""
+    n = len(p) - 1
+    c = [x * r ** (n - i) for i, x in enumerate(p)][::-1]  # c[i]: coefficient of w^i
+    while len(c) > 1:
+        if abs(c[0]) >= abs(c[-1]):
+            return False
+        c = [c[-1] * x - c[0] * y for x, y in zip(c, c[::-1], strict=True)][1:]
+    return True
+
+
+@pytest.mark.parametrize(("h", "psi", "k", "tol"), [
+    (1e-3, 5e-4, 0.8, 1e-9), (1e-3, 5e-4, 1.25, 1e-9), (1e-3, 1e-3, 0.3, 1e-9),
+    (1e-3, 0.05, 0.8, 1e-9), (1e-3, 1.0, 1.25, 1e-9), (1e-2, 0.3, 0.3, 1e-9),
+    (1e-4, 1.0, 0.8, 1e-7)])
+def test_sampled_observer_radius_is_exact(h, psi, k, tol):
+    """The radius against an exact reference: the loop's characteristic polynomial in
+    rational arithmetic and the Schur-Cohn test, all roots inside r + tol and not all
+    inside r - tol. The top eigenvalue has condition number up to 1e11: another state order
+    of the same matrix is off by 1e-5 at psi = 1 s, h = 0.1 ms, where this one is within
+    1e-8 (measured 1.3e-8; the hand-built matrix before it 0.9e-8)."""
+    A, C = ROBOT.motor_A[0], ROBOT.motor_C[0]
+    r = sampled_observer_radius(psi, h, k * A, C, A, C)
+    p = _observer_loop_polynomial(psi, h, k * A, C, A, C)
+    assert _roots_inside(p, Fraction(r + tol))
+    assert not _roots_inside(p, Fraction(r - tol))
+
+
+@pytest.mark.parametrize(("psi", "k", "steps", "rtol"), [
+    (5e-4, 0.8, 3000, 5e-4), (5e-4, 0.5, 3000, 5e-4), (1e-3, 0.3, 3000, 5e-4),
+    (0.3, 1.25, 30000, 1e-8), (0.05, 0.8, 10000, 1e-8)])
+def test_sampled_observer_radius_predicts_the_loop_in_time(psi, k, steps, rtol):
+    """The observer loop run in time with DiscreteFilter (the observer's filters) and the
+    analytic ZOH drive, from a speed of 1 rad/s: it grows (radius > 1) or decays at the rate
+    the radius gives (envelope ratio over the second half; the state is rescaled to stay
+    finite). Measured 5e-5 to 1.3e-4 where complex modes dominate, 1e-10 otherwise."""
     h, A, C = 1e-3, ROBOT.motor_A[0], ROBOT.motor_C[0]
-    qd = ct.ss(ct.tf(*tustin(*q_filter(psi), h), dt=h))
-    fd = ct.ss(ct.tf(*tustin(*q_over_gn(psi, A, C), h), dt=h))
-    gd = ct.ss(ct.c2d(ct.tf([1.0], [k * A, C]), h, "zoh"))
-    delay = ct.ss(ct.tf([1.0], [1.0, 0.0], dt=h))
-    loop = ct.feedback(1, fd * gd - qd * delay)
-    expected = np.abs(np.linalg.eigvals(ct.ss(loop).A)).max()
-    assert sampled_observer_radius(psi, h, k * A, C, A, C) == pytest.approx(expected, rel=1e-8)
+    ad, bd = _zoh_drive(k * A, C, h)
+    q = DiscreteFilter(*tustin(*q_filter(psi), h), 1)
+    f = DiscreteFilter(*tustin(*q_over_gn(psi, A, C), h), 1)
+    omega, u = np.array([1.0]), np.array([0.0])
+    log_size = np.empty(steps)
+    scale = 0.0  # log of the rescaling so far
+    for n in range(steps):
+        u = q(u) - f(omega)  # d_hat from the last applied torque and the speed, applied
+        omega = ad * omega + bd * u
+        size = abs(omega[0]) + abs(u[0])
+        log_size[n] = scale + np.log(size)
+        if size > 1e100:
+            omega, u, scale = omega / size, u / size, scale + np.log(size)
+            q.z /= size
+            f.z /= size
+    m = steps // 10  # windows of m steps at 40-50 % and 90-100 %
+    lo, hi = log_size[4 * m:5 * m].max(), log_size[-m:].max()
+    rate = np.exp((hi - lo) / (5 * m))
+    radius = sampled_observer_radius(psi, h, k * A, C, A, C)
+    assert rate == pytest.approx(radius, rel=rtol)
+    assert (rate > 1) == (radius > 1)
 
 
 def test_observer_refuses_a_psi_that_makes_it_unstable():

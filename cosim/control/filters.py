@@ -28,7 +28,16 @@ def q_over_gn(psi: float, inertia: float, friction: float) -> tuple[np.ndarray, 
 
 def tustin(num: np.ndarray, den: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
     """Tustin (bilinear) discretization s = (2/h)(z - 1)/(z + 1) of a proper rational function;
-    returns (b, a) in powers of z^-1 with a[0] = 1."""
+    returns (b, a) in powers of z^-1 with a[0] = 1 and len(b) == len(a).
+
+    Expanded here, not through ``scipy.signal.bilinear`` (the same substitution; the tests
+    check the two agree to 1e-15 of each vector's largest coefficient): scipy rounds the
+    coefficients differently by up to 3 ulp, and the closed loop amplifies that into its
+    metrics (1e-9 to 1e-5 relative; 160 % in the winch-measured loop, which a one-ulp change of
+    one coefficient moves as much), so switching would move every recorded result.
+    ``scipy.signal.cont2discrete`` and ``control.c2d`` go through a state space and ``ss2tf``
+    and lose up to 8 digits on Q's triple pole near z = 1 when psi >> h.
+    """
     num = np.atleast_1d(np.asarray(num, dtype=float))
     den = np.atleast_1d(np.asarray(den, dtype=float))
     n = len(den) - 1
