@@ -176,15 +176,16 @@ def compose(loop: Loop, plant: LinearPlant, models: dict[str, DiscreteModel],
         R[:, cols] = np.eye(cols.stop - cols.start)
         return R
 
-    plant_row = {name: i for i, name in enumerate(plant.state_names)}
+    plant_row = {name: i for i, name in enumerate(plant.output_names)}
 
     def plant_output(name: str, x_rows: np.ndarray) -> np.ndarray:
         if name not in plant_row:
-            raise ValueError(f"the loop reads the plant output {name!r}, which is not a state "
-                             "of the linearized plant; the sampled-loop linearization takes "
-                             "state outputs only (positions, velocities, motor angles and "
-                             "speeds)")
-        return x_rows[plant_row[name]]
+            raise ValueError(f"the loop reads the plant output {name!r}, which the linearized "
+                             "plant does not give: linearize it with that output")
+        if np.any(plant.D[plant_row[name]]):
+            raise ValueError(f"the plant output {name!r} depends directly on the torques; the "
+                             "sampled-loop linearization takes outputs of the state only")
+        return plant.C[plant_row[name]] @ x_rows
 
     X = unit_rows(slice(0, n))
     current: dict[tuple[str, str], np.ndarray] = {}
@@ -283,15 +284,20 @@ def at_rest(options: LoopOptions, pose: np.ndarray) -> LoopOptions:
 
 
 def operating_point(pose: np.ndarray, options: LoopOptions | None = None) -> OperatingPoint:
-    """Linearize the plant FMU of ``options`` (default the paper's loop) at rest at ``pose``."""
+    """Linearize the plant FMU of ``options`` (default the paper's loop) at rest at ``pose``,
+    with every plant output the loop's elements read."""
     from analysis.design.linearize import linearize_plant
     from cosim.loop.assembly import _equilibrium
 
     opts = at_rest(LoopOptions() if options is None else options, pose)
     eq = _equilibrium(opts)
+    loop = build_closed_loop(opts, eq)
+    read = list(dict.fromkeys(c.source_var for c in loop.system.connections
+                              if c.source == "plant"))
+    loop.close()
     params = opts.plant_values()
     n_nodes = int(params.pop("N_nodes"))
-    plant = linearize_plant(params, max_nodes=max(n_nodes, 1), n_nodes=n_nodes)
+    plant = linearize_plant(params, max_nodes=max(n_nodes, 1), n_nodes=n_nodes, outputs=read)
     return OperatingPoint(plant, opts, eq)
 
 

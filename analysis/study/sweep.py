@@ -38,6 +38,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from cosim.engine.archive import atomic_path
+
 if TYPE_CHECKING:  # the command line imports this module for add_command: keep that light
     from analysis.study.sweep_config import Case, SweepConfig
 
@@ -243,11 +245,10 @@ def _manifest(config: SweepConfig, out: Path) -> None:
 def _write_case(out: Path, record: dict) -> None:
     folder = out / "cases" / record["case"]
     folder.mkdir(parents=True, exist_ok=True)
-    tmp = folder / "metrics.json.tmp"
-    tmp.write_text(json.dumps({k: record[k] for k in (
-        "case", "status", "error", "wall_time_s", "worker", "parameters", "metrics",
-        "options")}, indent=2, default=str))
-    tmp.replace(folder / "metrics.json")
+    with atomic_path(folder / "metrics.json") as tmp:
+        tmp.write_text(json.dumps({k: record[k] for k in (
+            "case", "status", "error", "wall_time_s", "worker", "parameters", "metrics",
+            "options")}, indent=2, default=str))
 
 
 def _serial(cases: list[Case], runner: Runner, check: bool) -> Iterator[dict]:

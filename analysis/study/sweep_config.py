@@ -43,7 +43,6 @@ whatever the file that asked for it.
 
 from __future__ import annotations
 
-import difflib
 import hashlib
 import itertools
 import json
@@ -519,8 +518,7 @@ def _metrics(raw: Any) -> list[str]:
         if key in RESERVED_COLUMNS:
             raise ConfigError(f"metrics: {m!r} is always a column of results.csv; leave it out")
         if key not in kinds:
-            close = difflib.get_close_matches(key, list(kinds), n=3)
-            hint = f" (did you mean {', '.join(close)}?)" if close else ""
+            hint = did_you_mean(key, kinds, template=" (did you mean {}?)")
             raise ConfigError(f"metrics: unknown metric {m!r}{hint}; known: {', '.join(kinds)}"
                               " (a list metric takes an index too, e.g. "
                               "turning_point_errors_m[1])")

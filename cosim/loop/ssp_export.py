@@ -17,13 +17,12 @@ care.
 
 from __future__ import annotations
 
-import os
-import tempfile
 import zipfile
 from pathlib import Path
 
 from lxml import etree
 
+from cosim.engine.archive import write_zip
 from cosim.engine.ssp import (
     NS,
     SSD_NAME,
@@ -52,21 +51,14 @@ PARAMETER_SET = "cablecam"
 def _rename_parameter_sets(path: Path, name: str) -> None:
     """Give every inline ParameterSet of the archive's SSD the name ``name``."""
     with zipfile.ZipFile(path) as zf:
-        members = {info.filename: (info, zf.read(info.filename)) for info in zf.infolist()}
-    root = etree.fromstring(members[SSD_NAME][1])
+        members = [(info.filename, (zf.read(info.filename), info.compress_type))
+                   for info in zf.infolist()]
+    root = etree.fromstring(dict(members)[SSD_NAME][0])
     for pset in root.iterfind(".//ssv:ParameterSet", NS):
         pset.set("name", name)
     data = etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        with zipfile.ZipFile(tmp, "w") as zf:
-            for member, (info, content) in members.items():
-                zf.writestr(info, data if member == SSD_NAME else content)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_zip(path, [(member, (data, kind) if member == SSD_NAME else (content, kind))
+                     for member, (content, kind) in members])
 
 
 def closed_loop_ssp(opts: LoopOptions, out_dir: str | Path) -> Path:
