@@ -9,10 +9,8 @@ from __future__ import annotations
 import argparse
 import time
 
-import numpy as np
-
 from cosim.engine.master import Master
-from cosim.loop.assembly import LoopOptions, build_closed_loop
+from cosim.loop import LoopOptions, build_closed_loop
 
 
 def main() -> None:
@@ -21,7 +19,8 @@ def main() -> None:
     parser.add_argument("--dob", action=argparse.BooleanOptionalAction, default=True)
     args = parser.parse_args()
     opts = LoopOptions(dob=args.dob, cable_density=args.density)
-    system, record, _ = build_closed_loop(opts)
+    loop = build_closed_loop(opts)  # plant FMU, trajectory and elements, wired by signal
+    system = loop.system
     spent = dict.fromkeys(system.slaves, 0.0)
     for name, slave in system.slaves.items():
         step = slave.do_step
@@ -32,15 +31,15 @@ def main() -> None:
             spent[name] += time.perf_counter() - start
 
         slave.do_step = timed
-    stop = float(np.sum(opts.durations))
+    stop = opts.stop_time
     start = time.perf_counter()
-    Master(system, opts.step).run(stop, record=record, progress=False)
+    Master(system, opts.step).run(stop, record=loop.record, progress=False)
     wall = time.perf_counter() - start
-    system.close()
+    loop.close()
     steps = round(stop / opts.step)
     print(f"paper loop, rho {args.density:g} kg/m, observer {'on' if args.dob else 'off'}: "
           f"{wall:.2f} s wall for {stop:g} s simulated, real-time factor {stop / wall:.2f} "
-          f"({wall / steps * 1e6:.1f} us per 1 ms step)")
+          f"({wall / steps * 1e6:.1f} us per {opts.step * 1e3:g} ms step)")
     master = wall - sum(spent.values())
     for name, seconds in [*spent.items(), ("master", master)]:
         print(f"  {name:>6}: {seconds / steps * 1e6:7.1f} us/step  {100 * seconds / wall:5.1f} %")

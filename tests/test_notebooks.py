@@ -17,6 +17,8 @@ import pytest
 from nbclient import NotebookClient
 from PIL import Image
 
+from cosim.control.observer import default_psi
+
 NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
 NAMES = ["01_paper_reproduction", "02_dob_design", "03_third_party_fmus", "04_robot_view"]
 CELL_TIMEOUT_S = 300
@@ -87,6 +89,14 @@ def test_02_dob_design(tmp_path, monkeypatch):
     assert light["n_states"] == 14 + 24 * facts["n_nodes"]
     lo, hi = light["psi_range_parametric_s"]
     assert 0 < lo < hi
+    # the scenarios' psi is the observer's declared default (derived from the cable density by
+    # default_psi), and the eigenvalue check finds the grid points on both sides of it stable
+    psi = light["scenario_psi_s"]
+    assert psi == default_psi(0.0456)
+    grid, stable = light["psi_grid_s"], light["eigen_stable"]
+    below = max(i for i, p in enumerate(grid) if p <= psi)
+    above = min(i for i, p in enumerate(grid) if p >= psi)
+    assert stable[below] and stable[above], (grid, stable, psi)
     # the linearization reproduces the FMU's own small-signal step response (measured ~1 %)
     assert facts["step_mismatch"]["0.0456"] < 0.02
     assert (tmp_path / "02_step_response.png").is_file()

@@ -18,6 +18,7 @@ import pytest
 from matplotlib.figure import Figure
 from PIL import Image
 
+from analysis.study import robot_view
 from analysis.study.robot_view import (
     RobotPose,
     animate_run,
@@ -29,7 +30,7 @@ from analysis.study.robot_view import (
     robot_figure,
 )
 from cosim import Plant
-from cosim.loop.assembly import LoopOptions
+from cosim.loop import LoopOptions, LoopRun
 from cosim.loop.plant import per_cable
 from cosim.robot import CameraRobot
 
@@ -136,3 +137,25 @@ def test_recorded_run_and_its_animation(tmp_path):
         animate_run(run, tmp_path / "robot.mp4")
     with pytest.raises(ValueError, match="frames must be an integer >= 2"):
         animate_run(run, tmp_path / "robot.gif", frames=1)
+
+
+def test_animation_draws_the_plant_s_pulleys(tmp_path, monkeypatch):
+    """A run whose plant parameters move the pulleys (``pulley[*].r[3]`` sets all four) is
+    drawn with the plant's pulleys, not Table 1's."""
+    opts = LoopOptions(cable_density=0.0456, plant_parameters={"pulley[*].r[3]": 26.0})
+    names = ["time", *(f"plant.platform.r[{k}]" for k in (1, 2, 3)), *node_variables(1)]
+    result = np.zeros(2, dtype=[(name, float) for name in names])
+    result["time"] = [0.0, 0.1]
+    for k in (1, 2, 3):
+        result[f"plant.platform.r[{k}]"] = ROBOT.start[k - 1]
+    seen = []
+    real = robot_view.poses_from_result
+
+    def spy(result, robot=None, **kwargs):
+        seen.append(robot)
+        return real(result, robot, **kwargs)
+
+    monkeypatch.setattr(robot_view, "poses_from_result", spy)
+    animate_run(LoopRun(opts, result, 0.0), tmp_path / "robot.gif", frames=2, dpi=20)
+    np.testing.assert_allclose(seen[0].pulleys[:, 2], 26.0)
+    np.testing.assert_allclose(seen[0].pulleys[:, :2], ROBOT.pulleys[:, :2])

@@ -23,7 +23,7 @@ from matplotlib.animation import PillowWriter
 from matplotlib.figure import Figure
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-from cosim.loop.assembly import LoopOptions, LoopRun, run_closed_loop
+from cosim.loop import LoopOptions, LoopRun, run_closed_loop
 from cosim.loop.plant import Plant
 from cosim.robot import CameraRobot
 from fmus.table import defaults, load_table
@@ -176,7 +176,8 @@ def poses_from_result(result: np.ndarray, robot: CameraRobot | None = None,
 
 
 def record_run(opts: LoopOptions, csv_path: str | Path | None = None) -> LoopRun:
-    """:func:`cosim.loop.assembly.run_closed_loop` that also records the cable node positions.
+    """:func:`cosim.loop.run_closed_loop` that also records the cable node positions (as many
+    per cable as ``opts.nodes``).
 
     A failing run returns what it recorded, with ``.error`` set (as ``run_closed_loop``).
     """
@@ -292,7 +293,7 @@ def animate_run(run: LoopRun | np.ndarray, path: str | Path, frames: int = 40, f
     """
     result = run.result if isinstance(run, LoopRun) else run
     if robot is None and isinstance(run, LoopRun):
-        robot = robot_for(run.options.plant_parameters)
+        robot = robot_for(run.options.plant_values())  # the plant's pulleys, wildcards expanded
     if int(frames) != frames or frames < 2:
         raise ValueError(f"frames must be an integer >= 2, got {frames!r}")
     if len(result) < 2:
