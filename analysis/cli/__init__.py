@@ -106,7 +106,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     run, m = run_and_write(loop, out)
     tp = ", ".join("n/a" if x is None else f"{x:.4f}" for x in m["turning_point_errors_m"])
     print(f"{_describe(opts)}: mean error {m['mean_error_m']:.4f} m, max "
-          f"{m['max_error_m']:.4f} m, turning points {tp} m; wall {m['wall_time_s']:.1f} s for "
+          f"{m['max_error_m']:.4f} m, turning points {f'{tp} m' if tp else 'none'}; wall "
+          f"{m['wall_time_s']:.1f} s for "
           f"{m['sim_time_s']:.1f} s; written to {out}")
     if run.error:
         print(f"cablecam run: the run failed part-way: {run.error}", file=sys.stderr)
@@ -142,10 +143,11 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _cmd_dob_design(args: argparse.Namespace) -> int:
-    from analysis.design.dob_design import dob_design
+    from analysis.design.dob_design import check_designable, dob_design
     from cosim.loop.codec import parse_points
 
     options = options_from_args(args)
+    check_designable(options)
     psis = None
     if args.psi:
         psis = [float(p) for p in args.psi]
@@ -213,7 +215,7 @@ def build_parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
     st.add_argument("--pose", type=_vector, default=None,
                     help="platform position x,y,z in m (default: the paper's p1)")
     st.add_argument("--rho", type=float, default=None,
-                    help="cable linear density in kg/m (default Table 1's 0.456)")
+                    help="cable linear density in kg/m (default Table 1's, the plant FMU's)")
     st.add_argument("--nodes", type=int, default=None, help="lumped nodes per cable (0..50)")
     st.add_argument("--split", type=float, default=None,
                     help="tension split in [0, 1] (0.5 = most robust)")
@@ -246,7 +248,10 @@ def build_parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
 
     rp = sub.add_parser("reproduce", help="the paper's experiment matrix and report.md")
     rp.add_argument("--out", default="out/reproduce", help="output directory")
-    rp.add_argument("--densities", default="0.0456,0.456", help="cable densities, kg/m")
+    from analysis.study.reproduce import DENSITIES
+
+    rp.add_argument("--densities", default=",".join(map(str, DENSITIES)),
+                    help="cable densities, kg/m")
     rp.add_argument("--planners", default=",".join(PLANNERS), help="planners to run")
     rp.add_argument("--controller", action="append", metavar="MODULE:CLASS",
                     help="also run this controller (quintic, without and, when it writes what "

@@ -62,19 +62,23 @@ def element_data(argv: Sequence[str]) -> dict[str, Any]:
     return data
 
 
-def _element_infos(data: dict[str, Any]) -> list[tuple[str, ParameterInfo]]:
-    """(flag name, info) of every parameter of the elements ``data`` names."""
+def _element_parameters(data: dict[str, Any]) -> list[ParameterInfo]:
+    """The parameters of the elements ``data`` names (those a loop option sets left out); the
+    paper's elements when ``data`` names a bad one (the schema reports it later)."""
     from cosim.control.parameters import parameter_infos
 
     try:
         plan = element_plan(data)
     except ValueError:
-        plan = element_plan({})  # a bad element name is reported in the second pass
-    infos = []
-    for slot, _, cls, owned in plan:
-        for name, info in parameter_infos(cls.Parameters, owner=slot).items():
-            if name not in owned:
-                infos.append(info)
+        plan = element_plan({})
+    return [info for slot, _, cls, owned in plan
+            for name, info in parameter_infos(cls.Parameters, owner=slot).items()
+            if name not in owned]
+
+
+def _element_infos(data: dict[str, Any]) -> list[tuple[str, ParameterInfo]]:
+    """(flag name, info) of every parameter of the elements ``data`` names."""
+    infos = _element_parameters(data)
     bare: dict[str, int] = {}
     for info in infos:
         bare[info.name] = bare.get(info.name, 0) + 1
@@ -144,22 +148,16 @@ def _pairs(items: Sequence[str], flag: str) -> list[tuple[str, str]]:
 
 
 def _element_parameter_infos(data: dict[str, Any]) -> dict[str, ParameterInfo]:
-    """Every parameter of the elements ``data`` names, by qualified name, bare name and alias
+    """The parameters of the elements ``data`` names by qualified name, bare name and alias
     (a bare name or alias that two elements share is left out: the schema reports it)."""
-    from cosim.control.parameters import parameter_infos
-
-    try:
-        plan = element_plan(data)
-    except ValueError:
-        return {}  # LoopOptions reports the bad element
     out: dict[str, ParameterInfo] = {}
     seen: dict[str, int] = {}
-    for slot, _, cls, _ in plan:
-        for name, info in parameter_infos(cls.Parameters, owner=slot).items():
-            for key in (name, *info.aliases):
-                out[f"{slot}.{key}"] = info
-                seen[key] = seen.get(key, 0) + 1
-                out.setdefault(key, info)
+    for info in _element_parameters(data):
+        slot = info.qualified.rpartition(".")[0]
+        for key in (info.name, *info.aliases):
+            out[f"{slot}.{key}"] = info
+            seen[key] = seen.get(key, 0) + 1
+            out.setdefault(key, info)
     return {k: v for k, v in out.items() if "." in k or seen.get(k) == 1}
 
 

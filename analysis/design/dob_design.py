@@ -20,7 +20,15 @@ from analysis.design.robust import (
 )
 from cosim.loop.options import LoopOptions
 
-__all__ = ["dob_design"]
+__all__ = ["check_designable", "dob_design"]
+
+
+def check_designable(options: LoopOptions) -> None:
+    """ValueError unless the loop of ``options`` has an observer with a psi to design."""
+    if options.param("obs.psi") is None:
+        raise ValueError("dob-design designs the observer's psi, and this loop has "
+                         + ("no observer" if options.observer is None else
+                            f"an observer ({options.observer}) without a parameter psi"))
 
 
 def _linearized(pose: np.ndarray | None, options: LoopOptions):
@@ -70,6 +78,7 @@ def dob_design(out: Path, psis: list[float] | None = None, pose: np.ndarray | No
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     options = LoopOptions() if options is None else options
+    check_designable(options)
     rho, step = options.cable_density, options.step
     winch_damping = float(options.param("ctrl.winch_damping", 0.0))
     robot = options.context().robot

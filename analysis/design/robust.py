@@ -15,6 +15,8 @@ import control as ct
 import numpy as np
 
 from analysis.design.qfilter import q_tf
+from cosim.control.element import LoopContext
+from cosim.control.feedforward import FeedForwardController
 from cosim.control.filters import q_filter, q_over_gn, tustin
 from cosim.control.observer_stability import DRIVE_INERTIA_RANGE
 from cosim.robot import CameraRobot
@@ -30,6 +32,10 @@ __all__ = [
     "siso_response",
 ]
 
+
+# the loop's defaults, declared once in the schema
+_STEP = LoopContext.model_fields["step"].default
+_WINCH_DAMPING = FeedForwardController.Parameters.model_fields["winch_damping"].default
 
 def nominal_drive(robot: CameraRobot | None = None, motor: int = 0) -> ct.TransferFunction:
     """Gn(s) = 1 / (A s + C): torque to speed of the nominal motor (eq. 6 without the cable)."""
@@ -135,7 +141,7 @@ def robust_stability(gp: ct.LTI | ModalModel, gn: ct.LTI, psi: float) -> RobustR
     return RobustResult(psi, norm, grid, freq, ds, qs, bool(ds and qs and norm < 1.0))
 
 
-def drive_family(robot: CameraRobot | None = None, motor: int = 0, step: float = 1e-3,
+def drive_family(robot: CameraRobot | None = None, motor: int = 0, step: float = _STEP,
                  inertia: tuple[float, ...] = (DRIVE_INERTIA_RANGE[0], 1.0,
                                                DRIVE_INERTIA_RANGE[1]),
                  friction: tuple[float, ...] = (0.7, 1.0, 1.5),
@@ -202,7 +208,7 @@ def psi_sweep(family: dict[str, ct.LTI], gn: ct.LTI, psis: np.ndarray, step: flo
 
 
 def observer_loop_eigenvalues(A: np.ndarray, B: np.ndarray, C: np.ndarray, robot: CameraRobot,
-                              psi: float, winch_damping: float = 0.02,
+                              psi: float, winch_damping: float = _WINCH_DAMPING,
                               null_vector: np.ndarray | None = None,
                               delay: float = 0.0) -> np.ndarray:
     """Eigenvalues of the real loop: the linearized plant (torques -> motor speeds; A, B, C)

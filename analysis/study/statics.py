@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from cosim.control.element import LoopContext
 from cosim.loop.plant import Plant, per_axis
 
 
@@ -38,7 +39,9 @@ class EquilibriumReport:
 
 def equilibrium_report(pose: tuple[float, float, float] | None = None, rho: float | None = None,
                        n_nodes: int | None = None, tension_split: float | None = None,
-                       hover_s: float = 0.0, step: float = 1e-3) -> EquilibriumReport:
+                       hover_s: float = 0.0,
+                       step: float = LoopContext.model_fields["step"].default
+                       ) -> EquilibriumReport:
     """Initialize the plant FMU at ``pose`` and report its equilibrium.
 
     Parameters

@@ -21,10 +21,8 @@ first step's inputs are the post-initialization outputs, as in our master. (Unde
 plant therefore gets the observer's start output, zero torque, for the first two steps, in all
 three engines alike; Gauss-Seidel has no such start.)
 
-Measured (tests/test_export_ssp.py scenario, 2000 steps of 1 ms, 2 nodes, load included, on
-a lightly loaded 2-core machine): in-process loop 1.0 s, the SSP in ours 1.1 s (Gauss-Seidel),
-libcosim 1.6 s, Ecos 2.3 s; the two C++ engines step the Python FMUs from worker threads that
-take turns on the GIL. libcosim and Ecos agree with our Jacobi run to about 3e-11 m.
+The two C++ engines step Python FMUs from worker threads that take turns on the GIL; timings and
+the agreement measured between the engines are in docs/library-notes.md.
 
 Results are numpy structured arrays (``time`` first, then ``"slave.variable"`` columns) at the
 communication points; libcosim's row at the start time is the first one its observer sees,

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cosim.control.element import Equilibrium
 from cosim.engine.fmu_slave import FmuSlave
 from fmus import plant_fmu
 from fmus.table import load_table, names
@@ -28,11 +29,9 @@ def per_axis(pattern: str) -> list[str]:
     return names(pattern)
 
 
-EQUILIBRIUM_SIGNALS = {
-    "T_platform": "cable[{i}].T_platform", "T_pulley": "cable[{i}].T_pulley",
-    "T_low": "cable[{i}].T_low", "L0": "cable[{i}].L0", "L_chord": "cable[{i}].L_chord",
-    "sag": "cable[{i}].sag", "tau_hold": "motor[{i}].tau_hold",
-}
+EQUILIBRIUM_SIGNALS = {name: ("motor[{i}]." if name == "tau_hold" else "cable[{i}].") + name
+                       for name in Equilibrium.model_fields}
+"""The FMU variables of each field of the elements' :class:`~cosim.control.Equilibrium`."""
 
 
 class Plant(FmuSlave):
