@@ -121,9 +121,10 @@ class _Echo(LoopElement):
 
 def test_the_signal_routing_is_checked_before_anything_runs():
     spec = f"{__name__}:_Echo"
-    opts = LoopOptions(elements=(spec,), params={"_echo.gain": 2.0})
-    assert [s.slot for s in opts.element_setups] == ["ctrl", "obs", "_echo"]
-    with pytest.raises(ParameterError, match=r"_echo \(_Echo\) reads the signal 'T_cmd'"):
+    opts = LoopOptions(elements=(spec,), params={"echo.gain": 2.0})
+    assert [s.slot for s in opts.element_setups] == ["ctrl", "obs", "echo"]
+    assert opts.param("echo.gain") == 2.0
+    with pytest.raises(ParameterError, match=r"echo \(_Echo\) reads the signal 'T_cmd'"):
         LoopOptions(controller="tests.test_plugin_elements:PlainPD", observer=None,
                     elements=(spec,))
 

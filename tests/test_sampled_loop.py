@@ -16,6 +16,7 @@ from analysis.design.sampled_loop import (
     operating_point,
     zoh,
 )
+from cosim.control import LoopElement, Schema, parameter
 from cosim.loop import LoopOptions, run_closed_loop
 
 P1 = np.array([10.0, 10.0, 5.0])
@@ -81,3 +82,49 @@ def test_eigenvalues_predict_the_co_simulation():
     assert rate_pd == pytest.approx(rates["pd_only"], abs=0.06)
     assert w_pd == pytest.approx(predicted_w, rel=0.15)
     assert rate_dob < 0.03 < rate_pd
+
+
+class TensionFeedback(LoopElement):
+    """Adds k (T_pulley - T_pulley at the start) to the torque commands: an element that reads
+    a plant output that is no state (the linearization differences it through the FMU)."""
+
+    role = "actuator"
+    inputs = {"tau_in": "tau", "T": "cable.T_pulley"}
+    outputs = {"tau": "tau"}
+
+    class Parameters(Schema):
+        k: float = parameter(0.0, "gain", "m")
+
+    def step(self, t, h):
+        T0 = self.context.equilibrium.array("T_pulley")
+        return {"tau": self.input("tau_in") + self.params.k * (self.input("T") - T0)}
+
+
+def _plant_response(M: np.ndarray, n: int, x0: np.ndarray, steps: int) -> np.ndarray:
+    """The plant states of the sampled loop ``M`` over ``steps`` steps from the plant state
+    ``x0`` (the loop's other states at rest): a well-conditioned view of the loop, unlike its
+    clustered eigenvalues near z = 1."""
+    z = np.zeros(M.shape[0])
+    z[:n] = x0
+    out = []
+    for _ in range(steps):
+        z = M @ z
+        out.append(z[:n].copy())
+    return np.array(out)
+
+
+def test_an_element_reading_a_non_state_output_is_composed_exactly():
+    """Inserting TensionFeedback with k = 0 leaves the sampled loop's response as it is (its
+    pass-through and the tension path composed in the right order); with k > 0 the tension
+    path acts (the linearized plant's output rows for the pulley tensions are live)."""
+    opts = LoopOptions(cable_density=0.0456, nodes=2, dob=False)
+    plain = operating_point(P1, opts)
+    point = operating_point(P1, opts.replace(elements=(f"{__name__}:TensionFeedback",)))
+    assert "cable[1].T_pulley" in point.plant.output_names
+    n = plain.plant.A.shape[0]
+    x0 = np.random.default_rng(5).normal(size=n) * 1e-4
+    reference = _plant_response(loop_matrix(plain), n, x0, 1000)
+    same = _plant_response(loop_matrix(point), n, x0, 1000)
+    np.testing.assert_allclose(same, reference, rtol=0, atol=1e-9 * np.abs(reference).max())
+    live = _plant_response(loop_matrix(point, k=2e-3), n, x0, 1000)
+    assert np.abs(live - reference).max() > 1e-3 * np.abs(reference).max()

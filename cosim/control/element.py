@@ -2,30 +2,25 @@
 and disturbance between the trajectory and the plant.
 
 Write one class and it works everywhere (``cablecam run``, ``reproduce``, ``sweep``,
-``export-ssp`` and the sampled-loop linearization of ``dob-design``)::
+``export-ssp`` and the sampled-loop linearization of ``dob-design``); a controller is shown in
+the README, this is an actuator that loses a share of every torque command::
 
-    import numpy as np
-    from typing import Literal
     from cosim.control import LoopElement, Schema, parameter
 
-    class PlainPD(LoopElement):
-        \"\"\"A PD on the platform with gravity compensation.\"\"\"
+    class GearLoss(LoopElement):
+        \"\"\"The drives deliver (1 - loss) of the commanded torque.\"\"\"
 
-        role = "controller"
-        inputs = {"X": "X", "V": "V", "X_d": "X_d", "V_d": "V_d"}
+        role = "actuator"
+        inputs = {"tau_in": "tau"}
         outputs = {"tau": "tau"}
 
         class Parameters(Schema):
-            kp: float = parameter(36.0, "position gain", "1/s2", gt=0)
-            kd: float = parameter(12.0, "velocity gain", "1/s", ge=0)
+            loss: float = parameter(0.05, "share of the torque lost in the gears", ge=0, lt=1)
 
         def step(self, t, h):
-            r, p = self.robot, self.params
-            a = p.kp * (self.input("X_d") - self.input("X")) + p.kd * (
-                self.input("V_d") - self.input("V"))
-            T = r.distribute_tensions(self.input("X"), r.required_wrench(a),
-                                      method="centred").tensions
-            return {"tau": r.lever * T}
+            return {"tau": (1 - self.params.loss) * self.input("tau_in")}
+
+(``cablecam run --element mymodule:GearLoss --loss 0.1``).
 
 What a class declares:
 
@@ -213,7 +208,7 @@ class LoopElement(PySlave):
             return "ctrl"
         if cls.role == "observer":
             return "obs"
-        return cls.slot or re.sub(r"(?<!^)(?=[A-Z])", "_", cls.__name__).lower()
+        return cls.slot or re.sub(r"(?<!^)(?=[A-Z])", "_", cls.__name__.lstrip("_")).lower()
 
     @classmethod
     def signal_ports(cls, which: str) -> dict[str, str]:

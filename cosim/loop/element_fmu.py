@@ -18,8 +18,10 @@ else as JSON text.
 
 from __future__ import annotations
 
+import hashlib
 import inspect
 import json
+import typing
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -30,8 +32,9 @@ from cosim.control.parameters import ParameterInfo, Schema, parameter_infos
 from cosim.engine.fmu_export import FmuParameter, export_slave_fmu
 from cosim.engine.slave import PySlave
 from cosim.loop.codec import format_numbers, format_points, parse_numbers, parse_points
+from cosim.loop.options import LoopOptions
 from cosim.loop.trajectory_slave import TrajectorySlave
-from cosim.robot.trajectory import PLANNERS, paper_triangle, plan
+from cosim.robot.trajectory import PLANNERS, plan
 from fmus.table import TABLE_PATH
 
 __all__ = [
@@ -52,8 +55,7 @@ _COSIM = Path(__file__).resolve().parents[1]
 
 
 def _schema_of(info: ParameterInfo) -> type[Schema] | None:
-    import typing
-
+    """The nested parameter set a field holds (``LoopContext.equilibrium``), or None."""
     for candidate in (info.annotation, *typing.get_args(info.annotation)):
         if isinstance(candidate, type) and issubclass(candidate, Schema):
             return candidate
@@ -151,13 +153,14 @@ class TrajectoryFactory:
     description = "cablecam trajectory generator (planned path X_d, V_d, A_d, J_d)"
 
     def __init__(self, argument: str = "") -> None:
-        waypoints, durations = paper_triangle()
+        defaults = trajectory_parameter_values(*(LoopOptions.model_fields[k].default
+                                                 for k in ("waypoints", "durations", "planner")))
         self.parameters = (
-            FmuParameter("waypoints", "String", format_points(waypoints),
+            FmuParameter("waypoints", "String", defaults["waypoints"],
                          "waypoints 'x,y,z;x,y,z;...'", "m"),
-            FmuParameter("durations", "String", format_numbers(durations),
+            FmuParameter("durations", "String", defaults["durations"],
                          "duration of each edge 'd1,d2,...'", "s"),
-            FmuParameter("planner", "String", "quintic",
+            FmuParameter("planner", "String", defaults["planner"],
                          f"transition planner: {', '.join(PLANNERS)}"),
         )
 
@@ -188,8 +191,6 @@ def _sources(cls: type | None = None) -> list[Path]:
 def fmu_identifier(cls: type[LoopElement]) -> str:
     """The model identifier of ``cls``'s FMU: ``Cablecam<Class>``, with a short hash of its
     module for classes from outside cablecam (two classes of one name stay apart)."""
-    import hashlib
-
     name = f"Cablecam{cls.__qualname__.replace('.', '_')}"
     if cls.__module__.split(".")[0] not in ("cosim", "analysis"):
         name += "_" + hashlib.sha256(element_spec(cls).encode()).hexdigest()[:6]

@@ -53,6 +53,7 @@ from cosim.loop.codec import parse_numbers, parse_points
 from cosim.loop.wiring import route
 from cosim.robot.trajectory import PLANNERS, paper_triangle
 from fmus.table import load_table
+from fmus.table import names as scalar_names
 
 __all__ = [
     "DEFAULT_CONTROLLER",
@@ -163,7 +164,7 @@ class LoopOptions(Schema):
         {}, "element parameters by name: slot.name (obs.psi) or a unique bare name (psi)",
         strict=False)
     plant_parameters: Annotated[dict[str, Any], AfterValidator(
-        lambda values: check_plant_parameters(values))] = parameter(
+        lambda values: check_plant_parameters(values))] = parameter(  # (defined below)
         {}, "plant FMU parameters by FMU name, motor[*].A for every index (the plant only: "
         "a model mismatch)", strict=False)
 
@@ -253,11 +254,14 @@ class LoopOptions(Schema):
     def plant_values(self) -> dict[str, Any]:
         """The plant FMU's start values of this loop: the options it owns (``PLANT_OWNED``),
         then ``plant_parameters`` with wildcards expanded."""
-        values: dict[str, Any] = {"N_nodes": int(self.nodes),
-                                  "cable.rho": float(self.cable_density),
-                                  "cable.c": float(self.cable_damping)}
-        values.update({f"platform.r_start[{k + 1}]": float(x)
-                       for k, x in enumerate(self.waypoints[0])})
+        values: dict[str, Any] = {}
+        for name, option in PLANT_OWNED.items():
+            if option == "waypoints":  # the plant starts at the first waypoint
+                values.update(zip(scalar_names(f"{name}[{{k}}]"), map(float, self.waypoints[0]),
+                                  strict=True))
+            else:
+                values[name] = (int if _TABLE[name].type == "Integer" else float)(
+                    getattr(self, option))
         values.update(self.plant_parameters)
         return values
 
