@@ -306,14 +306,55 @@ def test_winch_estimate_inverts_kinematics_and_sag_awareness_helps():
                          iterations=8)
     Xe, _ = est.estimate(np.zeros(4), np.zeros(4), None)
     np.testing.assert_allclose(Xe, X, atol=1e-9)
-    # Table 1's heavy cables at p1: straight-cable FK is off by metres, sag-aware by much less
-    with Plant({"N_nodes": 20}) as plant:
-        plant.initialize()
-        eq = plant.equilibrium()
+    # the plant's heavy chains at p1 (20 nodes): straight-cable FK is off by far more
     errors = {}
-    for sag in (False, True):
-        e = WinchEstimator(ROBOT, eq["L0"], sag_aware=sag, iterations=20)
-        Xe, _ = e.estimate(np.zeros(4), np.zeros(4), eq["T_pulley"])
-        errors[sag] = float(np.linalg.norm(Xe - ROBOT.start))
-    # measured: 2.4 m straight, 0.86 m sag-aware (the parabolic sag is crude at 6-7 m sag)
-    assert errors[False] > 1.0 and errors[True] < errors[False] / 2
+    for rho in (0.0456, 0.456):
+        with Plant({"N_nodes": 20, "cable.rho": rho}) as plant:
+            plant.initialize()
+            eq = plant.equilibrium()
+        for sag in (False, True):
+            e = WinchEstimator(ROBOT.replace(cable_rho=rho), eq["L0"], sag_aware=sag,
+                               iterations=20)
+            Xe, _ = e.estimate(np.zeros(4), np.zeros(4), eq["T_pulley"])
+            errors[rho, sag] = float(np.linalg.norm(Xe - ROBOT.start))
+    # measured: a 3 mm rope 85 mm straight, 10.7 mm sag-aware; Table 1's cables 2.4 m and
+    # 1.2 m (the parabolic sag is crude at 6-7 m of sag)
+    assert errors[0.0456, True] < 0.02 and errors[0.0456, False] > 5 * errors[0.0456, True]
+    assert errors[0.456, False] > 1.0 and errors[0.456, True] < errors[0.456, False]
+
+
+@pytest.mark.parametrize("angle_deg", [0.0, 30.0, 60.0, 80.0])
+def test_sag_shortening_follows_the_catenary_at_every_inclination(angle_deg):
+    """The chord a shallow elastic catenary spans (Irvine, tests/reference) against the
+    estimate L0 (1 + T/EA) - w^2 L^3 cos^2(theta) / (24 T^2): within 5 % of the sag's own
+    shortening at every inclination theta of the chord (without cos^2 a steep cable would be
+    given the sag of a horizontal one)."""
+    from tests.reference.irvine import elastic_catenary
+
+    robot = ROBOT.replace(cable_rho=0.0456)
+    X = robot.start
+    theta = np.radians(angle_deg)
+    chord = 20.0
+    pulley = X + chord * np.array([np.cos(theta), 0.0, np.sin(theta)])
+    pulleys = np.array(robot.pulleys, dtype=float)
+    pulleys[0] = pulley
+    robot = robot.replace(pulleys=pulleys)
+    w = robot.cable_rho * robot.gravity
+    T = 400.0  # N along the chord: sag of a few centimetres
+    # the unstretched length whose catenary spans the chord at about tension T
+    from scipy.optimize import brentq
+
+    def mean_tension(L0: float) -> float:
+        c = elastic_catenary(chord * np.cos(theta), chord * np.sin(theta), L0, robot.EA, w)
+        return 0.5 * (c.T_a + c.T_b) - T
+
+    L0 = brentq(mean_tension, chord * (1 - 5e-3), chord * (1 + 1e-3))
+    c = elastic_catenary(chord * np.cos(theta), chord * np.sin(theta), L0, robot.EA, w)
+    T_mean = 0.5 * (c.T_a + c.T_b)
+    est = WinchEstimator(robot, L0_start=np.full(4, L0))
+    tensions = np.full(4, T_mean)
+    estimated = est.chords(np.zeros(4), tensions, X)[0]
+    stretched = L0 * (1 + T_mean / robot.EA)
+    true_shortening = stretched - chord
+    assert true_shortening > 0
+    assert estimated == pytest.approx(chord, abs=0.05 * true_shortening)

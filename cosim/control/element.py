@@ -238,16 +238,21 @@ class LoopElement(PySlave):
         """The outputs for ``t + h`` by stem (vectors), from ``self.input(...)``."""
         raise NotImplementedError
 
+    def write(self, outputs: Mapping[str, Any]) -> None:
+        """Set outputs by stem (vectors): what ``step`` returns, or, in ``setup``, the outputs
+        at the start time (the values consumers and the record see before the first step)."""
+        for stem, value in outputs.items():
+            sig, names = self._out[stem]
+            vec = np.broadcast_to(np.asarray(value, dtype=float), (sig.size,))
+            for n, v in zip(names, vec, strict=True):
+                self.values[n] = float(v)
+
     def do_step(self, t: float, h: float) -> None:
         try:
             result = self.step(t, h)
         except Exception as exc:
             raise SlaveError(f"{self.name}: step at t = {t:.6g} s failed: {exc}") from exc
-        for stem, value in (result or {}).items():
-            sig, names = self._out[stem]
-            vec = np.broadcast_to(np.asarray(value, dtype=float), (sig.size,))
-            for n, v in zip(names, vec, strict=True):
-                self.values[n] = float(v)
+        self.write(result or {})
         self.time = t + h
 
 

@@ -15,8 +15,10 @@ class WinchEstimator:
 
     Each cable's unstretched length is L0 = L0_start - (r_w/n) phi. The chord is estimated as
     L0 (1 + T/EA) (elastic stretch at the tension T the controller commanded) minus, when
-    ``sag_aware``, the parabolic sag shortening w^2 L^3 / (24 T^2) (arc minus chord of a shallow
-    catenary; the angle cancels because H = T cos(theta)). The position is the least-squares
+    ``sag_aware``, the parabolic sag shortening w^2 L^3 cos^2(theta) / (24 T^2) (arc minus chord
+    of a shallow catenary whose weight acts across the chord with w cos(theta), theta the
+    chord's inclination from the horizontal, taken at the last estimate: a vertical cable does
+    not sag). The position is the least-squares
     intersection of the four spheres (Gauss-Newton from the last estimate), the velocity the
     least-squares solution of L_dot = -u . V.
     """
@@ -27,8 +29,10 @@ class WinchEstimator:
         self.sag_aware, self.iterations = sag_aware, iterations
         self.X = robot.start.copy()
 
-    def chords(self, phi: np.ndarray, tensions: np.ndarray | None) -> np.ndarray:
-        """Estimated chord lengths (m)."""
+    def chords(self, phi: np.ndarray, tensions: np.ndarray | None,
+               X: np.ndarray | None = None) -> np.ndarray:
+        """Estimated chord lengths (m); ``X`` (default the last estimate) gives the chords'
+        inclinations for the sag."""
         r = self.robot
         L0 = self.L0_start - r.lever * phi
         if tensions is None:
@@ -37,7 +41,9 @@ class WinchEstimator:
         L = L0 * (1 + T / r.EA)
         if self.sag_aware:
             w = r.cable_rho * r.gravity
-            L = L - w ** 2 * L ** 3 / (24 * T ** 2)
+            _, U = r.inverse_kinematics(self.X if X is None else X)
+            cos2 = U[:, 0] ** 2 + U[:, 1] ** 2  # U: unit chords platform -> pulley
+            L = L - w ** 2 * L ** 3 * cos2 / (24 * T ** 2)
         return L
 
     def estimate(self, phi: np.ndarray, omega: np.ndarray,

@@ -85,10 +85,12 @@ class FeedForwardController(LoopElement):
 
     def setup(self, start_time: float) -> None:
         eq = self.context.equilibrium
+        r = self.robot
+        self.write({"X_est": r.start})  # at rest at the start, before the first step
         if eq is not None:  # start from the plant's holding tensions
-            r = self.robot
             self.T_prev = eq.array("tau_hold") / r.lever - (
                 r.cable_weight_offsets(r.start) if self.cable_weight else 0.0)
+            self.write({"tau": eq.array("tau_hold"), "T_cmd": eq.array("tau_hold") / r.lever})
         self._dob = None
         if self.platform_psi:
             num, den = q_filter(self.platform_psi)

@@ -110,6 +110,8 @@ class DisturbanceObserver(LoopElement):
                                             self.h), 1) for i in range(4)]
         self._T_prev: np.ndarray | None = None
         self._u = np.zeros(4)
+        if self.context.equilibrium is not None:  # at rest, before the first step
+            self.write({"tau": self.context.equilibrium.array("tau_hold")})
 
     def step(self, t: float, h: float) -> dict[str, np.ndarray]:
         r = self.robot
