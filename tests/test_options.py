@@ -155,3 +155,14 @@ def test_an_element_class_is_checked_when_it_is_written():
         type("Bad", (LoopElement,), {"inputs": {"x": "Xd"}})
     with pytest.raises(TypeError, match="both inputs and outputs"):
         type("Bad", (LoopElement,), {"inputs": {"tau": "tau"}, "outputs": {"tau": "tau"}})
+
+
+def test_built_in_elements_by_short_name():
+    from cosim.control.element import BUILTIN
+
+    opts = LoopOptions(controller="paper", observer="dob", elements=("gust",))
+    assert opts.controller == BUILTIN["paper"] and opts.observer == BUILTIN["dob"]
+    assert [s.slot for s in opts.element_setups] == ["ctrl", "obs", "gust"]
+    assert LoopOptions(controller="paper").as_dict() == LoopOptions().as_dict()
+    with pytest.raises(ParameterError, match="built-in names paper, dob"):
+        LoopOptions(controller="heavy controller")

@@ -61,6 +61,7 @@ from cosim.robot import CameraRobot
 from cosim.robot.trajectory import paper_triangle
 
 __all__ = [
+    "BUILTIN",
     "ROLES",
     "Equilibrium",
     "LoopContext",
@@ -256,6 +257,16 @@ class LoopElement(PySlave):
         self.time = t + h
 
 
+BUILTIN = {
+    "paper": "cosim.control.feedforward:FeedForwardController",
+    "dob": "cosim.control.observer:DisturbanceObserver",
+    "gust": "cosim.control.disturbances:Gust",
+    "speed-noise": "cosim.control.disturbances:SpeedNoise",
+    "torque-step": "cosim.control.disturbances:TorqueDisturbance",
+}
+"""Short names of the elements that come with cablecam (``--controller paper``)."""
+
+
 def element_spec(cls: type[LoopElement]) -> str:
     """``"module:Class"``, the text that names ``cls`` to :func:`load_element`."""
     return f"{cls.__module__}:{cls.__qualname__}"
@@ -268,11 +279,12 @@ def load_element(spec: str | type[LoopElement]) -> type[LoopElement]:
         if not issubclass(spec, LoopElement):
             raise ValueError(f"{spec.__qualname__} is not a cosim.control.LoopElement")
         return spec
-    text = str(spec)
+    text = BUILTIN.get(str(spec), str(spec))
     module_name, colon, attr = text.rpartition(":")
     if not colon or not module_name or not attr:
-        raise ValueError(f"element {text!r}: write it as package.module:Class or "
-                         "path/to/file.py:Class")
+        raise ValueError(f"element {text!r}: write it as package.module:Class, "
+                         "path/to/file.py:Class or one of the built-in names "
+                         f"{', '.join(BUILTIN)}")
     try:
         if module_name.endswith(".py"):
             path = Path(module_name).resolve()

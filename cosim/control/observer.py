@@ -36,7 +36,7 @@ from cosim.control.observer_stability import (
 from cosim.control.parameters import Schema, parameter
 from cosim.control.signals import Signal
 
-__all__ = ["DisturbanceObserver", "default_psi"]
+__all__ = ["DisturbanceObserver", "HeavyCableObserver", "default_psi"]
 
 LIGHT_CABLES_BELOW = 0.2
 """kg/m: the cable density below which the observer's derived psi is the light-cable one."""
@@ -125,12 +125,17 @@ class DisturbanceObserver(LoopElement):
         d_hat = self._q(load) - speed
         tau2 = d_hat
         if self.project:
-            h_vec = r.null_vector(self.input("X"))
+            h_vec = self.null_vector()
             tau2 = tau2 - h_vec * (h_vec @ tau2)
         if not self.enabled:
             tau2 = np.zeros(4)
         self._u = self.input("tau1") + tau2
         return {"tau": self._u, "tau2": tau2, "d_hat": d_hat}
+
+    def null_vector(self) -> np.ndarray:
+        """The unit null direction projected out of the compensation: the straight-cable null
+        vector at the controller's position."""
+        return self.robot.null_vector(self.input("X"))
 
     def save(self) -> object:
         return ([f.z.copy() for f in (self._q, *self._qgn)],
@@ -140,3 +145,15 @@ class DisturbanceObserver(LoopElement):
         states, self._T_prev, self._u = state  # type: ignore[misc]
         for f, z in zip((self._q, *self._qgn), states, strict=True):
             f.z = z.copy()
+
+
+class HeavyCableObserver(DisturbanceObserver):
+    """The same observer, projecting out the null direction of the heavy cables that the
+    controller reports (``T_null``) instead of the straight-cable one."""
+
+    inputs = {**DisturbanceObserver.inputs, "null": "T_null"}
+
+    def null_vector(self) -> np.ndarray:
+        n = self.input("null")
+        norm = float(np.linalg.norm(n))
+        return n / norm if norm > 0 else super().null_vector()

@@ -44,6 +44,8 @@ _TABLE = (
     ("X_est", 3, "m", "platform position the controller works with (measured or estimated)"),
     ("T_cmd", 4, "N", "pulley-end cable tensions the controller commands (its feed-forward "
                       "load)"),
+    ("T_null", 4, "", "the null direction of the cable tensions the controller works with "
+                      "(a change that leaves the platform force as it is)"),
     # to the plant
     ("tau", 4, "N.m", "motor torque commands"),
     ("F_ext", 3, "N", "external force on the platform (wind, bumps)"),

@@ -33,6 +33,7 @@ from pydantic import (
 )
 
 from cosim.control.element import (
+    BUILTIN,
     ROLES,
     Equilibrium,
     LoopContext,
@@ -125,6 +126,11 @@ def _none_word(value: Any) -> Any:
     return None if isinstance(value, str) and value.strip().lower() in ("", "none") else value
 
 
+def _full_spec(value: Any) -> Any:
+    """A built-in element's short name (``paper``) as its ``module:Class``."""
+    return BUILTIN.get(value, value) if isinstance(value, str) else value
+
+
 class LoopOptions(Schema):
     """Everything that defines one closed-loop run; the defaults are the paper's scenario (the
     triangle p1 -> p2 -> p3 -> p1 in 10/5/5 s, quintic planning, the PD modified feed-forward
@@ -153,11 +159,14 @@ class LoopOptions(Schema):
     torque_disturbance: float = parameter(
         0.0, "torque step at every motor from a quarter of the run (0: none)", "N.m")
     seed: int = parameter(0, "seed of the random elements (speed noise)", ge=0)
-    controller: str = parameter(DEFAULT_CONTROLLER, "the controller element, "
-                                "package.module:Class or file.py:Class")
-    observer: Annotated[str | None, BeforeValidator(_none_word)] = parameter(
+    controller: Annotated[str, BeforeValidator(_full_spec)] = parameter(
+        DEFAULT_CONTROLLER, "the controller element, package.module:Class, file.py:Class or a "
+        f"built-in name ({', '.join(BUILTIN)})")
+    observer: Annotated[str | None, BeforeValidator(_none_word),
+                        BeforeValidator(_full_spec)] = parameter(
         DEFAULT_OBSERVER, "the observer element (none: no observer)")
-    elements: tuple[str, ...] = parameter(
+    elements: Annotated[tuple[str, ...], BeforeValidator(
+        lambda v: tuple(map(_full_spec, v)) if isinstance(v, list | tuple) else v)] = parameter(
         (), "further elements (sensors, actuators, disturbances), package.module:Class",
         strict=False)
     params: dict[str, Any] = parameter(
@@ -325,8 +334,8 @@ def element_plan(data: Mapping[str, Any]) -> list[tuple[str, str, type[LoopEleme
         name = slot or cls.default_slot()
         if any(name == p[0] for p in plan):
             raise ValueError(f"two elements in slot {name!r}: give one of them another `slot`")
-        plan.append((name, spec if isinstance(spec, str) else element_spec(cls), cls,
-                     owned or {}))
+        plan.append((name, element_spec(cls) if isinstance(spec, type) or spec in BUILTIN
+                     else spec, cls, owned or {}))
 
     add(data.get("controller", fields["controller"].default), "controller", "ctrl",
         what="controller")
