@@ -8,12 +8,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from cosim import Plant
 from cosim.control import LoopElement, ParameterError, Schema, parameter
 from cosim.control.feedforward import FeedForwardController
 from cosim.control.observer import DisturbanceObserver, default_psi
 from cosim.control.parameters import parameter_infos
 from cosim.loop import LoopOptions
-from cosim.loop.options import loop_parameters
+from cosim.loop.options import loop_parameters, plant_owner
 from fmus.table import load_table
 
 TABLE = load_table().by_name()
@@ -60,6 +61,12 @@ def test_defaults_are_the_papers_scenario_and_declared_once():
                                                     "did you mean platform.m"),
     ({"plant_parameters": {"cable.rho": 0.1}}, "set by the loop option 'cable_density'"),
     ({"plant_parameters": {"N_nodes": 60}}, "set by the loop option 'nodes'"),
+    ({"drive_friction": -0.1}, "drive_friction = -0.1 is outside its range (>= 0 N.m)"),
+    ({"plant_parameters": {"motor[2].tau_coulomb": 0.1}},
+     "plant parameter motor[2].tau_coulomb is set by the loop option 'drive_friction'"),
+    ({"plant_parameters": {"motor[*].tau_coulomb": 0.1}},
+     "plant parameter motor[*].tau_coulomb is set by the loop option 'drive_friction'"),
+    ({"plant_parameters": {"platform.r_start[2]": 10.0}}, "set by the loop option 'waypoints'"),
     ({"plant_parameters": {"tension_split": 2.0}}, "plant parameter tension_split = 2.0 is "
                                                   "outside its range"),
     ({"plant_parameters": {"motor[*].A": "big"}}, "motor[*].A = 'big' is not valid: it takes "
@@ -103,6 +110,38 @@ def test_plant_parameters_against_the_fmus_table():
     # the options the loop owns come first, from their own options
     assert values["cable.rho"] == opts.cable_density and values["N_nodes"] == opts.nodes
     assert values["platform.r_start[2]"] == opts.waypoints[0][1]
+
+
+def test_drive_friction_sets_the_coulomb_torque_of_all_four_motors_and_nothing_else():
+    assert LoopOptions().drive_friction == TABLE["motor[1].tau_coulomb"].start == 0.0
+    opts = LoopOptions(drive_friction=0.4, nodes=0,
+                       plant_parameters={"motor[*].C": 1e-3, "motor[2].A": 8e-4,
+                                         "motor.omega_coulomb": 0.05})
+    values = opts.plant_values()
+    coulomb = [f"motor[{i}].tau_coulomb" for i in range(1, 5)]
+    assert [values[n] for n in coulomb] == [0.4] * 4
+    # owning motor[*].tau_coulomb leaves the other motor parameters to plant_parameters
+    assert values["motor[3].C"] == 1e-3 and values["motor[2].A"] == 8e-4
+    assert values["motor.omega_coulomb"] == 0.05
+    assert plant_owner("motor[3].tau_coulomb") == plant_owner("motor[*].tau_coulomb") == (
+        "drive_friction")
+    for name in ("motor[3].tau_max", "motor[*].A", "motor.omega_coulomb", "motor[1].tau"):
+        assert plant_owner(name) is None, name
+    assert plant_owner("platform.r_start") == plant_owner("platform.r_start[3]") == "waypoints"
+    assert plant_owner("platform.r_start_x") is None and plant_owner("cable.rho") == (
+        "cable_density")
+    assert LoopOptions().plant_values()["motor[2].tau_coulomb"] == 0.0
+    # the plant gets it
+    with Plant(values) as plant:
+        plant.initialize()
+        assert plant.get(coulomb) == [0.4] * 4
+        plant.tau.set(plant.hold() + 0.5)
+        for _ in range(100):
+            plant.advance(1e-3)
+        omega = np.array(plant.get([f"motor[{i}].omega" for i in range(1, 5)]))
+        friction = plant.get([f"motor[{i}].tau_friction" for i in range(1, 5)])
+    assert np.all(omega > 20 * 0.05)  # far above omega_coulomb: the full Coulomb torque
+    np.testing.assert_allclose(friction, 1e-3 * omega + 0.4, rtol=1e-12)
 
 
 class _Echo(LoopElement):

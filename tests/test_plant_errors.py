@@ -33,6 +33,8 @@ BAD_PARAMETERS = [
     ({"cable.T_min": 800.0}, "no static equilibrium with feasible tensions"),
     ({"motor[1].tau_max": 2.0}, "holding torque above motor.tau_max"),
     ({"motor[1].tau": float("inf")}, "motor[1].tau = inf is not a finite number"),
+    ({"motor[2].tau_coulomb": -0.1}, "motor[2].tau_coulomb = -0.1 is outside its range"),
+    ({"motor.omega_coulomb": 0.0}, "motor.omega_coulomb = 0 must be positive"),
 ]
 
 
@@ -56,6 +58,39 @@ def test_divergence_stops_the_step_with_time_and_keeps_outputs_finite(make_plant
     outputs = plant.get(["platform.r[1]", "platform.v[3]", "cable[1].T_platform",
                          "energy.mechanical"])
     assert np.all(np.isfinite(outputs))
+
+
+def test_internal_steps_per_do_step_are_capped(make_plant):
+    """1e-10 s internal steps in a 10 ms step would be 1e8 RK4 steps (minutes): refused at once,
+    naming h_internal, the step and the cap of 1e6; the state and outputs stay. At the cap the
+    step runs."""
+    watch = ["platform.r[3]", "motor[1].omega", "cable[1].T_platform", "energy.mechanical"]
+    for h_internal, h, steps in ((1e-10, 1e-2, "1e+08"), (1e-9, 1.000002e-3, "1000002")):
+        plant = make_plant({"N_nodes": 0, "h_internal": h_internal})
+        plant.tau.set(plant.hold() + 0.5)
+        before = plant.get(watch)
+        with pytest.raises(FmuError, match="returned error") as err:
+            plant.advance(h)
+        assert (f"h_internal = {h_internal:g} s with communication step {h:g} s needs {steps} "
+                "internal RK4 steps, beyond the cap of 1000000 per doStep") in str(err.value)
+        assert plant.get(watch) == before
+    plant = make_plant({"N_nodes": 0, "h_internal": 1e-9})  # exactly 1e6 steps: about 0.3 s
+    plant.tau.set(plant.hold() + 0.5)
+    plant.advance(1e-3)
+    assert plant.get(["solver.h"])[0] == pytest.approx(1e-9, rel=1e-12)
+    assert plant.get(["motor[1].omega"])[0] > 0.0
+
+
+def test_internal_step_cap_names_the_automatic_step(make_plant):
+    """A stiff smooth Coulomb friction (slope tau_coulomb/omega_coulomb at rest) shrinks the
+    automatic step to A omega_c / tau_c = 7.5e-11 s: 1.3e7 steps for 1 ms, refused."""
+    plant = make_plant({"N_nodes": 0, "motor[1].tau_coulomb": 10.0,
+                        "motor.omega_coulomb": 1e-6})
+    plant.hold()
+    with pytest.raises(FmuError, match=r"h_internal = 0 \(automatic\) picks 7.52e-11 s from "
+                       r"the stiffest mode: communication step 0.001 s needs 1.329787e\+07 "
+                       r"internal RK4 steps, beyond the cap of 1000000 per doStep"):
+        plant.advance(1e-3)
 
 
 def test_call_sequence_errors_are_reported(make_plant):

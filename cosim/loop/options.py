@@ -65,6 +65,7 @@ __all__ = [
     "element_plan",
     "loop_parameters",
     "parse_plant_value",
+    "plant_owner",
 ]
 
 DEFAULT_CONTROLLER = "cosim.control.feedforward:FeedForwardController"
@@ -76,8 +77,11 @@ SHORTHANDS = {"gust": (_GUST, "amplitude"), "noise": (_NOISE, "sigma"),
               "torque_disturbance": (_TORQUE, "amplitude")}
 
 PLANT_OWNED = {"N_nodes": "nodes", "cable.rho": "cable_density", "cable.c": "cable_damping",
-               "platform.r_start": "waypoints"}
-"""Plant FMU parameters a loop option sets (for the plant and the controller's model alike)."""
+               "platform.r_start": "waypoints", "motor[*].tau_coulomb": "drive_friction"}
+"""Plant FMU parameters a loop option sets (one value for all their scalars). A key owns that
+name and its elements (``platform.r_start`` owns ``platform.r_start[2]``); a ``[*]`` in it
+stands for every index (``motor[*].tau_coulomb`` owns ``motor[3].tau_coulomb`` and nothing else
+of ``motor[3]``). :func:`plant_owner` answers for a name."""
 
 _WAYPOINTS, _DURATIONS = paper_triangle()
 _TABLE = load_table().by_name()
@@ -152,6 +156,10 @@ class LoopOptions(Schema):
                              ge=0)
     torque_disturbance: float = parameter(
         0.0, "torque step at every motor from a quarter of the run (0: none)", "N.m")
+    drive_friction: float = parameter(
+        _TABLE["motor[1].tau_coulomb"].start, "Coulomb friction torque of every drive in the "
+        "plant, tau tanh(omega/motor.omega_coulomb) against the motor speed (0: none, as in "
+        "Table 1; the controller's model has none)", "N.m", **_bounds("motor[1].tau_coulomb"))
     seed: int = parameter(0, "seed of the random elements (speed noise)", ge=0)
     controller: str = parameter(DEFAULT_CONTROLLER, "the controller element, "
                                 "package.module:Class or file.py:Class")
@@ -259,8 +267,10 @@ class LoopOptions(Schema):
             if option == "waypoints":  # the plant starts at the first waypoint
                 values.update(zip(scalar_names(f"{name}[{{k}}]"), map(float, self.waypoints[0]),
                                   strict=True))
-            else:
-                values[name] = (int if _TABLE[name].type == "Integer" else float)(
+                continue
+            for scalar in ([n for n in _TABLE if _wildcard(name).fullmatch(n)] if "*" in name
+                           else [name]):
+                values[scalar] = (int if _TABLE[scalar].type == "Integer" else float)(
                     getattr(self, option))
         values.update(self.plant_parameters)
         return values
@@ -391,6 +401,16 @@ def _wildcard(name: str) -> re.Pattern:
     return re.compile(re.escape(name).replace(r"\[\*\]", r"\[\d+\]"))
 
 
+def plant_owner(name: str) -> str | None:
+    """The loop option that sets the plant parameter ``name`` (a scalar name, a vector's name
+    or a pattern with ``*`` indices), or None (see :data:`PLANT_OWNED`)."""
+    index = r"\[(?:\d+|\*)\]"
+    for key, option in PLANT_OWNED.items():
+        if re.fullmatch(re.escape(key).replace(r"\[\*\]", index) + f"(?:{index})?", name):
+            return option
+    return None
+
+
 def check_plant_parameters(values: Mapping[str, Any]) -> dict[str, Any]:
     """Plant FMU parameter values checked against the FMU's variable table (a name with ``*``
     as an index, ``motor[*].A``, sets every index); returns them by scalar name.
@@ -408,11 +428,10 @@ def check_plant_parameters(values: Mapping[str, Any]) -> dict[str, Any]:
             matched = [n for n in params if _wildcard(name).fullmatch(n)]
         else:
             matched = [name] if name in params else []
-        owner = PLANT_OWNED.get(name) or PLANT_OWNED.get(name.split("[")[0])
+        owner = plant_owner(name)
         if owner is not None:
             raise ParameterError(f"plant parameter {name} is set by the loop option {owner!r} "
-                                 "(for the plant and the controller's model together); use "
-                                 "that instead")
+                                 "(one value for the loop); use that instead")
         if not matched:
             raise ParameterError(
                 f"unknown plant parameter {name!r}{did_you_mean(name, params)} (plant "

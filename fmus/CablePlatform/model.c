@@ -25,17 +25,23 @@
 #define R_ABSURD 1.0e5 /* m */
 #define L0_MIN 1.0e-3  /* m: shortest admissible unstretched span */
 #define PI 3.14159265358979323846
+/* Most RK4 sub-steps one doStep may take (h / h_internal); beyond it the step is refused. A
+ * valid but tiny h_internal would otherwise keep one fmi2DoStep busy for minutes or hours: 1e6
+ * steps take about 0.3 s at N_nodes = 0 and 20 s at 50 nodes (one core, 2020s x86-64). */
+#define MAX_INTERNAL_STEPS 1000000L
 
 typedef struct {
     int N;
     double m, g, EA, rho, c, Tmin, Tmax;
     double A[N_CABLES], C[N_CABLES], rwn[N_CABLES], tau_min[N_CABLES], tau_max[N_CABLES];
+    double tau_c[N_CABLES], omega_c; /* Coulomb friction tau_c tanh(omega / omega_c) */
     double pulley[N_CABLES][3];
     double L0_start[N_CABLES];
 } Params;
 
 typedef struct {
     double T_platform[N_CABLES], T_pulley[N_CABLES], T_low[N_CABLES], L0[N_CABLES];
+    double tau_friction[N_CABLES]; /* viscous plus Coulomb, along omega */
     int slack[N_CABLES];
     double energy;
 } Aux;
@@ -51,12 +57,14 @@ static void load_params(const ModelData *m, Params *p) {
     p->c = R(VR_CABLE_C);
     p->Tmin = R(VR_CABLE_T_MIN);
     p->Tmax = R(VR_CABLE_T_MAX);
+    p->omega_c = R(VR_MOTOR_OMEGA_COULOMB);
     for (int i = 0; i < N_CABLES; i++) {
         p->A[i] = R(VR_MOTOR_A(i));
         p->C[i] = R(VR_MOTOR_C(i));
         p->rwn[i] = R(VR_MOTOR_R_W(i)) / R(VR_MOTOR_N(i));
         p->tau_min[i] = R(VR_MOTOR_TAU_MIN(i));
         p->tau_max[i] = R(VR_MOTOR_TAU_MAX(i));
+        p->tau_c[i] = R(VR_MOTOR_TAU_COULOMB(i));
         p->L0_start[i] = R(VR_CABLE_L0_START(i));
         for (int k = 0; k < 3; k++) p->pulley[i][k] = R(VR_PULLEY_R(i, k));
     }
@@ -220,8 +228,16 @@ static int rhs(const Params *p, const double *x, const double tau[N_CABLES], con
             /* gravity and kinetic terms of the reeled mass (d m_j / d phi = -rho beta) */
             Qphi += p->rho * beta * p->g * sum_depth - 0.5 * p->rho * beta * sum_v2;
         }
+        /* drive friction: viscous C omega and a smooth Coulomb torque tau_c tanh(omega/omega_c)
+         * (zero at rest, so the holding torques are unchanged); both dissipate. With tau_c = 0
+         * nothing is added, so the results are bit for bit those without the term. */
+        double tf = 0.0;
+        if (p->tau_c[i] > 0.0) {
+            tf = p->tau_c[i] * tanh(omega / p->omega_c);
+            power_diss += tf * omega;
+        }
         dx[X_PHI + i] = omega;
-        dx[X_OMEGA + i] = (tau[i] - p->C[i] * omega + Qphi) / p->A[i];
+        dx[X_OMEGA + i] = (tau[i] - p->C[i] * omega - tf + Qphi) / p->A[i];
         power_diss += p->C[i] * omega * omega;
         energy += 0.5 * p->A[i] * omega * omega;
         if (aux) {
@@ -238,6 +254,7 @@ static int rhs(const Params *p, const double *x, const double tau[N_CABLES], con
             aux->T_low[i] = Tlow;
             aux->slack[i] = slack;
             aux->L0[i] = L0;
+            aux->tau_friction[i] = p->C[i] * omega + tf;
         }
     }
     Fp[2] -= mass * p->g;
@@ -297,6 +314,7 @@ void model_outputs(ModelData *m) {
         R(VR_CABLE_L0(i)) = aux.L0[i];
         R(VR_CABLE_SAG(i)) = cable_sag(m, &p, i);
         R(VR_MOTOR_TAU_APPLIED(i)) = tau[i];
+        R(VR_MOTOR_TAU_FRICTION(i)) = aux.tau_friction[i];
         R(VR_MOTOR_ALPHA(i)) = dx[X_OMEGA + i];
         m->b[VR_CABLE_SLACK(i)] = aux.slack[i];
         m->b[VR_MOTOR_SATURATED(i)] = tau[i] != R(VR_MOTOR_TAU(i));
@@ -326,7 +344,8 @@ int model_check_real(unsigned vr, double value, char *msg, size_t n) {
                  REAL_MAX[vr]);
         return 1;
     }
-    int positive = vr == VR_PLATFORM_M || vr == VR_CABLE_E || vr == VR_CABLE_D;
+    int positive = vr == VR_PLATFORM_M || vr == VR_CABLE_E || vr == VR_CABLE_D ||
+                   vr == VR_MOTOR_OMEGA_COULOMB;
     for (unsigned i = 0; i < N_CABLES; i++)
         positive |= vr == VR_MOTOR_A(i) || vr == VR_MOTOR_N(i) || vr == VR_MOTOR_R_W(i);
     if (positive && !(value > 0.0)) {
@@ -866,6 +885,10 @@ static double stiffest_rate(const Params *p, const double *x) {
         }
         const double km = p->rwn[i] * p->rwn[i] * p->EA / L0 / p->A[i];
         if (km > lam2) lam2 = km;
+        /* drive friction damps the rotor at up to (C + tau_c/omega_c)/A (the Coulomb slope at
+         * rest): a real mode, and |lambda| <= max(sqrt(km), that rate) for the motor mode */
+        const double friction = (p->C[i] + p->tau_c[i] / p->omega_c) / p->A[i];
+        if (friction * friction > lam2) lam2 = friction * friction;
         k_sum += p->EA / L0;
     }
     if (k_sum / p->m > lam2) lam2 = k_sum / p->m;
@@ -901,14 +924,24 @@ int model_do_step(ModelData *m, double h, char *msg, size_t n) {
                      L0_MIN, m->time);
             return 1;
         }
-    double h_int = R(VR_H_INTERNAL);
-    if (!(h_int > 0.0)) h_int = 1.0 / stiffest_rate(&p, x);
+    const double h_set = R(VR_H_INTERNAL);
+    const double h_int = h_set > 0.0 ? h_set : 1.0 / stiffest_rate(&p, x);
     /* count in double first: converting an out-of-range double to long is undefined */
     double steps = ceil(h / h_int - 1e-9);
     if (steps < 1.0) steps = 1.0; /* a step shorter than h_internal is one RK4 step */
-    if (!(steps <= 1e8)) {        /* also NaN */
-        snprintf(msg, n, "communication step %g s needs %g internal steps of %g s (at most 1e8)",
-                 h, steps, h_int);
+    if (!(steps <= (double)MAX_INTERNAL_STEPS)) { /* also NaN */
+        if (h_set > 0.0)
+            snprintf(msg, n,
+                     "h_internal = %g s with communication step %g s needs %.7g internal RK4 "
+                     "steps, beyond the cap of %ld per doStep: raise h_internal or shorten the "
+                     "communication step", h_set, h, steps, MAX_INTERNAL_STEPS);
+        else
+            snprintf(msg, n,
+                     "h_internal = 0 (automatic) picks %g s from the stiffest mode: communication "
+                     "step %g s needs %.7g internal RK4 steps, beyond the cap of %ld per doStep: "
+                     "shorten the communication step or soften the stiffest mode (a large "
+                     "motor tau_coulomb over a small motor.omega_coulomb, very stiff or light "
+                     "cable segments)", h_int, h, steps, MAX_INTERNAL_STEPS);
         return 1;
     }
     const long nsub = (long)steps;
