@@ -59,10 +59,10 @@ import numpy as np
 from cosim.control.parameters import ParameterError, ParameterInfo, check_value, parameter_infos
 from cosim.engine.suggest import did_you_mean
 from cosim.loop.options import (
-    PLANT_OWNED,
     LoopOptions,
     check_plant_parameters,
     element_plan,
+    plant_owner,
 )
 from fmus.table import load_table
 
@@ -161,8 +161,7 @@ def _plain(value: Any) -> Any:
 def _plant_scalars() -> dict[str, Any]:
     """Plant parameter name -> table variable, without the ones a loop option owns."""
     return {v.name: v for v in load_table().variables
-            if v.causality == "parameter" and v.name.split("[")[0] not in PLANT_OWNED
-            and v.name not in PLANT_OWNED}
+            if v.causality == "parameter" and plant_owner(v.name) is None}
 
 
 @lru_cache(maxsize=1)
@@ -217,10 +216,10 @@ def parameter(name: str, where: str, base: dict[str, Any] | None = None) -> Para
     known = _parameters(base or {})
     if name in known:
         return known[name]
-    owner = PLANT_OWNED.get(name) or PLANT_OWNED.get(name.split("[")[0])
+    owner = plant_owner(name)
     if owner is not None:
-        raise ConfigError(f"{where}: {name} is set by the loop option {owner!r} (for the plant "
-                          "and the controller's model together); use that instead")
+        raise ConfigError(f"{where}: {name} is set by the loop option {owner!r} (one value for "
+                          "the loop); use that instead")
     scalars = _plant_scalars()
     matched = tuple(n for n in scalars if _wildcard(name).fullmatch(n)) if "*" in name else (
         (name,) if name in scalars else ())
