@@ -1,7 +1,9 @@
 """The project's FMUs: C sources, their variable table and the build.
 
 ``plant_fmu()`` returns the path of the CablePlatform FMU, building it on first use and again
-whenever its sources change (the binary is never committed).
+whenever its sources change (the binary is never committed). ``statics_library()`` does the same
+for ``libcablestatics``, the FMU's chain statics (``CablePlatform/statics.c``) as a shared
+library for controllers.
 """
 
 from __future__ import annotations
@@ -10,9 +12,16 @@ import fcntl
 import os
 from pathlib import Path
 
-from fmus.build import BuildError, build_fmu, source_digest
+from fmus.build import (
+    BuildError,
+    build_fmu,
+    build_statics_library,
+    source_digest,
+    statics_digest,
+    statics_library_name,
+)
 
-__all__ = ["BuildError", "build_dir", "plant_fmu", "plant_source_fmu"]
+__all__ = ["BuildError", "build_dir", "plant_fmu", "plant_source_fmu", "statics_library"]
 
 
 def build_dir() -> Path:
@@ -71,3 +80,34 @@ def plant_fmu(max_nodes: int | None = None, rebuild: bool = False,
 def plant_source_fmu(rebuild: bool = False) -> Path:
     """Path of the source-only CablePlatform FMU (compile it anywhere with ``fmpy compile``)."""
     return _cached("CablePlatform-source.fmu", None, True, rebuild)
+
+
+def statics_library(rebuild: bool = False, extra_flags: tuple[str, ...] = (),
+                    tag: str = "") -> Path:
+    """Path of ``libcablestatics`` (the plant's chain statics), built when missing or stale.
+
+    Parameters
+    ----------
+    rebuild : bool
+        Build even when the cached library is up to date.
+    extra_flags : tuple of str
+        Extra C compiler flags (a sanitizer build, say); use with a distinct ``tag``.
+    tag : str
+        Suffix of the file name for variants (``libcablestatics_asan.so``).
+    """
+    out = build_dir()
+    out.mkdir(parents=True, exist_ok=True)
+    name = statics_library_name()
+    if tag:
+        stem, dot, suffix = name.partition(".")
+        name = f"{stem}_{tag}{dot}{suffix}"
+    lib = out / name
+    stamp = out / (name + ".digest")
+    digest = statics_digest(extra_flags)
+    with open(out / ".lock", "w") as lock:  # one builder at a time (tests, Dask workers)
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        fresh = lib.exists() and stamp.exists() and stamp.read_text() == digest
+        if rebuild or not fresh:
+            build_statics_library(lib, extra_flags=extra_flags)
+            stamp.write_text(digest)
+    return lib

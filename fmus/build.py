@@ -21,8 +21,11 @@ from cosim.engine.archive import write_zip
 from fmus.table import Table, Variable, dependency_indices, load_table
 
 SOURCE_DIR = Path(__file__).with_name("CablePlatform")
-C_SOURCES = ("model.c", "fmi2.c", "variables.c")
-C_HEADERS = ("model.h", "variables.h")
+C_SOURCES = ("model.c", "statics.c", "fmi2.c", "variables.c")
+C_HEADERS = ("model.h", "statics.h", "variables.h")
+# The chain statics alone, as a shared library for controllers (cosim/robot/cable_statics.py).
+STATICS_SOURCES = ("statics.c",)
+STATICS_HEADERS = ("statics.h",)
 # -pthread: the glue's instance registry is guarded by a mutex
 CFLAGS = ("-std=c11", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-fvisibility=hidden",
           "-fPIC", "-pthread")
@@ -262,7 +265,7 @@ def fmi_include_dir() -> Path:
 def generate_sources(table: Table, dest: Path) -> None:
     """Write the C sources (static and generated) and the model description into ``dest``."""
     dest.mkdir(parents=True, exist_ok=True)
-    for name in ("model.c", "fmi2.c", "model.h"):
+    for name in ("model.c", "statics.c", "fmi2.c", "model.h", "statics.h"):
         shutil.copy2(SOURCE_DIR / name, dest / name)
     (dest / "variables.h").write_text(render_header(table))
     (dest / "variables.c").write_text(render_tables(table))
@@ -300,6 +303,46 @@ def source_digest(max_nodes: int | None, extra_flags: tuple[str, ...] = ()) -> s
         h.update(path.read_bytes())
     h.update(repr((max_nodes, extra_flags, CFLAGS)).encode())
     return h.hexdigest()
+
+
+def statics_library_name() -> str:
+    """File name of the statics library on this machine: ``libcablestatics.so`` etc."""
+    return "libcablestatics" + shared_library_suffix()
+
+
+def statics_digest(extra_flags: tuple[str, ...] = ()) -> str:
+    """Hash of everything that goes into the statics library (rebuilt only when stale)."""
+    h = hashlib.sha256()
+    for name in STATICS_SOURCES + STATICS_HEADERS:
+        h.update(name.encode() + (SOURCE_DIR / name).read_bytes())
+    h.update(Path(__file__).read_bytes())
+    h.update(repr((extra_flags, CFLAGS)).encode())
+    return h.hexdigest()
+
+
+def build_statics_library(out: Path, cc: str | None = None,
+                          extra_flags: tuple[str, ...] = ()) -> Path:
+    """Compile ``statics.c`` (the FMU's own chain statics) into the shared library ``out``.
+
+    Same flags as the FMU; ``CS_SHARED_LIBRARY`` exports the ``cs_*`` functions (everything
+    else stays hidden). Written atomically: a process loading the library never sees half a
+    file.
+    """
+    cc = cc or os.environ.get("CC", "cc")
+    if shutil.which(cc) is None:
+        raise BuildError(f"C compiler {cc!r} not found: install gcc or set CC")
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
+    cmd = [cc, *CFLAGS, *extra_flags, "-DCS_SHARED_LIBRARY", "-shared", f"-I{SOURCE_DIR}",
+           "-o", str(tmp), *(str(SOURCE_DIR / f) for f in STATICS_SOURCES), "-lm"]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        tmp.unlink(missing_ok=True)
+        raise BuildError("compiling the statics library failed:\n" + " ".join(cmd) + "\n"
+                         + proc.stdout + proc.stderr)
+    os.replace(tmp, out)
+    return out
 
 
 def build_fmu(out_dir: Path, max_nodes: int | None = None, source_only: bool = False,

@@ -20,6 +20,7 @@
 #include <string.h>
 
 #include "model.h"
+#include "statics.h"
 
 #define V_ABSURD 1.0e3 /* m/s: a node or platform faster than this has diverged */
 #define R_ABSURD 1.0e5 /* m */
@@ -336,267 +337,6 @@ int model_check_real(unsigned vr, double value, char *msg, size_t n) {
     return 0;
 }
 
-/* ------------------------------------------------------------------ statics */
-
-/* One cable in its vertical plane, computed from the platform end: horizontal distance D and
- * rise Z from the platform to the pulley. Segment m (0 = at the platform) carries the tension
- * vector (H, V0 + m w) with w = rho g l the node weight; the segments must close on the pulley.
- * Unknowns: V0 and the segment unstretched length l, for a given H. */
-typedef struct {
-    double D, Z, EA, wl; /* wl = rho*g per unit length (0 for massless cables) */
-    int N;
-    double V0, l;        /* solution (and warm start) */
-} Chain;
-
-static void chain_residual(const Chain *c, double H, double V0, double l, double F[2],
-                           double J[2][2]) {
-    const double w = c->wl * l;
-    F[0] = -c->D;
-    F[1] = -c->Z;
-    J[0][0] = J[0][1] = J[1][0] = J[1][1] = 0.0;
-    for (int s = 0; s <= c->N; s++) {
-        const double V = V0 + s * w, T = sqrt(H * H + V * V), T3 = T * T * T;
-        const double dH_dV = -H * V / T3, dV_dV = H * H / T3 + 1.0 / c->EA;
-        F[0] += l * (H / T + H / c->EA);
-        F[1] += l * (V / T + V / c->EA);
-        J[0][0] += l * dH_dV;
-        J[1][0] += l * dV_dV;
-        J[0][1] += H / T + H / c->EA + l * dH_dV * s * c->wl;
-        J[1][1] += V / T + V / c->EA + l * dV_dV * s * c->wl;
-    }
-}
-
-/* Newton with backtracking; 0 = converged. */
-static int chain_solve(Chain *c, double H) {
-    if (!(H > 0.0)) return 1;
-    const double chord = sqrt(c->D * c->D + c->Z * c->Z);
-    double V0 = c->V0, l = c->l;
-    if (!(l > 0.0)) {
-        l = chord / (c->N + 1);
-        V0 = H * c->Z / c->D - 0.5 * c->wl * chord + 0.5 * c->wl * l;
-    }
-    double F[2], J[2][2];
-    chain_residual(c, H, V0, l, F, J);
-    double norm = hypot(F[0], F[1]);
-    for (int it = 0; it < 100; it++) {
-        if (norm < 1e-11 * chord) {
-            c->V0 = V0;
-            c->l = l;
-            return 0;
-        }
-        const double det = J[0][0] * J[1][1] - J[0][1] * J[1][0];
-        if (!(fabs(det) > 0.0) || !isfinite(det)) return 1;
-        const double dV = -(J[1][1] * F[0] - J[0][1] * F[1]) / det;
-        const double dl = -(-J[1][0] * F[0] + J[0][0] * F[1]) / det;
-        double step = 1.0;
-        for (int bt = 0; bt < 40; bt++, step *= 0.5) {
-            const double V1 = V0 + step * dV, l1 = l + step * dl;
-            if (!(l1 > 0.0)) continue;
-            double F1[2], J1[2][2];
-            chain_residual(c, H, V1, l1, F1, J1);
-            const double n1 = hypot(F1[0], F1[1]);
-            if (n1 < norm || n1 < 1e-11 * chord) {
-                V0 = V1;
-                l = l1;
-                norm = n1;
-                memcpy(F, F1, sizeof F);
-                memcpy(J, J1, sizeof J);
-                break;
-            }
-        }
-        if (step < 1e-10) return 1;
-    }
-    return 1;
-}
-
-typedef struct {
-    Params p;
-    double P[3], Fext[3];
-    double u[N_CABLES][2];  /* horizontal unit vectors platform -> pulley */
-    Chain chain[N_CABLES];
-    double Hp[N_CABLES], d[N_CABLES], q[N_CABLES];
-    double H[N_CABLES];     /* last evaluated distribution */
-    double margin;          /* smallest constraint margin (N) of the last evaluation */
-    int limiting;           /* cable that sets it */
-    const char *limit;      /* which constraint */
-} Statics;
-
-/* Vertical force balance residual at the platform for H = Hp + lambda d + mu q;
- * sets *ok = 0 when some H_i <= 0 or a chain fails. */
-static double vertical_residual(Statics *st, double lambda, double mu, int *ok) {
-    double sum = st->Fext[2] - st->p.m * st->p.g;
-    *ok = 1;
-    for (int i = 0; i < N_CABLES; i++) {
-        Chain *c = &st->chain[i];
-        st->H[i] = st->Hp[i] + lambda * st->d[i] + mu * st->q[i];
-        if (chain_solve(c, st->H[i])) {
-            *ok = 0;
-            return NAN;
-        }
-        sum += c->V0 - 0.5 * c->wl * c->l; /* the force at the platform end, half node included */
-    }
-    return sum;
-}
-
-/* Solves the vertical balance for mu at a given lambda (bisection on the bracket where all
- * H_i > 0); 0 = ok. */
-static int solve_mu(Statics *st, double lambda, double *mu_out) {
-    double lo = -INFINITY, hi = INFINITY;
-    for (int i = 0; i < N_CABLES; i++) {
-        const double base = st->Hp[i] + lambda * st->d[i];
-        const double hmin = 1e-9 * (st->p.Tmax > 0 ? st->p.Tmax : 1.0);
-        if (fabs(st->q[i]) < 1e-14) {
-            if (base <= hmin) return 1;
-            continue;
-        }
-        const double bound = (hmin - base) / st->q[i];
-        if (st->q[i] > 0 && bound > lo) lo = bound;
-        if (st->q[i] < 0 && bound < hi) hi = bound;
-    }
-    if (!(lo < hi)) return 1;
-    double scale = 0.0;
-    for (int i = 0; i < N_CABLES; i++) scale += st->Hp[i] * st->Hp[i];
-    scale = sqrt(scale) + st->p.m * st->p.g + 1.0;
-    if (!isfinite(lo)) lo = (isfinite(hi) ? hi : 0.0) - scale;
-    if (!isfinite(hi)) hi = lo + scale;
-    int ok;
-    double f_hi = vertical_residual(st, lambda, hi, &ok);
-    for (int grow = 0; (!ok || f_hi < 0.0) && grow < 60; grow++) {
-        hi = lo + 2.0 * (hi - lo);
-        f_hi = vertical_residual(st, lambda, hi, &ok);
-    }
-    if (!ok || f_hi < 0.0) return 1;
-    /* near lo some H_i -> 0: chains can fail there, which counts as "too little force" */
-    for (int it = 0; it < 200 && (hi - lo) > 1e-13 * (fabs(hi) + fabs(lo) + 1.0); it++) {
-        const double mid = 0.5 * (lo + hi);
-        const double f = vertical_residual(st, lambda, mid, &ok);
-        if (ok && f >= 0.0)
-            hi = mid;
-        else
-            lo = mid;
-    }
-    vertical_residual(st, lambda, hi, &ok);
-    *mu_out = hi;
-    return !ok;
-}
-
-/* Smallest margin (N) of all tension and torque limits at lambda; -INFINITY if no balance. */
-static double feasibility(Statics *st, double lambda) {
-    double mu;
-    st->margin = -INFINITY;
-    st->limiting = -1;
-    st->limit = "no equilibrium with taut cables";
-    if (solve_mu(st, lambda, &mu)) return -INFINITY;
-    double margin = INFINITY;
-    for (int i = 0; i < N_CABLES; i++) {
-        const Chain *c = &st->chain[i];
-        const double H = st->H[i], w = c->wl * c->l;
-        /* lowest tension: at the vertex if the cable dips below, else at the platform segment */
-        double Tlo = INFINITY;
-        for (int s = 0; s <= c->N; s++) {
-            const double V = c->V0 + s * w, T = sqrt(H * H + V * V);
-            if (T < Tlo) Tlo = T;
-        }
-        const double Vtop = c->V0 + c->N * w + 0.5 * w;
-        const double Ttop = sqrt(H * H + Vtop * Vtop);
-        const double tau = st->p.rwn[i] * Ttop;
-        const double cand[4] = {Tlo - st->p.Tmin, st->p.Tmax - Ttop,
-                                (st->p.tau_max[i] - tau) / st->p.rwn[i],
-                                (tau - st->p.tau_min[i]) / st->p.rwn[i]};
-        static const char *names[4] = {"tension below cable.T_min", "tension above cable.T_max",
-                                       "holding torque above motor.tau_max",
-                                       "holding torque below motor.tau_min"};
-        for (int n = 0; n < 4; n++)
-            if (cand[n] < margin) {
-                margin = cand[n];
-                st->limiting = i;
-                st->limit = names[n];
-            }
-    }
-    st->margin = margin;
-    return margin;
-}
-
-/* Massless null-space data: h (null vector of the 3x4 structure matrix) and the min-norm tension
- * for a unit upward load; both as horizontal components. */
-static void null_space(Statics *st) {
-    double e[N_CABLES][3];
-    for (int i = 0; i < N_CABLES; i++) {
-        double L = 0.0;
-        for (int k = 0; k < 3; k++) {
-            e[i][k] = st->p.pulley[i][k] - st->P[k];
-            L += e[i][k] * e[i][k];
-        }
-        L = sqrt(L);
-        for (int k = 0; k < 3; k++) e[i][k] /= L;
-    }
-    /* h_i = (-1)^i det(W without column i) */
-    double h[N_CABLES], hn = 0.0;
-    for (int i = 0; i < N_CABLES; i++) {
-        int c[3], n = 0;
-        for (int j = 0; j < N_CABLES; j++)
-            if (j != i) c[n++] = j;
-        const double det = e[c[0]][0] * (e[c[1]][1] * e[c[2]][2] - e[c[2]][1] * e[c[1]][2]) -
-                           e[c[1]][0] * (e[c[0]][1] * e[c[2]][2] - e[c[2]][1] * e[c[0]][2]) +
-                           e[c[2]][0] * (e[c[0]][1] * e[c[1]][2] - e[c[1]][1] * e[c[0]][2]);
-        h[i] = (i % 2 ? -1.0 : 1.0) * det;
-        hn += h[i] * h[i];
-    }
-    hn = sqrt(hn);
-    /* min-norm T for f = (0,0,1): T = W^T (W W^T)^-1 f */
-    double M[3][3] = {{0}}, inv[3][3];
-    for (int a = 0; a < 3; a++)
-        for (int b = 0; b < 3; b++)
-            for (int i = 0; i < N_CABLES; i++) M[a][b] += e[i][a] * e[i][b];
-    const double det = M[0][0] * (M[1][1] * M[2][2] - M[1][2] * M[2][1]) -
-                       M[0][1] * (M[1][0] * M[2][2] - M[1][2] * M[2][0]) +
-                       M[0][2] * (M[1][0] * M[2][1] - M[1][1] * M[2][0]);
-    inv[0][2] = (M[0][1] * M[1][2] - M[0][2] * M[1][1]) / det;
-    inv[1][2] = (M[0][2] * M[1][0] - M[0][0] * M[1][2]) / det;
-    inv[2][2] = (M[0][0] * M[1][1] - M[0][1] * M[1][0]) / det;
-    double dn = 0.0, qn = 0.0;
-    for (int i = 0; i < N_CABLES; i++) {
-        const double cos_t = hypot(e[i][0], e[i][1]);
-        const double Tq = e[i][0] * inv[0][2] + e[i][1] * inv[1][2] + e[i][2] * inv[2][2];
-        st->d[i] = h[i] / hn * cos_t;
-        st->q[i] = Tq * cos_t;
-        dn += st->d[i] * st->d[i];
-    }
-    dn = sqrt(dn);
-    if (st->d[0] < 0.0) dn = -dn; /* raising lambda raises cable 1 */
-    for (int i = 0; i < N_CABLES; i++) st->d[i] /= dn;
-    /* make q orthogonal to d (both stay in the null space of the horizontal balance) */
-    double qd = 0.0;
-    for (int i = 0; i < N_CABLES; i++) qd += st->q[i] * st->d[i];
-    for (int i = 0; i < N_CABLES; i++) {
-        st->q[i] -= qd * st->d[i];
-        qn += st->q[i] * st->q[i];
-    }
-    qn = sqrt(qn);
-    for (int i = 0; i < N_CABLES; i++) st->q[i] /= qn;
-}
-
-/* Particular horizontal solution for the external horizontal force: min-norm Hp with
- * sum Hp_i u_i = -F_h. */
-static void horizontal_particular(Statics *st) {
-    double M[2][2] = {{0}};
-    for (int i = 0; i < N_CABLES; i++)
-        for (int a = 0; a < 2; a++)
-            for (int b = 0; b < 2; b++) M[a][b] += st->u[i][a] * st->u[i][b];
-    const double det = M[0][0] * M[1][1] - M[0][1] * M[1][0];
-    const double f0 = -st->Fext[0], f1 = -st->Fext[1];
-    const double y0 = (M[1][1] * f0 - M[0][1] * f1) / det, y1 = (-M[1][0] * f0 + M[0][0] * f1) / det;
-    for (int i = 0; i < N_CABLES; i++) st->Hp[i] = st->u[i][0] * y0 + st->u[i][1] * y1;
-}
-
-static int inside_triangle(const double a[3], const double b[3], const double c[3],
-                           const double P[3]) {
-    const double d1 = (b[0] - a[0]) * (P[1] - a[1]) - (b[1] - a[1]) * (P[0] - a[0]);
-    const double d2 = (c[0] - b[0]) * (P[1] - b[1]) - (c[1] - b[1]) * (P[0] - b[0]);
-    const double d3 = (a[0] - c[0]) * (P[1] - c[1]) - (a[1] - c[1]) * (P[0] - c[0]);
-    return (d1 > 0 && d2 > 0 && d3 > 0) || (d1 < 0 && d2 < 0 && d3 < 0);
-}
-
 static void logf_(ModelLog log, void *ctx, int is_error, const char *fmt, ...)
     __attribute__((format(printf, 4, 5)));
 
@@ -646,120 +386,98 @@ static int check_parameters(const ModelData *m, const Params *p, ModelLog log, v
     return 0;
 }
 
-int model_initialize(ModelData *m, ModelLog log, void *ctx) {
-    Statics st;
-    memset(&st, 0, sizeof st);
-    R(VR_CABLE_EA) = R(VR_CABLE_E) * PI * R(VR_CABLE_D) * R(VR_CABLE_D) / 4.0;
-    load_params(m, &st.p);
-    if (check_parameters(m, &st.p, log, ctx)) return 1;
-    const Params *p = &st.p;
-    for (int k = 0; k < 3; k++) {
-        st.P[k] = R(VR_PLATFORM_R_START(k));
-        st.Fext[k] = R(VR_PLATFORM_F_EXT(k));
+/* ------------------------------------------------------------------ statics (statics.c) */
+
+_Static_assert(N_CABLES == CS_CABLES, "statics.h and the variable table disagree on cables");
+_Static_assert(N_MAX_NODES <= CS_MAX_NODES, "the statics accept fewer nodes than the FMU");
+
+static void robot_of(const Params *p, cs_robot *r) {
+    memset(r, 0, sizeof *r);
+    r->n_nodes = p->N;
+    r->m = p->m;
+    r->g = p->g;
+    r->EA = p->EA;
+    r->rho = p->rho;
+    r->T_min = p->Tmin;
+    r->T_max = p->Tmax;
+    for (int i = 0; i < N_CABLES; i++) {
+        r->rwn[i] = p->rwn[i];
+        r->tau_min[i] = p->tau_min[i];
+        r->tau_max[i] = p->tau_max[i];
+        for (int k = 0; k < 3; k++) r->pulley[i][k] = p->pulley[i][k];
     }
-    const double *P = st.P;
+}
+
+int model_initialize(ModelData *m, ModelLog log, void *ctx) {
+    Params pp;
+    R(VR_CABLE_EA) = R(VR_CABLE_E) * PI * R(VR_CABLE_D) * R(VR_CABLE_D) / 4.0;
+    load_params(m, &pp);
+    if (check_parameters(m, &pp, log, ctx)) return 1;
+    cs_robot robot;
+    char msg[512];
+    robot_of(&pp, &robot);
+    if (cs_check_robot(&robot, msg, sizeof msg)) { /* check_parameters lets nothing through */
+        logf_(log, ctx, 1, "statics: %s", msg);
+        return 1;
+    }
+    double P[3], F[3];
+    for (int k = 0; k < 3; k++) {
+        P[k] = R(VR_PLATFORM_R_START(k));
+        F[k] = R(VR_PLATFORM_F_EXT(k));
+    }
     /* the start position must lie below every pulley and inside their horizontal hull */
-    int inside = 0;
-    for (int a = 0; a < N_CABLES && !inside; a++)
-        for (int b = a + 1; b < N_CABLES && !inside; b++)
-            for (int c = b + 1; c < N_CABLES && !inside; c++)
-                inside = inside_triangle(p->pulley[a], p->pulley[b], p->pulley[c], P);
-    if (!inside) {
+    int cable = -1;
+    const int where = cs_check_pose(&robot, P, &cable);
+    if (where == CS_OUTSIDE_HULL || where == CS_BAD_INPUT) {
         logf_(log, ctx, 1,
               "platform.r_start = [%g, %g, %g] lies outside the horizontal hull of the pulleys",
               P[0], P[1], P[2]);
         return 1;
     }
-    for (int i = 0; i < N_CABLES; i++) {
-        const double dx = p->pulley[i][0] - P[0], dy = p->pulley[i][1] - P[1];
-        const double D = hypot(dx, dy), Z = p->pulley[i][2] - P[2];
-        if (!(Z > 1e-3) || !(D > 1e-3)) {
-            logf_(log, ctx, 1,
-                  "platform.r_start = [%g, %g, %g] must lie below pulley %d at [%g, %g, %g] "
-                  "and not straight under it",
-                  P[0], P[1], P[2], i + 1, p->pulley[i][0], p->pulley[i][1], p->pulley[i][2]);
-            return 1;
-        }
-        st.u[i][0] = dx / D;
-        st.u[i][1] = dy / D;
-        st.chain[i] = (Chain){D, Z, p->EA, p->N > 0 ? p->rho * p->g : 0.0, p->N, 0.0, 0.0};
-    }
-    null_space(&st);
-    horizontal_particular(&st);
-
-    /* the feasible interval of lambda: scan, then refine both ends by bisection */
-    double scale = p->m * p->g;
-    for (int i = 0; i < N_CABLES; i++)
-        scale += p->rho * p->g * hypot(st.chain[i].D, st.chain[i].Z) * (p->N > 0);
-    const int NS = 121;
-    double lam_best = 0.0, best = -INFINITY, span = 4.0 * scale;
-    for (int n = 0; n < NS; n++) {
-        const double lam = -span + 2.0 * span * n / (NS - 1);
-        const double f = feasibility(&st, lam);
-        if (f > best) {
-            best = f;
-            lam_best = lam;
-        }
-    }
-    /* golden-section refinement of the best margin around the best sample */
-    {
-        double a = lam_best - 2.0 * span / (NS - 1), b = lam_best + 2.0 * span / (NS - 1);
-        const double gr = 0.5 * (sqrt(5.0) - 1.0);
-        for (int it = 0; it < 80; it++) {
-            const double c1 = b - gr * (b - a), c2 = a + gr * (b - a);
-            if (feasibility(&st, c1) > feasibility(&st, c2))
-                b = c2;
-            else
-                a = c1;
-        }
-        const double f = feasibility(&st, 0.5 * (a + b));
-        if (f > best) {
-            best = f;
-            lam_best = 0.5 * (a + b);
-        }
-    }
-    feasibility(&st, lam_best);
-    if (!(best >= 0.0)) {
-        if (st.limiting >= 0)
-            logf_(log, ctx, 1,
-                  "no static equilibrium with feasible tensions at platform.r_start = [%g, %g, "
-                  "%g]: whatever the tension split, cable %d has %s by %.3g N at best",
-                  P[0], P[1], P[2], st.limiting + 1, st.limit, -best);
-        else
-            logf_(log, ctx, 1,
-                  "no static equilibrium at platform.r_start = [%g, %g, %g]: %s", P[0], P[1],
-                  P[2], st.limit);
+    if (where == CS_NOT_BELOW) {
+        const double *A = pp.pulley[cable];
+        logf_(log, ctx, 1,
+              "platform.r_start = [%g, %g, %g] must lie below pulley %d at [%g, %g, %g] "
+              "and not straight under it",
+              P[0], P[1], P[2], cable + 1, A[0], A[1], A[2]);
         return 1;
     }
-    double ends[2];
-    for (int side = 0; side < 2; side++) {
-        double in = lam_best, out = lam_best + (side ? span : -span);
-        for (int grow = 0; feasibility(&st, out) >= 0.0 && grow < 30; grow++)
-            out = in + 2.0 * (out - in);
-        for (int it = 0; it < 80; it++) {
-            const double mid = 0.5 * (in + out);
-            if (feasibility(&st, mid) >= 0.0)
-                in = mid;
-            else
-                out = mid;
-        }
-        ends[side] = in;
+
+    /* the feasible interval of lambda and its most robust point (largest smallest margin) */
+    cs_warm warm;
+    cs_interval iv;
+    cs_warm_reset(&warm);
+    const int found = cs_find_interval(&robot, P, F, &warm, &iv);
+    if (found == CS_INFEASIBLE) {
+        logf_(log, ctx, 1,
+              "no static equilibrium with feasible tensions at platform.r_start = [%g, %g, "
+              "%g]: whatever the tension split, cable %d has %s by %.3g N at best",
+              P[0], P[1], P[2], iv.limiting + 1, cs_limit_name(iv.limit), -iv.margin);
+        return 1;
+    }
+    if (found != CS_OK) {
+        logf_(log, ctx, 1, "no static equilibrium at platform.r_start = [%g, %g, %g]: %s", P[0],
+              P[1], P[2], cs_status_name(found));
+        return 1;
     }
     /* 0 and 1 are the ends of the feasible interval, 0.5 the most robust point (largest
      * smallest margin), linear in between on either side */
     const double split = R(VR_TENSION_SPLIT);
-    const double lambda = split <= 0.5 ? ends[0] + 2.0 * split * (lam_best - ends[0])
-                                       : lam_best + (2.0 * split - 1.0) * (ends[1] - lam_best);
-    if (!(feasibility(&st, lambda) >= 0.0)) {
+    const double lambda = split <= 0.5 ? iv.lo + 2.0 * split * (iv.best - iv.lo)
+                                       : iv.best + (2.0 * split - 1.0) * (iv.hi - iv.best);
+    cs_solution sol;
+    const int solved = cs_solve(&robot, P, F, lambda, &warm, &sol);
+    if (solved != CS_OK || !sol.feasible) {
         logf_(log, ctx, 1, "tension_split = %g gives no feasible equilibrium (%s, cable %d)",
-              split, st.limit, st.limiting + 1);
+              split, solved != CS_OK ? cs_status_name(solved) : cs_limit_name(sol.limit),
+              sol.limiting + 1);
         return 1;
     }
     logf_(log, ctx, 0,
           "statics at [%g, %g, %g]: feasible null-space interval [%g, %g] N, most robust at %g, "
           "lambda = %g, smallest margin %g N (cable %d, %s)",
-          P[0], P[1], P[2], ends[0], ends[1], lam_best, lambda, st.margin, st.limiting + 1,
-          st.limit);
+          P[0], P[1], P[2], iv.lo, iv.hi, iv.best, lambda, sol.margin, sol.limiting + 1,
+          cs_limit_name(sol.limit));
 
     /* states of the equilibrium */
     memset(m->r + VR_CABLE_NODE_R(0, 0, 0), 0, sizeof(double) * N_CABLES * N_MAX_NODES * 3);
@@ -769,28 +487,19 @@ int model_initialize(ModelData *m, ModelLog log, void *ctx) {
         R(VR_PLATFORM_V(k)) = 0.0;
     }
     for (int i = 0; i < N_CABLES; i++) {
-        const Chain *c = &st.chain[i];
-        const double H = st.H[i], w = c->wl * c->l;
-        double pos[3] = {P[0], P[1], P[2]};
-        for (int s = 0; s < c->N; s++) { /* walk from the platform up to node 1 */
-            const double V = c->V0 + s * w, T = sqrt(H * H + V * V);
-            const double stretched = c->l * (1.0 + T / c->EA);
-            pos[0] += stretched * H / T * st.u[i][0];
-            pos[1] += stretched * H / T * st.u[i][1];
-            pos[2] += stretched * V / T;
-            for (int k = 0; k < 3; k++) R(VR_CABLE_NODE_R(i, c->N - 1 - s, k)) = pos[k];
-        }
-        R(VR_CABLE_L0_START(i)) = c->l * (c->N + 1);
+        double nodes[3 * N_MAX_NODES];
+        cs_node_positions(&robot, &sol, i, nodes);
+        for (int j = 0; j < pp.N; j++)
+            for (int k = 0; k < 3; k++) R(VR_CABLE_NODE_R(i, j, k)) = nodes[3 * j + k];
+        R(VR_CABLE_L0_START(i)) = sol.L0[i];
         R(VR_MOTOR_PHI(i)) = 0.0;
         R(VR_MOTOR_OMEGA(i)) = 0.0;
     }
     R(VR_ENERGY_MOTOR_WORK) = R(VR_ENERGY_EXTERNAL_WORK) = R(VR_ENERGY_DISSIPATED) = 0.0;
 
     /* holding torques: the torques that zero the motor accelerations at rest */
-    Params pp;
-    double x[NX_MAX], dx[NX_MAX], tau0[N_CABLES] = {0}, F[3];
+    double x[NX_MAX], dx[NX_MAX], tau0[N_CABLES] = {0};
     load_params(m, &pp);
-    for (int k = 0; k < 3; k++) F[k] = st.Fext[k];
     gather(m, &pp, x);
     rhs(&pp, x, tau0, F, dx, NULL);
     double worst = 0.0; /* largest platform or node acceleration: the residual of the statics */
