@@ -509,7 +509,7 @@ static int full_residual(const Work *W, double lam, double mu, const double V0[N
  * the scaled residual, one polishing step after convergence. Unlike the nested solve it goes
  * through a fold of a chain's V0(H) (where a heavy chain hangs deeper than its segment length),
  * so a warm start follows the branch it is on. W changes only on success. 0 = converged. */
-static int newton_full(Work *W, double lam, int max_it) {
+static int newton_full(Work *W, double lam, int max_it, int max_bt) {
     const double tol = 1e-12;
     double mu = W->mu, V0[NC], l[NC];
     if (!isfinite(lam) || !isfinite(mu)) return 1;
@@ -546,7 +546,7 @@ static int newton_full(Work *W, double lam, int max_it) {
         if (conv) polished = 1;
         int moved = 0;
         double step = 1.0;
-        for (int bt = 0; bt < 30 && !moved; bt++, step *= 0.5) {
+        for (int bt = 0; bt < max_bt && !moved; bt++, step *= 0.5) {
             double V1[NC], l1[NC], F1[NC][2], J1[NC][2][2], G1[NC][2], R1, phi1, err1, errR1;
             const double mu1 = mu + step * dmu;
             for (int i = 0; i < NC; i++) {
@@ -637,7 +637,7 @@ static int continue_to(Work *W, double target) {
             }
             L0p[i] = c->l;
         }
-        int ok = !newton_full(W, lam1, 12);
+        int ok = !newton_full(W, lam1, 8, 3); /* a good predictor needs no line search */
         for (int i = 0; ok && i < NC; i++)
             if (fabs(W->chain[i].l - L0p[i]) > 0.05 * here.chain[i].l) ok = 0;
         if (!ok) {
@@ -660,11 +660,11 @@ static int solve_at(Work *W, double lam, int allow_cold) {
     if (W->solved) {
         if (!continue_to(W, lam)) return 0;
     } else if (W->has_start) {
-        if (!newton_full(W, lam, 15)) {
+        if (!newton_full(W, lam, 15, 30)) {
             slopes(W);
             return 0;
         }
-        if (W->start_lam != lam && !newton_full(W, W->start_lam, 15) && !continue_to(W, lam))
+        if (W->start_lam != lam && !newton_full(W, W->start_lam, 15, 30) && !continue_to(W, lam))
             return 0;
     }
     if (!allow_cold) return 1;
@@ -894,7 +894,7 @@ static double find_end(Work *W, const Snapshot *best, const Eval *eb, double eps
     if (start) {  /* the previous end, followed to this pose */
         load_start(W, start);
         W->evaluations++;
-        if (!newton_full(W, start->lam, 15)) {
+        if (!newton_full(W, start->lam, 15, 30)) {
             slopes(W);
             margins(W, &e);
             have = 1;
@@ -993,7 +993,7 @@ static int find_interval(Work *W, cs_warm *w, cs_interval *out) {
         out->margin = -INFINITY;
         return status;
     }
-    out->best = W->lam;
+    out->best = W->lam + 0.0; /* not -0 */
     out->margin = e.margin;
     out->limiting = e.limiting;
     out->limit = e.limit;
@@ -1320,8 +1320,9 @@ int cs_node_positions(const cs_robot *r, const cs_solution *s, int cable, double
 }
 
 int cs_rates(const cs_robot *r, const double P[3], const double V[3], const double A[3],
-             const double F[3], const double Fdot[3], double lam, double dt, cs_warm *w,
-             cs_solution *out, double L0_dot[CS_CABLES], double L0_ddot[CS_CABLES]) {
+             const double F[3], const double Fdot[3], const double Fddot[3], double lam,
+             double dt, cs_warm *w, cs_solution *out, double L0_dot[CS_CABLES],
+             double L0_ddot[CS_CABLES]) {
     if (!out) return CS_BAD_INPUT;
     if (!r || !P || !V || !L0_dot || !L0_ddot || !(dt > 0.0) || !isfinite(dt)) {
         fail(out, r ? CS_BAD_INPUT : CS_BAD_ROBOT, P, F, lam);
@@ -1330,8 +1331,9 @@ int cs_rates(const cs_robot *r, const double P[3], const double V[3], const doub
     if (!A) A = ZERO3;
     if (!F) F = ZERO3;
     if (!Fdot) Fdot = ZERO3;
+    if (!Fddot) Fddot = ZERO3;
     for (int k = 0; k < 3; k++)
-        if (!isfinite(V[k]) || !isfinite(A[k]) || !isfinite(Fdot[k])) {
+        if (!isfinite(V[k]) || !isfinite(A[k]) || !isfinite(Fdot[k]) || !isfinite(Fddot[k])) {
             fail(out, CS_BAD_INPUT, P, F, lam);
             return CS_BAD_INPUT;
         }
@@ -1350,7 +1352,7 @@ int cs_rates(const cs_robot *r, const double P[3], const double V[3], const doub
         double Pt[3], Ft[3];
         for (int k = 0; k < 3; k++) {
             Pt[k] = P[k] + V[k] * t + 0.5 * A[k] * t * t;
-            Ft[k] = F[k] + Fdot[k] * t;
+            Ft[k] = F[k] + Fdot[k] * t + 0.5 * Fddot[k] * t * t;
         }
         cs_solution s;
         *w = centre;

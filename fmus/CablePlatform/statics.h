@@ -36,7 +36,7 @@
 
 #define CS_CABLES 4
 #define CS_MAX_NODES 2000 /* interior nodes per cable the library accepts (the FMU: 50) */
-#define CS_ABI_VERSION 2  /* bump when a struct below changes (the Python side checks) */
+#define CS_ABI_VERSION 3  /* bump when a struct below changes (the Python side checks) */
 
 /* Return codes. */
 enum {
@@ -165,12 +165,14 @@ CS_API int cs_solve_best(const cs_robot *r, const double P[3], const double F[3]
 CS_API int cs_node_positions(const cs_robot *r, const cs_solution *s, int cable, double *xyz);
 
 /* Rates of the unstretched lengths along a moving reference, by central differences of warm
- * solves on the path X(t) = P + V t + A t^2/2 with force F + Fdot t, at t = -dt, 0, dt
- * (A, Fdot may be NULL: zero). lam: the null-space coordinate held along the path, or NaN for
- * the most robust point at each pose. out: the solution at t = 0; L0_dot, L0_ddot (4 each).
- * The warm start is left at t = 0. Returns out->status (or the failing pose's). */
+ * solves on the path X(t) = P + V t + A t^2/2 with force F + Fdot t + Fddot t^2/2, at t = -dt,
+ * 0, dt (A, Fdot, Fddot may be NULL: zero; for the d'Alembert force F = -m a pass Fdot = -m
+ * jerk and Fddot = -m snap). lam: the null-space coordinate held along the path, or NaN for the
+ * most robust point at each pose. out: the solution at t = 0; L0_dot, L0_ddot (4 each), with
+ * errors O(dt^2). The warm start is left at t = 0. Returns out->status (or the failing pose's). */
 CS_API int cs_rates(const cs_robot *r, const double P[3], const double V[3], const double A[3],
-                    const double F[3], const double Fdot[3], double lam, double dt, cs_warm *w,
-                    cs_solution *out, double L0_dot[CS_CABLES], double L0_ddot[CS_CABLES]);
+                    const double F[3], const double Fdot[3], const double Fddot[3], double lam,
+                    double dt, cs_warm *w, cs_solution *out, double L0_dot[CS_CABLES],
+                    double L0_ddot[CS_CABLES]);
 
 #endif
