@@ -887,11 +887,11 @@ static void refine_best(Work *W, double a, double b, double trust, Eval *e, Snap
 static double find_end(Work *W, const Snapshot *best, const Eval *eb, double eps, double dir,
                        const cs_state *start, double trust, double *margin_out, Snapshot *at) {
     Snapshot in = *best;
-    double in_lam = best->lam, in_margin = eb->margin, out = NAN, lam;
-    Eval e;
+    Eval e_in = *eb, e;
+    double in_lam = best->lam, out = NAN, lam = NAN;
     restore(W, best);
     int have = 0; /* e holds the margins of the state in W */
-    if (start) {  /* the previous end, followed to this pose */
+    if (start && dir * (start->lam - best->lam) > 0.0) { /* the previous end, to this pose */
         load_start(W, start);
         W->evaluations++;
         if (!newton_full(W, start->lam, 15, 30)) {
@@ -902,20 +902,27 @@ static double find_end(Work *W, const Snapshot *best, const Eval *eb, double eps
             restore(W, best);
         }
     }
-    lam = in_lam;
+    if (!have) { /* step from the best point */
+        e = e_in;
+        have = 1;
+    }
     for (int it = 0; it < 100; it++) {
         if (have) { /* classify the solved point and step from it */
             lam = W->lam;
-            if (e.margin >= 0.5 * eps && e.margin <= 1.5 * eps) {
+            if (!(dir * (lam - in_lam) >= 0.0) ||
+                (isfinite(out) && !(dir * (out - lam) > 0.0))) {
+                restore(W, &in); /* outside the bracket (another side): from the inside end */
+                e = e_in;
+                lam = in_lam;
+            } else if (e.margin >= 0.5 * eps && e.margin <= 1.5 * eps) {
                 *margin_out = e.margin;
                 save(W, at);
                 return lam;
-            }
-            if (e.margin > eps && dir * (lam - in_lam) >= 0.0) {
+            } else if (e.margin > eps) {
                 in_lam = lam;
-                in_margin = e.margin;
+                e_in = e;
                 save(W, &in);
-            } else if (e.margin < eps && (!isfinite(out) || dir * (out - lam) > 0.0)) {
+            } else {
                 out = lam;
             }
             const double d = model_end(&e, eps, dir);
@@ -943,14 +950,16 @@ static double find_end(Work *W, const Snapshot *best, const Eval *eb, double eps
     }
     restore(W, &in);
     save(W, at);
-    *margin_out = in_margin;
+    *margin_out = e_in.margin;
     return in_lam;
 }
 
-/* The most robust point: from the warm start if any, else from lambda = 0 (a scan outwards
- * when there is no taut equilibrium there) and refinement in [-4, 4] force scales. */
+/* The most robust point. Warm: the local maximum the path is on, refined from the previous
+ * best point (also when it is infeasible there: the least violating point). Cold: the best
+ * sample of a scan over [-4, 4] force scales in SCAN_POINTS steps, swept by continuation from a
+ * taut point near lambda = 0 outwards on both sides until the chains go slack, then refined. */
 static int search_best(Work *W, const cs_warm *w, Eval *e, Snapshot *snap, int *cold) {
-    const double span = 4.0 * W->scale;
+    const double span = 4.0 * W->scale, step = 2.0 * span / (SCAN_POINTS - 1);
     if (w && w->has_interval && state_usable(&w->best_state, W->r->n_nodes, w) &&
         isfinite(w->best)) {
         const double width = isfinite(w->hi - w->lo) ? w->hi - w->lo : 0.0;
@@ -958,22 +967,54 @@ static int search_best(Work *W, const cs_warm *w, Eval *e, Snapshot *snap, int *
         load_start(W, &w->best_state);
         if (!evaluate(W, w->best, e, 0)) {
             refine_best(W, -INFINITY, INFINITY, trust, e, snap);
-            if (e->margin >= 0.0) {
-                *cold = 0;
+            *cold = 0;
+            if (e->margin >= 0.0) return 0;
+            /* infeasible here: another local maximum may not be (a cold search decides) */
+            Snapshot local = *snap;
+            const Eval e_local = *e;
+            int cold_too = 1;
+            if (!search_best(W, NULL, e, snap, &cold_too) && e->margin > e_local.margin) {
+                *cold = 1;
                 return 0;
             }
+            *e = e_local;
+            *snap = local;
+            restore(W, snap);
+            return 0;
         }
     }
     *cold = 1;
     W->solved = W->has_start = 0;
-    const double step = 2.0 * span / (SCAN_POINTS - 1);
+    for (int i = 0; i < NC; i++) W->chain[i].l = W->chain[i].Hs = 0.0; /* cold guesses */
+    /* a taut start: 0, +step, -step, +2 step, ... then further out geometrically */
     int found = 0;
-    for (int n = 0; n < SCAN_POINTS && !found; n++) { /* 0, +step, -step, +2 step, ... */
-        const double lam = (n % 2 ? 1.0 : -1.0) * ((n + 1) / 2) * step;
-        found = !evaluate(W, lam, e, 1);
-    }
+    for (int n = 0; n < SCAN_POINTS && !found; n++)
+        found = !evaluate(W, (n % 2 ? 1.0 : -1.0) * ((n + 1) / 2) * step, e, 1);
+    for (double far = 2.0 * span; !found && far < 1e4 * span; far *= 2.0)
+        for (int side = -1; side <= 1 && !found; side += 2) found = !evaluate(W, side * far, e, 1);
     if (!found) return CS_NO_TAUT;
-    refine_best(W, -span, span, 0.05 * W->scale, e, snap);
+    Snapshot start;
+    save(W, &start);
+    save(W, snap);
+    double best = e->margin;
+    const Eval e0 = *e;
+    Eval en;
+    for (int side = -1; side <= 1; side += 2) { /* the sweep, on the scan's grid */
+        restore(W, &start);
+        const double first = floor(start.lam / step) + (side > 0 ? 1.0 : 0.0);
+        for (double k = first; fabs(k * step) <= span + 0.5 * step; k += side) {
+            if (k * step == start.lam) continue;
+            if (evaluate(W, k * step, &en, 0)) break; /* slack (or a fold) from here on */
+            if (en.margin > best) {
+                best = en.margin;
+                *e = en;
+                save(W, snap);
+            }
+        }
+    }
+    if (best == e0.margin) *e = e0;
+    restore(W, snap);
+    refine_best(W, -INFINITY, INFINITY, step, e, snap);
     return 0;
 }
 
