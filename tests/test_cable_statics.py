@@ -349,6 +349,9 @@ def test_bad_poses_and_forces_raise_a_clear_error():
     worst = statics.solve(P1, force=[0.0, 0.0, -3e3])  # lam=None: the least violating point
     assert not worst.feasible and worst.limit == "holding torque above motor.tau_max"
     assert worst.margin == pytest.approx(-349.2, abs=0.1) and worst.limiting == 0
+    moving = statics.rates(P1, np.zeros(3), force=[0.0, 0.0, -3e3])
+    np.testing.assert_allclose(moving.solution.L0, worst.L0, atol=1e-10)
+    assert not moving.solution.feasible and np.all(np.abs(moving.L0_dot) < 1e-6)
     with pytest.raises(InfeasibleStatics, match="no equilibrium with taut cables"):
         statics.solve(P1, force=[1e3, 0.0, 0.0])  # the sideways pull would lift the platform
     with pytest.raises(InfeasibleStatics, match="no equilibrium within the limits") as err:

@@ -379,8 +379,15 @@ class CableStatics:
 
     def interval(self, X, force=(0.0, 0.0, 0.0)) -> tuple[float, float, float]:
         """``(lam_lo, lam_best, lam_hi)``: the feasible interval of the null-space coordinate
-        and its most robust point. At the ends the smallest margin is zero (a few 1e-9 of the
-        force scale m g + |F| + the cables' weight, positive, so the ends solve as feasible).
+        and its most robust point. At the ends the smallest margin is zero (1e-9 of the force
+        scale m g + |F| + the cables' weight, positive, so the ends solve as feasible).
+
+        The ends are followed along the branch of equilibria through the best point. For heavy
+        cables that branch can end at a fold before a limit is reached (a chain hanging deeper
+        than its segment length has several equilibria for one horizontal tension); the end is
+        then the fold, with a positive margin (``last_interval["margin_lo"]``, ``["margin_hi"]``).
+        Warm-started, the best point is the local maximum the path is on; a cold start (or an
+        infeasible warm result) searches a scan over [-4, 4] force scales.
 
         Raises :class:`InfeasibleStatics` when the interval is empty.
         """
@@ -427,6 +434,8 @@ class CableStatics:
         status = self._lib.cs_rates(self._r, self._P, self._V, self._A, self._F, self._Fdot,
                                     self._Fddot, math.nan if lam is None else float(lam), dt,
                                     self._w, self._s, self._rate1, self._rate2)
+        if status == CS_INFEASIBLE and lam is None:  # as solve(): the least violating points
+            status = CS_OK
         if status != CS_OK:
             self._raise(status, lam, None)
         return StaticsRates(self._solution(), np.array(self._rate1), np.array(self._rate2))

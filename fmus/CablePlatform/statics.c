@@ -1,15 +1,23 @@
 /* Statics of the discrete heavy chains (see statics.h for the model and the API).
  *
  * Layers, bottom up:
- *   chain_solve    one cable for a given horizontal tension H: Newton on (V0, l), with the
- *                  derivatives d(V0, l)/dH from the converged Jacobian;
- *   solve_mu       the vertical balance at a given lambda: safeguarded Newton on mu (bracket of
- *                  taut cables, bisection fallback), each iterate one chain_solve per cable;
- *   evaluate       the 16 limit margins at lambda and their slopes d/dlambda (analytic);
+ *   chain_solve    one cable for a given horizontal tension H: Newton on (V0, l) from a warm
+ *                  start, the inextensible catenary for H or the chord; d(V0, l)/dH from the
+ *                  converged Jacobian;
+ *   solve_mu       cold start: the vertical balance at lambda by a safeguarded Newton on mu
+ *                  (bracket of taut cables, bisection), each iterate one chain_solve per cable;
+ *   newton_full    the coupled system (V0_i, l_i, mu) at lambda from a nearby state: the fast
+ *                  path (2-3 iterations at 1 kHz), and unlike the nested solve it goes through a
+ *                  fold of a chain's V0(H) (a heavy chain hanging deeper than its segment length
+ *                  has several equilibria for one H), so the family in lambda stays one branch;
+ *   continue_to    continuation in lambda (tangent predictor, newton_full corrector, step
+ *                  control), used for every move along the family;
+ *   margins        the 16 limit margins at the solved state and their slopes d/dlambda;
  *   find_interval  the most robust point (max of the smallest margin: a walk on the piecewise-
  *                  linear model of the margins, safeguarded by a bracket) and both ends (Newton on
- *                  the margin, safeguarded by bisection), from a warm start or a scan.
- * Every solver keeps a bracket, so a poor warm start costs iterations, never the answer. */
+ *                  the margin, bisection), from the warm start's three states or a scan.
+ * Every solver keeps a bracket or a fallback, so a poor warm start costs iterations, never the
+ * answer (except where heavy chains have several branches: then a warm start stays on its). */
 #include "statics.h"
 
 #include <math.h>
@@ -1384,8 +1392,11 @@ int cs_rates(const cs_robot *r, const double P[3], const double V[3], const doub
         w = &local;
     }
     const int best = isnan(lam);
-    int status = best ? cs_solve_best(r, P, F, w, NULL, out) : cs_solve(r, P, F, lam, w, out);
-    if (status) return status;
+    /* with the most robust point, an empty interval gives the least violating point */
+    const int centre_status =
+        best ? cs_solve_best(r, P, F, w, NULL, out) : cs_solve(r, P, F, lam, w, out);
+    if (centre_status && !(best && centre_status == CS_INFEASIBLE)) return centre_status;
+    int status;
     const cs_warm centre = *w;
     double L0[2][CS_CABLES];
     for (int side = 0; side < 2; side++) {
@@ -1398,7 +1409,7 @@ int cs_rates(const cs_robot *r, const double P[3], const double V[3], const doub
         cs_solution s;
         *w = centre;
         status = best ? cs_solve_best(r, Pt, Ft, w, NULL, &s) : cs_solve(r, Pt, Ft, lam, w, &s);
-        if (status) {
+        if (status && !(best && status == CS_INFEASIBLE)) {
             *w = centre;
             out->status = status;
             return status;
@@ -1412,5 +1423,5 @@ int cs_rates(const cs_robot *r, const double P[3], const double V[3], const doub
         L0_dot[i] = (L0[1][i] - L0[0][i]) / (2.0 * dt);
         L0_ddot[i] = (L0[1][i] - 2.0 * out->L0[i] + L0[0][i]) / (dt * dt);
     }
-    return CS_OK;
+    return centre_status;
 }

@@ -169,7 +169,8 @@ CS_API int cs_node_positions(const cs_robot *r, const cs_solution *s, int cable,
  * 0, dt (A, Fdot, Fddot may be NULL: zero; for the d'Alembert force F = -m a pass Fdot = -m
  * jerk and Fddot = -m snap). lam: the null-space coordinate held along the path, or NaN for the
  * most robust point at each pose. out: the solution at t = 0; L0_dot, L0_ddot (4 each), with
- * errors O(dt^2). The warm start is left at t = 0. Returns out->status (or the failing pose's). */
+ * errors O(dt^2). The warm start is left at t = 0. Returns out->status (or the failing pose's;
+ * with lam = NaN, CS_INFEASIBLE for the least violating points of an empty interval). */
 CS_API int cs_rates(const cs_robot *r, const double P[3], const double V[3], const double A[3],
                     const double F[3], const double Fdot[3], const double Fddot[3], double lam,
                     double dt, cs_warm *w, cs_solution *out, double L0_dot[CS_CABLES],
