@@ -141,17 +141,14 @@ def test_most_robust_point_is_the_fmus_initialization(make_plant, n, rho, pose):
     statics = CableStatics(robot(rho), n)
     eq = statics.solve(X)  # lam=None: the most robust point = tension_split 0.5
     assert eq.lam == pytest.approx(statics.interval(X)[1], abs=1e-9)
-    np.testing.assert_allclose(eq.L0, fmu["L0"], rtol=1e-10)
-    np.testing.assert_allclose(eq.T_platform, fmu["T_platform"], rtol=1e-8)
-    # the FMU reads T_pulley off its node positions; the chains close to 1e-12 of the chord
-    np.testing.assert_allclose(eq.T_pulley, fmu["T_pulley"], rtol=1e-6)
-    np.testing.assert_allclose(eq.T_low, fmu["T_low"], rtol=1e-6)
-    np.testing.assert_allclose(eq.sag, fmu["sag"], rtol=1e-8, atol=1e-10)
-    # the FMU's tau_hold comes from its equations of motion (zero motor acceleration at rest)
-    np.testing.assert_allclose(eq.tau_hold, fmu["tau_hold"], rtol=1e-6)
+    # the FMU reads its tensions off its node positions and its holding torques off its
+    # equations of motion (zero motor acceleration at rest): measured agreement <= 2e-11
+    for key in ("L0", "T_platform", "T_pulley", "T_low", "tau_hold"):
+        np.testing.assert_allclose(getattr(eq, key), fmu[key], rtol=1e-9, err_msg=key)
+    np.testing.assert_allclose(eq.sag, fmu["sag"], rtol=1e-9, atol=1e-12)
     nodes = np.array(plant.get([f"cable[{i}].node[{j}].r[{k}]" for i in range(1, 5)
                                 for j in range(1, n + 1) for k in range(1, 4)]))
-    np.testing.assert_allclose(statics.node_positions().ravel(), nodes, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(statics.node_positions().ravel(), nodes, rtol=0, atol=1e-10)
 
 
 @pytest.mark.parametrize(("split", "end"), [(0.0, 0), (1.0, 2), (0.25, None)])
@@ -164,9 +161,8 @@ def test_tension_split_maps_the_interval_like_the_fmu(make_plant, split, end):
     lam = (lo, best, hi)[end] if end is not None else lo + 2 * split * (best - lo)
     eq = statics.solve(X, lam=lam)
     fmu = plant.equilibrium()
-    np.testing.assert_allclose(eq.L0, fmu["L0"], rtol=1e-10)
-    np.testing.assert_allclose(eq.T_pulley, fmu["T_pulley"], rtol=1e-6)
-    np.testing.assert_allclose(eq.tau_hold, fmu["tau_hold"], rtol=1e-6)
+    for key in ("L0", "T_platform", "T_pulley", "tau_hold"):
+        np.testing.assert_allclose(getattr(eq, key), fmu[key], rtol=1e-9, err_msg=key)
 
 
 # ------------------------------------------------------------------ analytic checks
@@ -481,4 +477,4 @@ def test_holding_torques_hold_the_plant(make_plant):
         plant.advance(1e-3)
     assert np.linalg.norm(np.array(plant.r.get()) - X) < 1e-3
     np.testing.assert_allclose(plant.get(per_cable("motor[{i}].tau_hold")), eq.tau_hold,
-                               rtol=1e-6)
+                               rtol=1e-9)
