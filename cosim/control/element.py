@@ -259,7 +259,9 @@ class LoopElement(PySlave):
 
 BUILTIN = {
     "paper": "cosim.control.feedforward:FeedForwardController",
+    "heavy": "cosim.control.heavy_cable:HeavyCableController",
     "dob": "cosim.control.observer:DisturbanceObserver",
+    "heavy-dob": "cosim.control.observer:HeavyCableObserver",
     "gust": "cosim.control.disturbances:Gust",
     "speed-noise": "cosim.control.disturbances:SpeedNoise",
     "torque-step": "cosim.control.disturbances:TorqueDisturbance",

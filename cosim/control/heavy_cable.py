@@ -1,0 +1,216 @@
+"""A controller that knows its cables are heavy, from the plant's own heavy-cable statics (a loop
+element, role controller, beside the paper's eq. 10).
+
+Each step, the heavy chains' statics (:class:`cosim.robot.cable_statics.CableStatics`, the
+plant's own C code) give, for a platform pose and the force the cables must exert there
+(d'Alembert: an external force -m a, the cables themselves treated as static) at the regulated
+internal tension lambda:
+
+- the pulley-end tensions, fed forward as the drum load (r_w/n) T, with the nominal drive's
+  inertia and friction on the reference motion (eq. 6), and reported as ``T_cmd`` for the
+  observer;
+- the unstretched lengths the winches must pay out at the reference, L0_ref, hence the motor
+  angle references phi_ref = (L0_start - L0_ref) / (r_w/n) with their rates and accelerations:
+  the rates sagging, stretching cables really need, not the straight-chord ones. They pass
+  through a critically damped second-order filter (``reference_filter``): a heavy cable's sag
+  answers its tension at about 0.03 m per N, so the quasi-static lengths follow every jerk of
+  the reference, faster than a cable can swing.
+
+Two feedbacks, both optional: a platform PD on the tracker's position (``bandwidth``, the
+paper's structure: the tensions come from the commanded acceleration A_d + Kp e + Kd e_dot),
+and a collocated servo on each winch's angle toward phi_ref (``servo_bandwidth``, with the
+damping ``winch_damping`` toward the sag-aware rate). Internal tension is regulated: lambda
+follows the most robust point of the heavy-cable feasible interval at a limited rate, so it
+never drifts to a limit. With ``measure = "winch"`` there is no tracker: the position is the one
+whose heavy chains have the unstretched lengths the winches paid out (the same statics).
+
+Status (a first step toward heavy-cable control; measured on the paper's triangle, quintic,
+10 nodes): with the 3 mm rope (0.0456 kg/m) the default gains (platform loop 4 rad/s, winch
+servo 5 rad/s, winch damping 0.02 N m s/rad) keep the sampled loop stable at p1, p2 and p3 by
+its eigenvalues and track to 8.6 mm mean (eq. 10: 12.3 mm), 11.1 mm from the winch angles
+alone, and the observer cuts a 0.3 N m drive friction with a 2x viscous mismatch 4x. With
+Table 1's 0.456 kg/m cables it does not do better than eq. (10) yet (0.24 m mean): the error
+is the cables' own swing (at half speed 9 cm, at a quarter 5 cm), which quasi-static chains do
+not model, and a stiff winch servo on such cables is unstable (a real eigenvalue: 20 rad/s
+grows at 10-60 1/s).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+import numpy as np
+
+from cosim.control.element import LoopContext, LoopElement
+from cosim.control.feedforward import critical_gains
+from cosim.control.parameters import Schema, parameter
+from cosim.robot.cable_statics import CableStatics, InfeasibleStatics, StaticsSolution
+
+__all__ = ["HeavyCableController"]
+
+
+class HeavyCableController(LoopElement):
+    """Heavy-cable control (see the module docstring).
+
+    Inputs: ``X_d[k]``, ``V_d[k]``, ``A_d[k]``, ``X[k]``, ``V[k]``, ``phi[i]``, ``omega[i]``.
+    Outputs: ``tau[i]``, ``T_cmd[i]`` (the pulley-end tensions fed forward, for the observer),
+    ``X_est[k]`` (the position it works with), ``T_null[i]`` (the heavy-cable null direction of
+    the tensions, for the observer's projection).
+    """
+
+    role = "controller"
+    inputs = {"X_d": "X_d", "V_d": "V_d", "A_d": "A_d", "X": "X", "V": "V",
+              "phi": "motor.phi", "omega": "motor.omega"}
+    outputs = {"tau": "tau", "T_cmd": "T_cmd", "X_est": "X_est", "T_null": "T_null"}
+
+    class Parameters(Schema):
+        bandwidth: float = parameter(
+            4.0, "platform PD loop bandwidth on the measured position (0: none)", "rad/s", ge=0)
+        servo_bandwidth: float = parameter(
+            5.0, "bandwidth of each winch's angle servo toward the sag-aware reference "
+            "(critically damped on the drive's inertia with a quarter of the platform "
+            "reflected; 0: none)", "rad/s", ge=0)
+        winch_damping: float = parameter(
+            0.02, "extra winch damping toward the sag-aware winch speed", "N.m.s/rad", ge=0)
+        reference_filter: float = parameter(
+            0.0, "bandwidth of the critically damped filter on the length references (0: none)",
+            "rad/s", ge=0)
+        correction_bandwidth: float = parameter(
+            0.0, "bandwidth of the tracker's slow correction of the reference pose (0: none)",
+            "rad/s", ge=0)
+        measure: Literal["tracker", "winch"] = parameter(
+            "tracker", "platform position from the laser 'tracker', or from the 'winch' angles "
+            "through the heavy-cable statics (no tracker: no outer loops)")
+        nodes: int = parameter(10, "lumped masses per cable in the controller's statics",
+                               ge=0, le=50)
+        cable_inertia: float = parameter(
+            1.0 / 3.0, "share of each cable's mass that accelerates with the platform (a cable "
+            "fixed at its pulley and dragged by the platform moves with a linear velocity "
+            "profile: 1/3)", ge=0, le=1)
+        rates: Literal["kinematic", "full"] = parameter(
+            "kinematic", "length rates from the reference's motion at fixed force ('kinematic':"
+            " a jerk step of the path does not kick the winches) or from every change "
+            "('full')")
+        tension_rate: float = parameter(
+            500.0, "largest rate of the internal tension (null-space coordinate)", "N/s", gt=0)
+
+    def __init__(self, context: LoopContext | None = None, **parameters: Any) -> None:
+        super().__init__(context, **parameters)
+        p, r = self.params, self.robot
+        self.statics = CableStatics(r, n_nodes=p.nodes)
+        self.reference = CableStatics(r, n_nodes=p.nodes)  # its own warm start, at X_d
+        reflected = r.motor_A + r.lever ** 2 * r.mass / 4
+        self.Kp_w = reflected * p.servo_bandwidth ** 2
+        self.Kd_w = 2.0 * reflected * p.servo_bandwidth + p.winch_damping
+        self.Kp, self.Kd = critical_gains(p.bandwidth) if p.bandwidth > 0 else (0.0, 0.0)
+        self.h = self.context.step
+
+    def setup(self, start_time: float) -> None:
+        r, eq = self.robot, self.context.equilibrium
+        start = np.asarray(self.context.r_start, dtype=float)
+        _, self._lam, _ = self.statics.interval(start)
+        first = self._last = self.statics.solve(start, lam=self._lam)
+        self.reference.solve(start, lam=self._lam)
+        self.L0_start = first.L0 if eq is None else eq.array("L0")
+        # the filtered length reference and its rate (state of the reference filter)
+        self._L0, self._L0_dot = first.L0.copy(), np.zeros(4)
+        self._X_ref_prev = start.copy()
+        self._mass = r.mass + self.params.cable_inertia * r.cable_rho * first.L0.sum()
+        self._correction = np.zeros(3)
+        self._X = start.copy()
+        self.write({"X_est": start, "T_cmd": first.T_pulley, "tau": r.lever * first.T_pulley,
+                    "T_null": first.null_direction})
+
+    def _estimate(self, phi: np.ndarray, force: np.ndarray) -> np.ndarray:
+        """The pose whose heavy chains have the unstretched lengths the winches paid out
+        (Newton on pose and lambda, warm-started from the last estimate)."""
+        r = self.robot
+        target = self.L0_start - r.lever * phi
+        z = np.r_[self._X, self._lam]
+        for _ in range(3):
+            base = self.statics.solve(z[:3], force=force, lam=z[3]).L0
+            J = np.empty((4, 4))
+            for j, d in enumerate((1e-6, 1e-6, 1e-6, 1e-3)):
+                dz = np.zeros(4)
+                dz[j] = d
+                J[:, j] = (self.statics.solve(z[:3] + dz[:3], force=force,
+                                              lam=z[3] + dz[3]).L0 - base) / d
+            step = np.linalg.solve(J, target - base)
+            z = z + step
+            if np.abs(step[:3]).max() < 1e-9:
+                break
+        self._X = z[:3]
+        return z[:3].copy()
+
+    def _filtered(self, L0: np.ndarray, L0_dot: np.ndarray,
+                  h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The length reference (and its rate) through the critically damped filter:
+        (L0, L0_dot, L0_ddot)."""
+        w = self.params.reference_filter
+        if w <= 0:
+            L0_ddot = (L0_dot - self._L0_dot) / h
+        else:  # x'' = w^2 (u - x) - 2 w x', semi-implicit Euler
+            L0_ddot = w * w * (L0 - self._L0) - 2.0 * w * self._L0_dot
+            L0_dot = self._L0_dot + h * L0_ddot
+            L0 = self._L0 + h * L0_dot
+        self._L0, self._L0_dot = L0, L0_dot
+        return L0, L0_dot, L0_ddot
+
+    def _tensions(self, X: np.ndarray, A_d: np.ndarray, feedback: np.ndarray,
+                  h: float) -> StaticsSolution:
+        """The heavy-cable equilibrium at X for the acceleration A_d + feedback, lambda moved
+        toward the interval's most robust point at the limited rate. Where no tensions within
+        the limits give that acceleration, the feedback is dropped for this step (the cables can
+        only pull), and where none give even the reference's, the last tensions are held."""
+        p = self.params
+        for share in (1.0, 0.0):
+            force = -self._mass * (A_d + share * feedback)
+            try:
+                lo, best, hi = self.statics.interval(X, force)
+            except InfeasibleStatics:
+                continue
+            step = p.tension_rate * h
+            self._lam = float(np.clip(self._lam + np.clip(best - self._lam, -step, step), lo,
+                                      hi))
+            self._last = self.statics.solve(X, force=force, lam=self._lam)
+            return self._last
+        return self._last  # nothing feasible even at the reference: hold the last tensions
+
+    def step(self, t: float, h: float) -> dict[str, np.ndarray]:
+        r, p = self.robot, self.params
+        X_d, V_d, A_d = self.input("X_d"), self.input("V_d"), self.input("A_d")
+        phi, omega = self.input("phi"), self.input("omega")
+        force_d = -self._mass * A_d
+        if p.measure == "tracker":
+            X, V = self.input("X"), self.input("V")
+            if p.correction_bandwidth > 0:
+                self._correction += p.correction_bandwidth * (X_d - X) * h
+        else:
+            X = self._estimate(phi, force_d)
+            V = V_d
+        X_ref = X_d + self._correction
+        feedback = self.Kp * (X_d - X) + self.Kd * (V_d - V)
+        at = X if self.Kp > 0 else X_ref  # the tensions that hold the platform where it is
+        sol = self._tensions(at, A_d, feedback, h)
+        if p.rates == "kinematic":  # the same force and lambda a step back along the path
+            back = self.reference.solve(self._X_ref_prev, force=force_d, lam=self._lam).L0
+        ref = self.reference.solve(X_ref, force=force_d, lam=self._lam)
+        rate = (ref.L0 - (back if p.rates == "kinematic" else self._L0)) / h
+        self._X_ref_prev = X_ref
+        L0, L0_dot, L0_ddot = self._filtered(ref.L0, rate, h)
+        phi_ref = (self.L0_start - L0) / r.lever
+        phi_dot_ref, phi_ddot_ref = -L0_dot / r.lever, -L0_ddot / r.lever
+        tau = (r.lever * sol.T_pulley + r.motor_A * phi_ddot_ref + r.motor_C * phi_dot_ref
+               + self.Kp_w * (phi_ref - phi) + self.Kd_w * (phi_dot_ref - omega))
+        return {"tau": tau, "T_cmd": sol.T_pulley, "X_est": X, "T_null": sol.null_direction}
+
+    def save(self) -> object:
+        return (np.array([self._lam]), self._L0.copy(), self._L0_dot.copy(),
+                self._correction.copy(), self._X.copy(), self._X_ref_prev.copy())
+
+    def restore(self, state: object) -> None:
+        lam, L0, L0_dot, correction, X, X_ref_prev = state  # type: ignore[misc]
+        self._lam = float(np.asarray(lam).ravel()[0])
+        self._L0, self._L0_dot = np.array(L0), np.array(L0_dot)
+        self._correction, self._X = np.array(correction), np.array(X)
+        self._X_ref_prev = np.array(X_ref_prev)
