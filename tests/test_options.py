@@ -203,5 +203,5 @@ def test_built_in_elements_by_short_name():
     assert opts.controller == BUILTIN["paper"] and opts.observer == BUILTIN["dob"]
     assert [s.slot for s in opts.element_setups] == ["ctrl", "obs", "gust"]
     assert LoopOptions(controller="paper").as_dict() == LoopOptions().as_dict()
-    with pytest.raises(ParameterError, match="built-in names paper, dob"):
+    with pytest.raises(ParameterError, match="built-in names paper, heavy, dob"):
         LoopOptions(controller="heavy controller")
