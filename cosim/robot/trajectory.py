@@ -24,6 +24,7 @@ import math
 from bisect import bisect_right
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from typing import NamedTuple
 
 import numpy as np
@@ -217,6 +218,37 @@ def _horner(c: Coefficients, x):
     return y
 
 
+def _horner_into(c: Coefficients, x: np.ndarray, out: np.ndarray) -> None:
+    """:func:`_horner` on an array, in place in ``out`` (no temporaries; the same operations
+    in the same order, so the same bits)."""
+    if len(c) == 1:
+        out[...] = c[0]
+        return
+    np.multiply(x, c[-1], out=out)
+    out += c[-2]
+    for a in c[-3::-1]:
+        out *= x
+        out += a
+
+
+def _sort_order(t: np.ndarray) -> np.ndarray | None:
+    """``None`` if the 1-D times ``t`` are already non-decreasing, else a stable sort order."""
+    if len(t) < 2 or not (t[1:] < t[:-1]).any():
+        return None
+    return np.argsort(t, kind="stable")
+
+
+def _unsort(a: np.ndarray, order: np.ndarray | None, axis: int) -> np.ndarray:
+    """Undo :func:`_sort_order` along ``axis`` of values computed on ``t[order]``."""
+    if order is None:
+        return a
+    out = np.empty_like(a)
+    index = [slice(None)] * a.ndim
+    index[axis] = order
+    out[tuple(index)] = a
+    return out
+
+
 def _derivative(c: Coefficients) -> Coefficients:
     return tuple(k * c[k] for k in range(1, len(c))) or (0.0,)
 
@@ -259,20 +291,26 @@ class Profile:
         return cls(method, float(length), float(duration), tuple(float(b) for b in breaks),
                    tuple(pieces))
 
-    def _evaluate(self, t: np.ndarray) -> Vector4:
-        """``s, s', s'', s'''`` on local times (no clamping; the right piece by break times)."""
-        if len(self.pieces) == 1:
-            return tuple(np.broadcast_to(_horner(c, t), t.shape).astype(float, copy=True)
-                         for c in self.pieces[0])
-        out = tuple(np.empty(t.shape) for _ in range(4))
-        piece = np.searchsorted(self.breaks, t, side="right") - 1
-        np.clip(piece, 0, len(self.pieces) - 1, out=piece)
+    def _evaluate_sorted(self, u: np.ndarray, out: np.ndarray) -> None:
+        """Write ``s, s', s'', s'''`` at the sorted local times ``u`` (1-D, no clamping) into
+        the rows of ``out`` (4, len(u)); before 0 the first piece is extended."""
+        # Sorted times make each piece one contiguous run: slices instead of masks.
+        cuts = [0, *np.searchsorted(u, self.breaks[1:], side="left").tolist(), len(u)]
         for k, (start, polys) in enumerate(zip(self.breaks, self.pieces, strict=True)):
-            mask = piece == k
-            u = t[mask] - start
-            for o, c in zip(out, polys, strict=True):
-                o[mask] = _horner(c, u)
-        return out
+            lo, hi = cuts[k], cuts[k + 1]
+            if lo == hi:
+                continue
+            local = u[lo:hi] - start if k else u[lo:hi]  # the first piece starts at 0
+            for row, c in zip(out, polys, strict=True):
+                _horner_into(c, local, row[lo:hi])
+
+    def _evaluate(self, t: np.ndarray) -> Vector4:
+        """``s, s', s'', s'''`` on 1-D local times (no clamping; the right piece by break
+        times)."""
+        order = _sort_order(t)
+        out = np.empty((4, len(t)))
+        self._evaluate_sorted(t if order is None else t[order], out)
+        return tuple(_unsort(out, order, axis=1))
 
     def evaluate(self, t: ArrayLike) -> Vector4:
         """Arc coordinate and its first three time derivatives at local times ``t``.
@@ -422,17 +460,23 @@ class Trajectory:
         ends = np.cumsum(self.durations)
         # Edge i+1 starts where edge i ends, with the same float, so no gap or overlap.
         self.t_start = _readonly(np.concatenate(([0.0], ends[:-1])))
+        self._edge_bounds = _readonly(np.concatenate(([0.0], ends)))  # starts, then the end
         self.duration = float(ends[-1])
         self.profiles = tuple(edge_profile(method, L, T)
                               for L, T in zip(self.edge_lengths, self.durations, strict=True))
         self.average_speeds = _readonly(self.edge_lengths / self.durations)
-        self.peak_speeds = _readonly(np.array([p.peak_speed for p in self.profiles]))
         # Plain-float copies for sample_at: bisect and Horner on floats avoid numpy overhead.
         self._t_start_list = [float(t) for t in self.t_start]
         self._start_points = [tuple(map(float, p)) for p in self.waypoints[:-1]]
         self._direction_tuples = [tuple(map(float, d)) for d in self.directions]
         self._rest_first = np.vstack([self.waypoints[0], np.zeros((3, 3))])
         self._rest_last = np.vstack([self.waypoints[-1], np.zeros((3, 3))])
+
+    @cached_property
+    def peak_speeds(self) -> np.ndarray:
+        """Largest speed of each edge (m/s), shape (m,); found when first asked for (its
+        polynomial roots are most of a plan's cost, and sampling does not need them)."""
+        return _readonly(np.array([p.peak_speed for p in self.profiles]))
 
     def __repr__(self) -> str:
         return (f"Trajectory(method={self.method!r}, edges={len(self.durations)}, "
@@ -464,24 +508,29 @@ class Trajectory:
             raise ValueError(f"t must be a 1-D array of times: got shape {t.shape}")
         if np.isnan(t).any():
             raise ValueError("t holds NaN")
-        n, m = len(t), len(self.durations)
-        position = np.empty((n, 3))
-        velocity, acceleration, jerk = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
-        edge = np.searchsorted(self.t_start, t, side="right") - 1
-        edge[t >= self.duration] = m
-        position[edge < 0] = self.waypoints[0]
-        position[edge == m] = self.waypoints[-1]
+        order = _sort_order(t)
+        ts = t if order is None else t[order]
+        # Sorted, every edge (and the rest before and after) is one contiguous run of samples.
+        cuts = np.searchsorted(ts, self._edge_bounds, side="left").tolist()
+        arc = np.empty((4, len(ts)))  # s, s', s'', s''' along each sample's edge
+        tracks = np.empty((4, len(ts), 3))  # position, velocity, acceleration, jerk
+        for rest, point in ((slice(0, cuts[0]), self.waypoints[0]),
+                            (slice(cuts[-1], None), self.waypoints[-1])):
+            tracks[:, rest] = 0.0
+            tracks[0, rest] = point
         for i, profile in enumerate(self.profiles):
-            mask = edge == i
-            if not mask.any():
+            lo, hi = cuts[i], cuts[i + 1]
+            if lo == hi:
                 continue
-            s, ds, dds, ddds = profile._evaluate(t[mask] - self.t_start[i])
-            d = self.directions[i]
-            position[mask] = self.waypoints[i] + s[:, None] * d
-            velocity[mask] = ds[:, None] * d
-            acceleration[mask] = dds[:, None] * d
-            jerk[mask] = ddds[:, None] * d
-        return TrajectorySample(t.copy(), position, velocity, acceleration, jerk)
+            profile._evaluate_sorted(ts[lo:hi] - self.t_start[i], arc[:, lo:hi])
+            # one component at a time: numpy is slow on a last axis of length 3
+            for j, (start, unit) in enumerate(zip(self._start_points[i],
+                                                  self._direction_tuples[i], strict=True)):
+                for k in range(4):
+                    np.multiply(arc[k, lo:hi], unit, out=tracks[k, lo:hi, j])
+                tracks[0, lo:hi, j] += start
+        tracks = _unsort(tracks, order, axis=1)
+        return TrajectorySample(t.copy(), tracks[0], tracks[1], tracks[2], tracks[3])
 
     def sample_at(self, t: float) -> Vector4:
         """Position, velocity, acceleration and jerk, each shape (3,), at one time ``t`` (s).
