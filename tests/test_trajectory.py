@@ -307,19 +307,26 @@ def test_derivatives_by_central_differences(triangles, method):
 
 
 def test_sample_at_matches_sample(triangles):
+    """The scalar path and the vectorised one do the same arithmetic: the same bits (which
+    the trajectory slave's prepared samples rely on), the times unsorted or sorted."""
     rng = np.random.default_rng(19)
-    t = np.concatenate(([-1.0, 0.0, 5.0, 10.0, 12.5, 15.0, 20.0, 25.0],
+    t = np.concatenate(([-1.0, -0.0, 0.0, 5.0, 10.0, 12.5, 15.0, 20.0, 25.0, np.inf],
                         rng.uniform(-1, 21, 200)))
+    fields = ("position", "velocity", "acceleration", "jerk")
     for trajectory in triangles.values():
         vectorised = trajectory.sample(t)
+        in_order = trajectory.sample(np.sort(t))
+        rank = np.argsort(np.argsort(t, kind="stable"), kind="stable")
+        for field in fields:
+            np.testing.assert_array_equal(getattr(in_order, field)[rank].view(np.int64),
+                                          getattr(vectorised, field).view(np.int64))
         for k, tk in enumerate(t):
             one = trajectory.sample_at(float(tk))
             assert len(one) == 4
-            for got, field in zip(one, ("position", "velocity", "acceleration", "jerk"),
-                                  strict=True):
+            for got, field in zip(one, fields, strict=True):
                 assert got.shape == (3,)
-                np.testing.assert_allclose(got, getattr(vectorised, field)[k],
-                                           rtol=1e-12, atol=1e-12)
+                np.testing.assert_array_equal(got.view(np.int64),
+                                              getattr(vectorised, field)[k].view(np.int64))
 
 
 def test_corner_belongs_to_the_next_edge(triangles):

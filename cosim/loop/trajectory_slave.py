@@ -28,11 +28,11 @@ class TrajectorySlave(PySlave):
     ----------
     trajectory : Trajectory
         The planned path.
-    block : int, default 4096
+    block : int, default 2048
         Grid steps sampled at a time (memory: 96 bytes each, and their Python floats).
     """
 
-    def __init__(self, trajectory: Trajectory, block: int = 4096) -> None:
+    def __init__(self, trajectory: Trajectory, block: int = 2048) -> None:
         if not (isinstance(block, int | np.integer) and block >= 1):
             raise ValueError(f"block must be a positive whole number of steps: got {block!r}")
         outs = {}
