@@ -47,9 +47,13 @@ class TrajectorySlave(PySlave):
     def _forget_grid(self, start_time: float) -> None:
         self._start = start_time
         self._h = 0.0  # grid step: the longest step seen (a halved or partial step is shorter)
+        self._drop_block()
+
+    def _drop_block(self) -> None:
         self._loaded = -1  # grid block held in _times / _rows
         self._times: list[float] = []  # t_n of the block's steps
         self._rows: list[dict[str, float]] = []  # the outputs at t_n + h
+        self._next = 0  # where in the block the step after the last one is
 
     def _at(self, t: float) -> dict[str, float]:
         values = [float(v) for vec in self.trajectory.sample_at(t) for v in vec]
@@ -72,8 +76,18 @@ class TrajectorySlave(PySlave):
         self.values.update(self._at(start_time))
 
     def step(self, t: float, h: float) -> dict[str, float]:
+        k = self._next
+        if h == self._h and k < len(self._times) and self._times[k] == t:  # the usual case
+            self._next = k + 1
+            return self._rows[k]
+        return self._seek(t, h)
+
+    def _seek(self, t: float, h: float) -> dict[str, float]:
+        """Any step but the one after the last on the loaded block: find it on the grid (a
+        longer step than any before starts a new grid), else evaluate it directly."""
         if h > self._h:
-            self._h, self._loaded = h, -1
+            self._h = h
+            self._drop_block()
         if h == self._h and h:
             n = (t - self._start) / h
             if 0.0 <= n < _LAST_STEP:  # False for NaN: the direct path names it
@@ -81,5 +95,6 @@ class TrajectorySlave(PySlave):
                 if index != self._loaded:
                     self._load(index)
                 if self._times[k] == t:  # on the grid exactly: the row is the direct value
+                    self._next = k + 1
                     return self._rows[k]
         return self._at(t + h)
