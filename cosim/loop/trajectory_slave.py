@@ -21,15 +21,17 @@ class TrajectorySlave(PySlave):
     ``t_n = start + n h`` to ``t_n + h``. The slave samples that grid ahead, ``block`` steps at
     a time in one vectorised :meth:`~cosim.robot.trajectory.Trajectory.sample` (the same
     arithmetic as :meth:`~cosim.robot.trajectory.Trajectory.sample_at`, so the same bits), and
-    a step on the grid is a look-up. A step off it (a rollback's halved step, the shorter last
-    step of a multi-rate slave, a time the grid does not hold exactly) is evaluated directly.
+    a step on the grid is a look-up. The grid's step is the longest step seen. A step off the
+    grid (a rollback's halved step, the shorter last step of a multi-rate slave, a time the
+    grid does not hold exactly) is evaluated directly. The prepared samples are a cache, not
+    state: a rollback needs nothing of them.
 
     Parameters
     ----------
     trajectory : Trajectory
         The planned path.
     block : int, default 2048
-        Grid steps sampled at a time (memory: 96 bytes each, and their Python floats).
+        Grid steps sampled at a time (about 1 kB each: the step's outputs as a dict).
     """
 
     def __init__(self, trajectory: Trajectory, block: int = 2048) -> None:

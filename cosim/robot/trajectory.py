@@ -232,8 +232,9 @@ def _horner_into(c: Coefficients, x: np.ndarray, out: np.ndarray) -> None:
 
 
 def _sort_order(t: np.ndarray) -> np.ndarray | None:
-    """``None`` if the 1-D times ``t`` are already non-decreasing, else a stable sort order."""
-    if len(t) < 2 or not (t[1:] < t[:-1]).any():
+    """``None`` if the 1-D times ``t`` are already non-decreasing, else a stable sort order
+    (NaN, never in order, goes last: numpy's searchsorted takes it for the largest)."""
+    if len(t) < 2 or (t[1:] >= t[:-1]).all():
         return None
     return np.argsort(t, kind="stable")
 
