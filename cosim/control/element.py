@@ -182,6 +182,15 @@ class LoopElement(PySlave):
             {n: (0.0, sig.unit or None) for sig, names in self._in.values() for n in names},
             {n: (0.0, sig.unit or None) for sig, names in self._out.values() for n in names},
             feedthrough=self.direct_feedthrough)
+        # each stem's place in the value array (its names are declared in a row)
+        self._in_at = {stem: self._stem_slice(names) for stem, (_, names) in self._in.items()}
+        self._out_at = {stem: (sig.size, self._stem_slice(names))
+                        for stem, (sig, names) in self._out.items()}
+
+    def _stem_slice(self, names: list[str]) -> slice:
+        positions = [self._real_index[n] for n in names]
+        assert positions == list(range(positions[0], positions[0] + len(names)))
+        return slice(positions[0], positions[0] + len(names))
 
     # ------------------------------------------------------------------ parameters
     @classmethod
@@ -235,8 +244,7 @@ class LoopElement(PySlave):
 
     def input(self, stem: str) -> np.ndarray:
         """The current value of the input ``stem`` as a vector."""
-        values = self.values
-        return np.array([values[n] for n in self._in[stem][1]], dtype=float)
+        return self._reals[self._in_at[stem]].copy()
 
     def step(self, t: float, h: float) -> Mapping[str, Any] | None:
         """The outputs for ``t + h`` by stem (vectors), from ``self.input(...)``."""
@@ -254,13 +262,13 @@ class LoopElement(PySlave):
     def write(self, outputs: Mapping[str, Any]) -> None:
         """Set outputs by stem (vectors): what ``step`` returns, or, in ``setup``, the outputs
         at the start time (the values consumers and the record see before the first step)."""
-        values = self.values
+        reals, at = self._reals, self._out_at
         for stem, value in outputs.items():
-            sig, names = self._out[stem]
+            size, where = at[stem]
             vec = np.asarray(value, dtype=float)
-            if vec.shape != (sig.size,):
-                vec = np.broadcast_to(vec, (sig.size,))
-            values.update(zip(names, vec.tolist(), strict=True))
+            if vec.shape != (size,):
+                vec = np.broadcast_to(vec, (size,))
+            reals[where] = vec
 
     def do_step(self, t: float, h: float) -> None:
         try:

@@ -18,7 +18,7 @@ from it.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, MutableMapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -135,6 +135,21 @@ class Slave(ABC):
         names = list(names)
         return lambda values: self.set(dict(zip(names, values, strict=True)))
 
+    def real_array(self, names: Sequence[str],
+                   inputs: bool = False) -> tuple[np.ndarray, slice | np.ndarray] | None:
+        """Where the Real variables ``names`` live, if the slave keeps them in a numpy array:
+        ``(array, index)`` with ``array[index]`` their current values, so that a master moves
+        them with one numpy copy. ``inputs=True`` asks for writing: only when every name is an
+        input the slave lets be set so. None (the default) when there is no such array: the
+        master uses :meth:`real_reader` and :meth:`real_writer` then."""
+        return None
+
+    def discrete_reader(self, names: Sequence[str]) -> Callable[[], np.ndarray]:
+        """A reader of Integer and Boolean variables as an int64 array (override for speed).
+        """
+        names = list(names)
+        return lambda: np.array(self.get(names), dtype=np.int64)
+
     def get_state(self) -> object:
         """A snapshot to roll back to."""
         raise NotImplementedError(f"{self.name} cannot save its state")
@@ -175,9 +190,59 @@ def _port_spec(name: str, spec: object, causality: str) -> tuple[Port, object]:
     return Port(name, vtype, causality, unit=unit, start=spec), spec
 
 
+def _index(positions: Sequence[int]) -> slice | np.ndarray:
+    """A slice when ``positions`` are consecutive (numpy copies those fastest), else an index
+    array."""
+    first = positions[0] if positions else 0
+    if list(positions) == list(range(first, first + len(positions))):
+        return slice(first, first + len(positions))
+    return np.array(positions, dtype=np.intp)
+
+
+class _Values(MutableMapping):
+    """A :class:`PySlave`'s values by name: the Reals read from and written into its array,
+    the others (and names that are no port) kept in a dict."""
+
+    __slots__ = ("_slave",)
+
+    def __init__(self, slave: PySlave) -> None:
+        self._slave = slave
+
+    def __getitem__(self, name: str) -> object:
+        slave = self._slave
+        i = slave._real_index.get(name)
+        if i is None:
+            return slave._other[name]
+        return float(slave._reals[i])
+
+    def __setitem__(self, name: str, value: object) -> None:
+        self._slave._store_one(name, value)
+
+    def __delitem__(self, name: str) -> None:
+        if name in self._slave._real_index:
+            raise TypeError(f"{self._slave.name}: the Real {name!r} cannot be deleted")
+        del self._slave._other[name]
+
+    def __iter__(self) -> Iterator[str]:
+        slave = self._slave
+        yield from slave._ports
+        yield from (n for n in slave._other if n not in slave._ports)
+
+    def __len__(self) -> int:
+        slave = self._slave
+        return len(slave._ports) + sum(n not in slave._ports for n in slave._other)
+
+    def __repr__(self) -> str:
+        return repr(dict(self))
+
+
 class PySlave(Slave):
     """A slave written in Python: subclass and implement :meth:`step`, or use
     :meth:`from_function`.
+
+    The Real values live in one numpy array (port name -> index), so that the master moves
+    connected values and records them with numpy copies; ``values`` is the mapping view of
+    every value by name (read and written as a dict).
 
     Parameters
     ----------
@@ -196,13 +261,23 @@ class PySlave(Slave):
                  parameters: Mapping[str, object] | None = None,
                  feedthrough: bool | Mapping[str, Iterable[str]] = True) -> None:
         self._ports: dict[str, Port] = {}
-        self.values: dict[str, object] = {}
+        starts: dict[str, object] = {}
         for causality, group in (("input", inputs), ("output", outputs),
                                  ("parameter", parameters)):
             for name, spec in (group or {}).items():
                 if name in self._ports:
                     raise ValueError(f"variable {name!r} declared twice")
-                self._ports[name], self.values[name] = _port_spec(name, spec, causality)
+                self._ports[name], starts[name] = _port_spec(name, spec, causality)
+        # a Real with a number for its start lives in the array (one without, e.g. None,
+        # stays a dict entry as it is)
+        reals = [n for n, p in self._ports.items() if p.type == "Real"
+                 and isinstance(starts[n], float | int | np.floating | np.integer)]
+        self._real_index: dict[str, int] = {n: i for i, n in enumerate(reals)}
+        self._reals = np.array([float(starts[n]) for n in reals], dtype=float)
+        self._other: dict[str, object] = {n: v for n, v in starts.items()
+                                          if n not in self._real_index}
+        self._view = _Values(self)
+        self._store_plans: dict[tuple[str, ...], np.ndarray | None] = {}
         ins = frozenset(n for n, p in self._ports.items() if p.causality == "input")
         outs = [n for n, p in self._ports.items() if p.causality == "output"]
         if feedthrough is True:
@@ -218,35 +293,96 @@ class PySlave(Slave):
         self.time = 0.0
         self._initialized = False
 
+    # -------------------------------------------------------------- values
+    @property
+    def values(self) -> MutableMapping[str, object]:
+        """Every value by name (a live view: reading and writing it reads and writes the
+        slave)."""
+        return self._view
+
+    @values.setter
+    def values(self, new: Mapping[str, object]) -> None:
+        for name, value in dict(new).items():
+            self._store_one(name, value)
+
+    def _store_one(self, name: str, value: object) -> None:
+        i = self._real_index.get(name)
+        if i is None:
+            self._other[name] = value
+            return
+        try:
+            self._reals[i] = value
+        except (TypeError, ValueError):
+            raise SlaveError(f"{self.name}: {name} is a Real; {value!r} is not a "
+                             "number") from None
+
+    def _store(self, result: Mapping[str, object]) -> None:
+        """Write ``result`` (name -> value): one numpy assignment when every name is an
+        array-backed Real (the plan cached per key order)."""
+        keys = tuple(result)
+        try:
+            where = self._store_plans[keys]
+        except KeyError:
+            index = self._real_index
+            where = (np.array([index[k] for k in keys], dtype=np.intp)
+                     if all(k in index for k in keys) else None)
+            if len(self._store_plans) < 64:
+                self._store_plans[keys] = where
+        if where is None:
+            for name, value in result.items():
+                self._store_one(name, value)
+            return
+        try:
+            self._reals[where] = list(result.values())
+        except (TypeError, ValueError):  # name the value that is no number
+            for name, value in result.items():
+                self._store_one(name, value)
+
     # -------------------------------------------------------------- protocol
     @property
     def ports(self) -> Mapping[str, Port]:
         return self._ports
 
-    # the master's transfers: the names checked once, then plain dict access each step (the
-    # generic Slave path looks every port up at every call; a subclass that overrides get or
-    # set gets that path)
+    def _positions(self, names: Sequence[str]) -> list[int] | None:
+        index = self._real_index
+        positions = [index.get(self.port(n).name) for n in names]
+        return None if None in positions else positions  # type: ignore[return-value]
+
+    def real_array(self, names: Sequence[str],
+                   inputs: bool = False) -> tuple[np.ndarray, slice | np.ndarray] | None:
+        # only where the subclass keeps this class's get/set (one that overrides them
+        # meant every access to go through its own code)
+        cls = type(self)
+        if inputs:
+            if (cls.set is not PySlave.set or cls.real_writer is not PySlave.real_writer
+                    or any(self.port(n).causality != "input" for n in names)):
+                return None
+        elif cls.get is not PySlave.get or cls.real_reader is not PySlave.real_reader:
+            return None
+        positions = self._positions(names)
+        if positions is None or not positions:
+            return None
+        return self._reals, _index(positions)
+
     def real_reader(self, names: Sequence[str]) -> Callable[[], np.ndarray]:
-        if type(self).get is not PySlave.get:
+        found = self.real_array(names) if type(self).get is PySlave.get else None
+        if found is None:
             return super().real_reader(names)
-        names = [self.port(n).name for n in names]
-
-        def read() -> np.ndarray:
-            values = self.values  # looked up per call: set_state replaces the dict
-            return np.array([values[n] for n in names], dtype=float)
-
-        return read
+        array, where = found
+        if isinstance(where, slice):  # a slice is a view: the values change at the next step
+            return lambda: array[where].copy()
+        return lambda: array[where]
 
     def real_writer(self, names: Sequence[str]) -> Callable[[Iterable[float]], None]:
         names = list(names)
-        if type(self).set is not PySlave.set or any(self.port(n).causality != "input"
-                                                    for n in names):
+        found = (self.real_array(names, inputs=True) if type(self).set is PySlave.set
+                 else None)
+        if found is None:
             return super().real_writer(names)  # its error at the first call, as before
+        array, where = found
 
         def write(vals: Iterable[float]) -> None:
-            values = self.values
-            for n, v in zip(names, vals, strict=True):
-                values[n] = v
+            array[where] = vals
 
         return write
 
@@ -261,10 +397,11 @@ class PySlave(Slave):
                                  "initialization")
             if p.causality not in ("input", "parameter"):
                 raise SlaveError(f"{self.name}: {name} is an {p.causality} and cannot be set")
-            self.values[name] = value
+            self._store_one(p.name, value)
 
     def get(self, names: Sequence[str]) -> list:
-        return [self.values[self.port(n).name] for n in names]
+        view = self._view
+        return [view[self.port(n).name] for n in names]
 
     def enter_initialization(self, start_time: float = 0.0,
                              stop_time: float | None = None) -> None:
@@ -279,7 +416,7 @@ class PySlave(Slave):
             raise SlaveError(f"{self.name}: initial outputs at t = {self.time:.6g} s failed: "
                              f"{exc}") from exc
         if result:
-            self.values.update(result)
+            self._store(result)
 
     def do_step(self, t: float, h: float) -> None:
         try:
@@ -287,15 +424,16 @@ class PySlave(Slave):
         except Exception as exc:
             raise SlaveError(f"{self.name}: step at t = {t:.6g} s failed: {exc}") from exc
         if result:
-            self.values.update(result)
+            self._store(result)
         self.time = t + h
 
     def get_state(self) -> object:
-        return dict(self.values), self.time, self.save()
+        return (self._reals.copy(), dict(self._other)), self.time, self.save()
 
     def set_state(self, state: object) -> None:
-        values, self.time, extra = state  # type: ignore[misc]
-        self.values = dict(values)
+        (reals, other), self.time, extra = state  # type: ignore[misc]
+        self._reals[:] = reals  # in place: the master's copies keep pointing at the array
+        self._other = dict(other)
         self.restore(extra)
 
     # -------------------------------------------------------------- for subclasses
