@@ -30,10 +30,10 @@ from fmpy.fmi2 import FMU2Model, FMU2Slave, fmi2Discard
 from cosim.engine import fmu_log
 from cosim.engine.fmi_types import FmiType, fmi_type
 from cosim.engine.me_driver import SOLVERS, ModelExchangeDriver
-from cosim.engine.slave import Port, Slave, SlaveError, SlaveTerminated
+from cosim.engine.slave import Port, Slave, SlaveError, SlaveTerminated, as_index
 from cosim.engine.suggest import did_you_mean
 
-__all__ = ["FmuError", "FmuSlave", "RealAccess"]
+__all__ = ["DiscreteReader", "FmuError", "FmuSlave", "RealAccess"]
 
 _FMI2_TERMINATED, _FMI2_LAST_SUCCESSFUL_TIME = 3, 2  # fmi2StatusKind
 
@@ -50,7 +50,8 @@ def _platform_names() -> set[str]:
 
 class RealAccess:
     """Preallocated get/set of a fixed list of Real variables of an FMU (FMI 3.0 Float32 and
-    Float64 alike: each C type is read into its own buffer and exchanged as float64).
+    Float64 alike: each C type is read into its own buffer and exchanged as float64), for the
+    instance the slave has when it is made.
 
     ``get()`` returns a numpy view on the value buffer (valid until the next call).
     """
@@ -65,46 +66,95 @@ class RealAccess:
             by_call.setdefault(slave._fmi_type(n).call, []).append(i)
         self._n = len(self.names)
         self.values = np.zeros(self._n)
-        self._fmi3 = slave.fmi_version == 3
-        self._groups = []  # (indices, vr array, count, buffer, pointer, get, set)
+        # Model Exchange restarts its solver when an input changes: only it compares
+        self._me = slave.interface == "me"
+        # (indices or None, buffer, get arguments, get, set); one float64 group reads
+        # straight into ``values``
+        self._groups = []
         for call, idx in by_call.items():
-            refs = [slave.variable(self.names[i]).valueReference for i in idx]
             single = len(by_call) == 1 and call in ("Real", "Float64")
             buf = self.values if single else np.zeros(len(idx), dtype=(
                 np.float32 if call == "Float32" else np.float64))
-            ctype = ctypes.c_float if call == "Float32" else ctypes.c_double
-            get = slave.raw(f"fmi{slave.fmi_version}Get{call}")
-            put = slave.raw(f"fmi{slave.fmi_version}Set{call}")
-            self._groups.append((None if single else np.array(idx), (ctypes.c_uint * len(idx))(
-                *refs), len(idx), buf, buf.ctypes.data_as(ctypes.POINTER(ctype)), get, put))
-
-    def _args(self, group: tuple) -> tuple:
-        _, vr, n, _, ptr, _, _ = group
-        return (self._slave.component, vr, n, ptr) + ((n,) if self._fmi3 else ())
+            args = _raw_args(slave, [self.names[i] for i in idx], buf)
+            self._groups.append((None if single else as_index(idx), buf, args,
+                                 slave.raw(f"fmi{slave.fmi_version}Get{call}"),
+                                 slave.raw(f"fmi{slave.fmi_version}Set{call}")))
 
     def get(self) -> np.ndarray:
         """Current values (a view on the internal buffer)."""
-        for group in self._groups:
-            status = group[5](*self._args(group))
+        for idx, buf, args, get, _ in self._groups:
+            status = get(*args)
             if status > 1:
                 self._slave._raise("GetReal", status)
-            if group[0] is not None:
-                self.values[group[0]] = group[3]
+            if idx is not None:
+                self.values[idx] = buf
         return self.values
 
     def set(self, values: Iterable[float]) -> None:
         """Set the variables to ``values``."""
-        new = np.asarray(values, dtype=float)
         s = self._slave
-        if not np.array_equal(new, self.values):
-            s._inputs_changed = True  # Model Exchange restarts its solver then
-        self.values[:] = new
-        for group in self._groups:
-            if group[0] is not None:
-                group[3][:] = new[group[0]]
-            status = group[6](*self._args(group))
+        if self._me:
+            new = np.asarray(values, dtype=float)
+            if not np.array_equal(new, self.values):
+                s._inputs_changed = True  # Model Exchange restarts its solver then
+            values = new
+        self.values[:] = values
+        for idx, buf, args, _, put in self._groups:
+            if idx is not None:
+                buf[:] = self.values[idx]
+            status = put(*args)
             if status > 1:
                 s._raise("SetReal", status)
+
+
+def _raw_args(slave: FmuSlave, names: Sequence[str], buffer: np.ndarray) -> tuple:
+    """The arguments of a raw get/set call of ``names`` (all of one FMI type) with
+    ``buffer`` as the value array: ``(instance, value references, count, values[, count])``.
+    """
+    kind = slave._fmi_type(names[0])
+    refs = [slave.variable(n).valueReference for n in names]
+    pointer = buffer.ctypes.data_as(ctypes.POINTER(kind.ctype))
+    n = len(names)
+    return (slave.component, (ctypes.c_uint * n)(*refs), n, pointer) + (
+        (n,) if slave.fmi_version == 3 else ())
+
+
+class DiscreteReader:
+    """Preallocated reading of a fixed list of Integer and Boolean variables of an FMU (every
+    FMI 2.0 and 3.0 integer type, Enumerations, Booleans), into an int64 array; the raw
+    ``fmi2GetInteger``/``fmi2GetBoolean`` (``fmi3Get<Type>``) into ctypes buffers instead of
+    fmpy's list wrappers. A call returns the same array, overwritten by the next call.
+    """
+
+    def __init__(self, slave: FmuSlave, names: Sequence[str]) -> None:
+        self.names = tuple(names)
+        self._slave = slave
+        by_call: dict[str, list[int]] = {}
+        for i, n in enumerate(self.names):
+            port = slave.port(n)
+            if port.type not in ("Integer", "Boolean"):
+                raise TypeError(f"{slave.name}.{n} is a {port.type}, not an Integer or "
+                                "Boolean")
+            if slave.variable(n).shape:
+                raise TypeError(f"{slave.name}.{n} is an array variable: read it with get()")
+            by_call.setdefault(slave._fmi_type(n).call, []).append(i)
+        self.values = np.zeros(len(self.names), dtype=np.int64)
+        self._groups = []  # (indices, buffer, get arguments, get, call name)
+        for call, idx in by_call.items():
+            kind = slave._fmi_type(self.names[idx[0]])
+            buf = np.zeros(len(idx), dtype=np.dtype(kind.ctype))
+            self._groups.append((as_index(idx), buf,
+                                 _raw_args(slave, [self.names[i] for i in idx], buf),
+                                 slave.raw(f"fmi{slave.fmi_version}Get{call}"), f"Get{call}"))
+
+    def __call__(self) -> np.ndarray:
+        """The current values."""
+        for idx, buf, args, get, call in self._groups:
+            status = get(*args)
+            if status > 1:
+                self._slave._raise(call, status)
+            self.values[idx] = buf
+        return self.values
 
 
 class FmuSlave(Slave):
@@ -324,6 +374,9 @@ class FmuSlave(Slave):
 
     def real_reader(self, names: Sequence[str]) -> Callable[[], np.ndarray]:
         return self.real_access(names).get
+
+    def discrete_reader(self, names: Sequence[str]) -> Callable[[], np.ndarray]:
+        return DiscreteReader(self, names)
 
     def real_writer(self, names: Sequence[str]) -> Callable[[Iterable[float]], None]:
         if self.interface == "me" and any(self._vars[n].variability != "continuous"

@@ -170,38 +170,97 @@ def initialization_order(system: System, order: Sequence[str]) -> list[str]:
     return _topological(list(order), must) or list(order)
 
 
+def _real_move(source: Slave, target: Slave, source_vars: list[str],
+               target_vars: list[str]) -> Callable[[], None]:
+    """Copies Reals of one source into the target: one numpy copy between the slaves' value
+    arrays where both keep one, else the source's reader into the target's writer."""
+    into = target.real_array(target_vars, inputs=True)
+    fro = source.real_array(source_vars)
+    if into is not None and fro is not None:
+        dst, dst_at = into
+        src, src_at = fro
+
+        def move() -> None:
+            dst[dst_at] = src[src_at]
+    elif into is not None:
+        dst, dst_at = into
+        read = source.real_reader(source_vars)
+
+        def move() -> None:
+            dst[dst_at] = read()
+    else:
+        read, write = source.real_reader(source_vars), target.real_writer(target_vars)
+
+        def move() -> None:
+            write(read())
+    return move
+
+
+def _discrete_move(source: Slave, target: Slave, source_vars: list[str],
+                   target_vars: list[str]) -> Callable[[], None]:
+    """Copies Integers and Booleans of one source into the target (one read, one set)."""
+    read = source.discrete_reader(source_vars)
+    kinds = [(name, bool if target.port(name).type == "Boolean" else int)
+             for name in target_vars]
+
+    def move() -> None:
+        target.set({name: kind(v) for (name, kind), v in zip(kinds, read(), strict=True)})
+    return move
+
+
+def _value_move(source: Slave, target: Slave, source_vars: list[str],
+                target_vars: list[str]) -> Callable[[], None]:
+    """Copies values of any type (String, Binary) of one source into the target."""
+    def move() -> None:
+        target.set(dict(zip(target_vars, source.get(source_vars), strict=True)))
+    return move
+
+
 class _Transfer:
-    """Copies the Real (fast path) and other connected values into one slave's inputs."""
+    """Copies every connected value into one slave's inputs: per source and type, one move
+    built once (a numpy copy, or a preallocated reader and writer)."""
 
     def __init__(self, system: System, target: str) -> None:
-        by_source: dict[str, list[Connection]] = {}
-        self.other: list[tuple[Slave, str, str]] = []
-        tgt = system.slaves[target]
+        groups: dict[tuple[str, Callable], tuple[list[str], list[str]]] = {}
         for c in system.connections_into(target):
-            if system.slaves[c.source].port(c.source_var).type == "Real":
-                by_source.setdefault(c.source, []).append(c)
-            else:
-                self.other.append((system.slaves[c.source], c.source_var, c.target_var))
-        self.real = [(system.slaves[src].real_reader([c.source_var for c in conns]),
-                      tgt.real_writer([c.target_var for c in conns]))
-                     for src, conns in by_source.items()]
-        self.target = tgt
+            kind = system.slaves[c.source].port(c.source_var).type
+            make = (_real_move if kind == "Real" else
+                    _discrete_move if kind in ("Integer", "Boolean") else _value_move)
+            srcs, dsts = groups.setdefault((c.source, make), ([], []))
+            srcs.append(c.source_var)
+            dsts.append(c.target_var)
+        tgt = system.slaves[target]
+        # Reals first, then the others, as they were always set
+        order = sorted(groups, key=lambda key: key[1] is not _real_move)
+        self.moves = tuple(self._move(make, system.slaves[src], tgt, *groups[src, make])
+                           for src, make in order)
+
+    @staticmethod
+    def _move(make: Callable, source: Slave, target: Slave, source_vars: list[str],
+              target_vars: list[str]) -> Callable[[], None]:
+        if make is _discrete_move:
+            try:
+                return make(source, target, source_vars, target_vars)
+            except TypeError:  # e.g. an FMI 3.0 array variable: through get and set
+                return _value_move(source, target, source_vars, target_vars)
+        return make(source, target, source_vars, target_vars)
 
     def __call__(self) -> None:
-        for read, write in self.real:
-            write(read())
-        if self.other:
-            self.target.set({dst: src.get([var])[0] for src, var, dst in self.other})
+        for move in self.moves:
+            move()
 
 
 class _Recorder:
-    """Preallocated recording of chosen variables; a numpy structured array at the end."""
+    """Preallocated recording of chosen variables; a numpy structured array at the end.
+
+    Per slave and sample one copy: a slave that keeps its Reals in an array copies that array
+    whole (the chosen columns are taken out at the end), an FMU is read by one preallocated
+    reader per type (Real; Integer and Boolean)."""
 
     def __init__(self, system: System, names: Sequence[str], rows: int) -> None:
         self.names = list(names)
         self.fields: list[tuple[str, type]] = [("time", np.float64)]
-        reals: dict[str, list[tuple[int, str]]] = {}
-        self.other: list[tuple[int, Slave, str]] = []
+        groups: dict[tuple[str, bool], list[tuple[int, str]]] = {}
         for col, full in enumerate(self.names):
             slave, port = system.resolve(full)
             kind = {"Real": np.float64, "Integer": np.int64, "Boolean": np.bool_}.get(port.type)
@@ -209,35 +268,40 @@ class _Recorder:
                 raise TypeError(f"{full} is a {port.type}: only Real, Integer and Boolean "
                                 "variables can be recorded")
             self.fields.append((full, kind))
-            if port.type == "Real":
-                reals.setdefault(slave, []).append((col, port.name))
+            groups.setdefault((slave, port.type == "Real"), []).append((col, port.name))
+        self._sources = []  # (block, array or None, index, reader or None)
+        self._columns = []  # (block, column of the block or index into the array, record col)
+        for (name, real), cols in groups.items():
+            slave = system.slaves[name]
+            variables = [v for _, v in cols]
+            found = slave.real_array(variables) if real else None
+            if found is not None and len(found[0]) <= max(64, 4 * len(cols)):
+                array, where = found  # the whole array: one contiguous copy per sample
+                block = np.zeros((rows, len(array)))
+                picked = np.arange(len(array))[where]
+                self._sources.append((block, array, None))
             else:
-                self.other.append((col, system.slaves[slave], port.name))
-        self.readers = []
-        for s, cols in reals.items():
-            idx = [c for c, _ in cols]
-            contiguous = idx == list(range(idx[0], idx[0] + len(idx)))
-            self.readers.append((slice(idx[0], idx[0] + len(idx)) if contiguous
-                                 else np.array(idx),
-                                 system.slaves[s].real_reader([v for _, v in cols])))
-        self.data = np.zeros((rows, len(self.names)))
+                read = slave.real_reader(variables) if real else slave.discrete_reader(variables)
+                block = np.zeros((rows, len(cols)))
+                picked = np.arange(len(cols))
+                self._sources.append((block, None, read))
+            self._columns += [(block, int(j), col) for j, (col, _) in zip(picked, cols,
+                                                                          strict=True)]
         self.time = np.zeros(rows)
         self.count = 0
 
     def sample(self, t: float) -> None:
-        row = self.data[self.count]
-        for cols, read in self.readers:
-            row[cols] = read()
-        for col, slave, var in self.other:
-            row[col] = slave.get([var])[0]
-        self.time[self.count] = t
-        self.count += 1
+        n = self.count
+        for block, array, read in self._sources:
+            block[n] = array if read is None else read()
+        self.time[n] = t
+        self.count = n + 1
 
     def result(self) -> np.ndarray:
         out = np.zeros(self.count, dtype=self.fields)
         out["time"] = self.time[:self.count]
-        for col, full in enumerate(self.names):
-            out[full] = self.data[:self.count, col]
+        for block, j, col in self._columns:
+            out[self.names[col]] = block[:self.count, j]
         return out
 
 
@@ -396,6 +460,7 @@ class Master:
         self.terminated = None
         self.overruns, self.behind_s = 0, 0.0
         self._paced_from = (0, time.perf_counter())  # (communication point, its wall time)
+        self._plan = self._phases(transfers)
         try:
             if self.rollback:
                 for n in range(0, n_steps, self.frame):
@@ -412,7 +477,8 @@ class Master:
             raise self._error(SimulationError, f"run failed at t = {self._t:.6g} s in slave "
                               f"{slave!r}: {exc}", result, self._t, slave, exc) from exc
         finally:
-            if bar is not None:
+            if bar is not None:  # it moves in chunks of 1000 steps: the rest at the end
+                bar.update(self._reported - bar.n)
                 bar.close()
             self._recorder = self._callback = self._bar = None
         result = recorder.result()
@@ -524,6 +590,13 @@ class Master:
             self.behind_s += late
             self._paced_from = (index, time.perf_counter())
 
+    def _phases(self, transfers: dict[str, _Transfer]) -> list[list[tuple]]:
+        """The schedule, computed once: for each step ``k`` of a frame (``k % lcm(rates)``)
+        the due slaves in stepping order as ``(name, rate, transfer, do_step)``."""
+        slaves = self.system.slaves
+        return [[(s, self.rates[s], transfers[s], slaves[s].do_step) for s in self.order
+                 if k % self.rates[s] == 0] for k in range(self.frame)]
+
     def _frame(self, pos: int, m: int, depth: int, transfers: dict) -> None:
         """Run ``m`` steps of ``step / 2**depth`` from step position ``pos`` (in those units
         from the start): slave s steps when ``k % rate_s == 0``, by ``min(rate_s, m - k)``
@@ -533,18 +606,18 @@ class Master:
         slaves = self.system.slaves
         scale = 1 << depth
         h = self.step / scale
-        rates = [(s, self.rates[s]) for s in self.order]
+        start, phases = self._start, self._plan
+        period = len(phases)
         saved = {s: slaves[s].get_state() for s in self.order} if self.rollback else {}
         mark = self._recorder.count
         try:
             for k in range(m):
-                self._t = self._start + (pos + k) * h
-                due = {s: min(r, m - k) for s, r in rates if k % r == 0}
+                t = self._t = start + (pos + k) * h
                 try:
-                    self._one_step(due, transfers, self._t, h)
+                    self._one_step(phases[k % period], t, h, m - k)
                 except SlaveTerminated as end:  # a normal early end: keep this step's row
                     self.terminated, self._failing = (self._failing, end.time), ""
-                    self._recorder.sample(self._t + h)
+                    self._recorder.sample(t + h)
                     raise _Stop from None
                 if (pos + k + 1) % scale == 0:
                     self._communication_point((pos + k + 1) // scale)
@@ -554,6 +627,7 @@ class Master:
             for s, state in saved.items():
                 slaves[s].set_state(state)
             self._recorder.count = mark  # those rows are computed again
+            self._failing = ""
             self.rollbacks += 1
             self._frame(2 * pos, m, depth + 1, transfers)
             self._frame(2 * pos + m, m, depth + 1, transfers)
@@ -561,21 +635,27 @@ class Master:
             for s, state in saved.items():
                 slaves[s].free_state(state)
 
-    def _one_step(self, due: dict[str, int], transfers: dict, t: float, h: float) -> None:
-        slaves = self.system.slaves
-        if self.algorithm == "jacobi":
-            for s in due:
-                transfers[s]()
-        ended: tuple[str, SlaveTerminated] | None = None
-        for s in due:
-            self._failing = s
-            if self.algorithm == "gauss-seidel":
-                transfers[s]()
-            try:
-                slaves[s].do_step(t, h * due[s])
-            except SlaveTerminated as end:  # the others still finish this step
-                ended = ended or (s, end)
-        self._failing = ""
+    def _one_step(self, due: list[tuple], t: float, h: float, left: int) -> None:
+        """Step the ``due`` slaves from ``t``, each by ``min(rate, left)`` steps of ``h``,
+        their inputs set first (Jacobi: all before the first step)."""
+        gauss_seidel = self.algorithm == "gauss-seidel"
+        name = ""
+        try:
+            if not gauss_seidel:
+                for entry in due:
+                    name = entry[0]  # named in the error if its transfer fails
+                    entry[2]()
+            ended: tuple[str, SlaveTerminated] | None = None
+            for name, rate, transfer, step in due:
+                if gauss_seidel:
+                    transfer()
+                try:
+                    step(t, h * (rate if rate <= left else left))
+                except SlaveTerminated as end:  # the others still finish this step
+                    ended = ended or (name, end)
+        except BaseException:
+            self._failing = name
+            raise
         if ended is not None:
             self._failing = ended[0]
             raise ended[1]

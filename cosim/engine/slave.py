@@ -190,7 +190,7 @@ def _port_spec(name: str, spec: object, causality: str) -> tuple[Port, object]:
     return Port(name, vtype, causality, unit=unit, start=spec), spec
 
 
-def _index(positions: Sequence[int]) -> slice | np.ndarray:
+def as_index(positions: Sequence[int]) -> slice | np.ndarray:
     """A slice when ``positions`` are consecutive (numpy copies those fastest), else an index
     array."""
     first = positions[0] if positions else 0
@@ -362,7 +362,7 @@ class PySlave(Slave):
         positions = self._positions(names)
         if positions is None or not positions:
             return None
-        return self._reals, _index(positions)
+        return self._reals, as_index(positions)
 
     def real_reader(self, names: Sequence[str]) -> Callable[[], np.ndarray]:
         found = self.real_array(names) if type(self).get is PySlave.get else None
