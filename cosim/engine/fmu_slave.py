@@ -77,8 +77,8 @@ class RealAccess:
                 np.float32 if call == "Float32" else np.float64))
             args = _raw_args(slave, [self.names[i] for i in idx], buf)
             self._groups.append((None if single else as_index(idx), buf, args,
-                                 slave.raw(f"fmi{slave.fmi_version}Get{call}"),
-                                 slave.raw(f"fmi{slave.fmi_version}Set{call}")))
+                                 _bare(slave, f"fmi{slave.fmi_version}Get{call}"),
+                                 _bare(slave, f"fmi{slave.fmi_version}Set{call}")))
 
     def get(self) -> np.ndarray:
         """Current values (a view on the internal buffer)."""
@@ -109,14 +109,21 @@ class RealAccess:
 
 def _raw_args(slave: FmuSlave, names: Sequence[str], buffer: np.ndarray) -> tuple:
     """The arguments of a raw get/set call of ``names`` (all of one FMI type) with
-    ``buffer`` as the value array: ``(instance, value references, count, values[, count])``.
-    """
+    ``buffer`` as the value array: ``(instance, value references, count, values[, count])``,
+    each already a ctypes object of its C type, for :func:`_bare`'s functions."""
     kind = slave._fmi_type(names[0])
     refs = [slave.variable(n).valueReference for n in names]
     pointer = buffer.ctypes.data_as(ctypes.POINTER(kind.ctype))
-    n = len(names)
-    return (slave.component, (ctypes.c_uint * n)(*refs), n, pointer) + (
-        (n,) if slave.fmi_version == 3 else ())
+    n = ctypes.c_size_t(len(names))
+    return (ctypes.c_void_p(slave.component), (ctypes.c_uint * len(names))(*refs), n,
+            pointer) + ((n,) if slave.fmi_version == 3 else ())
+
+
+def _bare(slave: FmuSlave, function: str) -> Callable[..., int]:
+    """The FMU's C function ``function`` without argument types: called with arguments that
+    are ctypes objects already (:func:`_raw_args`), it skips ctypes' conversions, half the
+    cost of a call through fmpy's typed one. Returns the status."""
+    return slave._fmu.dll[function]  # a new function object: fmpy's keeps its argtypes
 
 
 class DiscreteReader:
@@ -145,7 +152,8 @@ class DiscreteReader:
             buf = np.zeros(len(idx), dtype=np.dtype(kind.ctype))
             self._groups.append((as_index(idx), buf,
                                  _raw_args(slave, [self.names[i] for i in idx], buf),
-                                 slave.raw(f"fmi{slave.fmi_version}Get{call}"), f"Get{call}"))
+                                 _bare(slave, f"fmi{slave.fmi_version}Get{call}"),
+                                 f"Get{call}"))
 
     def __call__(self) -> np.ndarray:
         """The current values."""

@@ -46,7 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.engine.slave import Slave, SlaveError, SlaveTerminated
+from cosim.engine.slave import Slave, SlaveError, SlaveTerminated, as_index
 from cosim.engine.system import Connection, System
 
 __all__ = ["AlgebraicLoopError", "InitializationError", "Master", "SimulationError",
@@ -170,26 +170,61 @@ def initialization_order(system: System, order: Sequence[str]) -> list[str]:
     return _topological(list(order), must) or list(order)
 
 
-def _real_move(source: Slave, target: Slave, source_vars: list[str],
-               target_vars: list[str]) -> Callable[[], None]:
+class _Outputs:
+    """The Real outputs of a slave read through a reader (an FMU), read once per change: the
+    union of what the transfers and the record take from it, read again only after the master
+    set its inputs or stepped it, or a callback ran (as libcosim reads a slave's outputs once
+    per step)."""
+
+    def __init__(self, slave: Slave, names: Sequence[str]) -> None:
+        self.names = list(dict.fromkeys(names))
+        self.at = {n: i for i, n in enumerate(self.names)}
+        self._read = slave.real_reader(self.names)
+        self.fresh = False
+        self.values = np.zeros(len(self.names))
+
+    def get(self) -> np.ndarray:
+        """The current values (read if they may have changed)."""
+        if not self.fresh:
+            self.values = self._read()
+            self.fresh = True
+        return self.values
+
+    def index(self, names: Sequence[str]) -> slice | np.ndarray:
+        """Where ``names`` are in :meth:`get`'s array."""
+        return as_index([self.at[n] for n in names])
+
+
+def _real_move(source: Slave, target: Slave, source_vars: list[str], target_vars: list[str],
+               cached: _Outputs | None = None) -> Callable[[], None]:
     """Copies Reals of one source into the target: one numpy copy between the slaves' value
-    arrays where both keep one, else the source's reader into the target's writer."""
+    arrays where both keep one, else from the source's reader (or its ``cached`` outputs)
+    into the target's array or writer."""
     into = target.real_array(target_vars, inputs=True)
     fro = source.real_array(source_vars)
-    if into is not None and fro is not None:
-        dst, dst_at = into
+    if fro is not None:
         src, src_at = fro
+        if into is not None:
+            dst, dst_at = into
 
-        def move() -> None:
-            dst[dst_at] = src[src_at]
-    elif into is not None:
-        dst, dst_at = into
+            def move() -> None:
+                dst[dst_at] = src[src_at]
+            return move
         read = source.real_reader(source_vars)
+    elif cached is not None:
+        at, get = cached.index(source_vars), cached.get
+
+        def read() -> np.ndarray:
+            return get()[at]
+    else:
+        read = source.real_reader(source_vars)
+    if into is not None:
+        dst, dst_at = into
 
         def move() -> None:
             dst[dst_at] = read()
     else:
-        read, write = source.real_reader(source_vars), target.real_writer(target_vars)
+        write = target.real_writer(target_vars)
 
         def move() -> None:
             write(read())
@@ -218,9 +253,13 @@ def _value_move(source: Slave, target: Slave, source_vars: list[str],
 
 class _Transfer:
     """Copies every connected value into one slave's inputs: per source and type, one move
-    built once (a numpy copy, or a preallocated reader and writer)."""
+    built once (a numpy copy, or a preallocated reader and writer). With ``outputs`` (slave
+    name -> :class:`_Outputs`), Reals of those sources come from their one read, and the
+    target's own outputs are marked as changed."""
 
-    def __init__(self, system: System, target: str) -> None:
+    def __init__(self, system: System, target: str,
+                 outputs: Mapping[str, _Outputs] | None = None) -> None:
+        outputs = outputs or {}
         groups: dict[tuple[str, Callable], tuple[list[str], list[str]]] = {}
         for c in system.connections_into(target):
             kind = system.slaves[c.source].port(c.source_var).type
@@ -232,22 +271,31 @@ class _Transfer:
         tgt = system.slaves[target]
         # Reals first, then the others, as they were always set
         order = sorted(groups, key=lambda key: key[1] is not _real_move)
-        self.moves = tuple(self._move(make, system.slaves[src], tgt, *groups[src, make])
-                           for src, make in order)
-
-    @staticmethod
-    def _move(make: Callable, source: Slave, target: Slave, source_vars: list[str],
-              target_vars: list[str]) -> Callable[[], None]:
-        if make is _discrete_move:
+        moves = []
+        for src, make in order:
+            source, (source_vars, target_vars) = system.slaves[src], groups[src, make]
+            if make is _real_move:
+                moves.append(make(source, tgt, source_vars, target_vars, outputs.get(src)))
+                continue
             try:
-                return make(source, target, source_vars, target_vars)
+                moves.append(make(source, tgt, source_vars, target_vars))
             except TypeError:  # e.g. an FMI 3.0 array variable: through get and set
-                return _value_move(source, target, source_vars, target_vars)
-        return make(source, target, source_vars, target_vars)
+                moves.append(_value_move(source, tgt, source_vars, target_vars))
+        self.moves = tuple(moves)
+        self._changed = outputs.get(target)
 
     def __call__(self) -> None:
         for move in self.moves:
             move()
+        if self._changed is not None:  # its inputs are set: outputs may follow them
+            self._changed.fresh = False
+
+    def fastest(self) -> Callable[[], None] | None:
+        """What the schedule calls: None when there is nothing to copy, the one move when
+        there is one and no outputs to mark, else the transfer itself."""
+        if self._changed is None and len(self.moves) <= 1:
+            return self.moves[0] if self.moves else None
+        return self
 
 
 class _Recorder:
@@ -269,9 +317,26 @@ class _Recorder:
                                 "variables can be recorded")
             self.fields.append((full, kind))
             groups.setdefault((slave, port.type == "Real"), []).append((col, port.name))
-        self._sources = []  # (block, array or None, index, reader or None)
-        self._columns = []  # (block, column of the block or index into the array, record col)
-        for (name, real), cols in groups.items():
+        self._groups = groups
+        self._rows = rows
+        self._sources: list[tuple] = []  # (block, array or None, reader or None)
+        self._columns: list[tuple] = []  # (block, column of the block, record column)
+        self.time = np.zeros(rows)
+        self.count = 0
+
+    def reads(self) -> dict[str, list[str]]:
+        """The Real variables it records, by slave."""
+        out: dict[str, list[str]] = {}
+        for (name, real), cols in self._groups.items():
+            if real:
+                out.setdefault(name, []).extend(v for _, v in cols)
+        return out
+
+    def attach(self, system: System, outputs: Mapping[str, _Outputs]) -> None:
+        """Make the readers (after initialization; Reals of the slaves in ``outputs`` from
+        their one read per change) and the blocks the samples go into."""
+        rows = self._rows
+        for (name, real), cols in self._groups.items():
             slave = system.slaves[name]
             variables = [v for _, v in cols]
             found = slave.real_array(variables) if real else None
@@ -281,14 +346,20 @@ class _Recorder:
                 picked = np.arange(len(array))[where]
                 self._sources.append((block, array, None))
             else:
-                read = slave.real_reader(variables) if real else slave.discrete_reader(variables)
+                if real and name in outputs:
+                    cached = outputs[name]
+                    at, get = cached.index(variables), cached.get
+
+                    def read(get: Callable = get, at: slice | np.ndarray = at) -> np.ndarray:
+                        return get()[at]
+                else:
+                    read = (slave.real_reader(variables) if real
+                            else slave.discrete_reader(variables))
                 block = np.zeros((rows, len(cols)))
                 picked = np.arange(len(cols))
                 self._sources.append((block, None, read))
             self._columns += [(block, int(j), col) for j, (col, _) in zip(picked, cols,
                                                                           strict=True)]
-        self.time = np.zeros(rows)
-        self.count = 0
 
     def sample(self, t: float) -> None:
         n = self.count
@@ -394,6 +465,7 @@ class Master:
         self.overruns, self.behind_s = 0, 0.0
         #: (slave, time) when a slave ended the last run early, else None
         self.terminated: tuple[str, float] | None = None
+        self._outputs: dict[str, _Outputs] = {}  # per run: the slaves read once per change
 
     def run(self, stop_time: float, record: Sequence[str] = (), start_time: float = 0.0,
             csv_path: str | Path | None = None,
@@ -439,7 +511,11 @@ class Master:
         recorder = _Recorder(self.system, record, n_steps + 1)
         self._t = start_time
         try:
-            transfers = self._initialize(start_time, stop_time)
+            self._initialize(start_time, stop_time)
+            self._outputs = self._read_once(recorder)
+            transfers = {name: _Transfer(self.system, name, self._outputs)
+                         for name in self.order}
+            recorder.attach(self.system, self._outputs)
         except InitializationError as exc:
             exc.result = recorder.result()  # no row, but the recorded columns
             raise
@@ -504,7 +580,7 @@ class Master:
         return kind(message, result, t, slave, messages)
 
     # -------------------------------------------------------------- initialization
-    def _initialize(self, start_time: float, stop_time: float) -> dict[str, _Transfer]:
+    def _initialize(self, start_time: float, stop_time: float) -> None:
         """Enter initialization mode everywhere, exchange values to a fixed point, leave it."""
         slaves = self.system.slaves
         for name in self.order:
@@ -517,7 +593,19 @@ class Master:
             self._failing = name
             slaves[name].exit_initialization()
         self._failing = ""
-        return transfers
+
+    def _read_once(self, recorder: _Recorder) -> dict[str, _Outputs]:
+        """One :class:`_Outputs` per slave whose connected or recorded Reals are read through
+        a reader (not a value array)."""
+        wanted: dict[str, list[str]] = {}
+        slaves = self.system.slaves
+        for c in self.system.connections:
+            if slaves[c.source].port(c.source_var).type == "Real":
+                wanted.setdefault(c.source, []).append(c.source_var)
+        for name, variables in recorder.reads().items():
+            wanted.setdefault(name, []).extend(variables)
+        return {name: _Outputs(slaves[name], variables) for name, variables in wanted.items()
+                if slaves[name].real_array(variables) is None}
 
     def _connected(self) -> list:
         """The value every connection carries now (its source output)."""
@@ -574,8 +662,16 @@ class Master:
             self._pace(index)
         if self._bar is not None and index % 1000 == 0:
             self._bar.update(1000)
-        if self._callback is not None and self._callback(t) is False:
-            raise _Stop
+        if self._callback is not None:
+            stop = self._callback(t) is False
+            self._stale()  # it may have set inputs
+            if stop:
+                raise _Stop
+
+    def _stale(self) -> None:
+        """Every slave's outputs may have changed: read them again."""
+        for outputs in self._outputs.values():
+            outputs.fresh = False
 
     def _pace(self, index: int) -> None:
         """Sleep until communication point ``index`` is due; count an overrun when it is more
@@ -592,10 +688,12 @@ class Master:
 
     def _phases(self, transfers: dict[str, _Transfer]) -> list[list[tuple]]:
         """The schedule, computed once: for each step ``k`` of a frame (``k % lcm(rates)``)
-        the due slaves in stepping order as ``(name, rate, transfer, do_step)``."""
+        the due slaves in stepping order as ``(name, rate, transfer, do_step, outputs)``
+        (transfer None when nothing flows in; outputs its :class:`_Outputs` or None)."""
         slaves = self.system.slaves
-        return [[(s, self.rates[s], transfers[s], slaves[s].do_step) for s in self.order
-                 if k % self.rates[s] == 0] for k in range(self.frame)]
+        return [[(s, self.rates[s], transfers[s].fastest(), slaves[s].do_step,
+                  self._outputs.get(s)) for s in self.order if k % self.rates[s] == 0]
+                for k in range(self.frame)]
 
     def _frame(self, pos: int, m: int, depth: int, transfers: dict) -> None:
         """Run ``m`` steps of ``step / 2**depth`` from step position ``pos`` (in those units
@@ -626,6 +724,7 @@ class Master:
                 raise
             for s, state in saved.items():
                 slaves[s].set_state(state)
+            self._stale()
             self._recorder.count = mark  # those rows are computed again
             self._failing = ""
             self.rollbacks += 1
@@ -644,11 +743,14 @@ class Master:
             if not gauss_seidel:
                 for entry in due:
                     name = entry[0]  # named in the error if its transfer fails
-                    entry[2]()
+                    if entry[2] is not None:
+                        entry[2]()
             ended: tuple[str, SlaveTerminated] | None = None
-            for name, rate, transfer, step in due:
-                if gauss_seidel:
+            for name, rate, transfer, step, outputs in due:
+                if gauss_seidel and transfer is not None:
                     transfer()
+                if outputs is not None:  # stepped: read its outputs again
+                    outputs.fresh = False
                 try:
                     step(t, h * (rate if rate <= left else left))
                 except SlaveTerminated as end:  # the others still finish this step
