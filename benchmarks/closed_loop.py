@@ -6,7 +6,9 @@ Two runs of the same loop: one untouched, whose wall and CPU time are the headli
 every slave's step, every transfer and the recorder timed, for the shares. The timers' own cost
 is measured on an empty function and taken out of that run (what each share counts of it, and
 the whole of it from the total); the master's rest (the schedule) is that total less the
-shares. Every figure is in this thread's CPU time, which other work on a shared machine barely
+shares. A third run, every slave's step a no-op, gives the master's work alone (in the full loop
+the slaves' code evicts the master's data from the caches, so its share there is larger).
+Every figure is in this thread's CPU time, which other work on a shared machine barely
 moves (compare runs by it when the load changes); the untouched run's wall time is given too.
 Targets (issue 14): the loop at >= 20x real time (<= 50 us CPU per 1 ms step), the master's
 own share (transfers, recording, schedule) <= 12 us.
@@ -90,9 +92,13 @@ class _Fixed:
         return self.call
 
 
-def _run(opts: LoopOptions, clock: _Clock | None) -> tuple[float, float]:
-    """Wall and CPU seconds of one run (timed pieces into ``clock`` if given)."""
+def _run(opts: LoopOptions, clock: _Clock | None, idle: bool = False) -> tuple[float, float]:
+    """Wall and CPU seconds of one run (timed pieces into ``clock`` if given; with ``idle``
+    every slave's step does nothing, so the run is the master's work alone)."""
     loop = build_closed_loop(opts)  # plant FMU, trajectory and elements, wired by signal
+    if idle:
+        for slave in loop.system.slaves.values():
+            slave.do_step = _idle
     if clock is None:
         master = Master(loop.system, opts.step)
     else:
@@ -107,6 +113,10 @@ def _run(opts: LoopOptions, clock: _Clock | None) -> tuple[float, float]:
     return wall, cpu
 
 
+def _idle(t: float, h: float) -> None:
+    """A step that does nothing."""
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--density", type=float, default=0.456)
@@ -118,6 +128,7 @@ def main() -> None:
     wall, cpu = _run(opts, None)
     clock = _Clock()
     _, timed_cpu = _run(opts, clock)
+    _, idle_cpu = _run(opts, None, idle=True)
     added, inside = _timer_cost()
     share = {label: clock.cpu[label] - clock.calls[label] * inside for label in clock.cpu}
     us = 1e6 / steps
@@ -139,6 +150,8 @@ def main() -> None:
         print(f"  {label:>10}: {seconds * us:7.1f} us")
     print(f"  {'master':>10}: {master * us:7.1f} us (transfers + recording + schedule; "
           f"target <= {TARGET_MASTER_US:g})")
+    print(f"  {'alone':>10}: {idle_cpu * us:7.1f} us (the master with every slave's step "
+          "a no-op: same transfers, recording and schedule, no other code between them)")
     print(f"  {'total':>10}: {timed_cpu * us:7.1f} us (target <= {TARGET_STEP_US:g}; "
           f"{cpu * us:.1f} us in the untouched run)")
 

@@ -27,6 +27,15 @@ halves, each the same schedule at half the base step (every slave's own steps ha
 of rate r steps r h / 2), recursively up to ``max_halvings`` times. The recorded communication
 points stay those of the base step; a callback sees each of them once.
 
+Per step the master does only what it planned once per run: the schedule (for each step of
+a frame of ``lcm(rates)`` steps, the due slaves in order with their transfers), one move per
+source and type into each slave (a numpy copy between Python slaves' value arrays, an FMU's
+preallocated reader or writer otherwise) and one copy per slave into the preallocated record.
+A slave read through a reader (an FMU) is read once per change, as libcosim reads a slave's
+outputs once per step: after the master stepped it or set its inputs, and after each callback
+(which may set inputs); a slave that changes another one's inputs behind the master's back
+is not seen until that one steps.
+
 Real-time pacing (``real_time_factor``): communication point ``t`` is due at wall time
 ``t * real_time_factor`` after the first step starts; the master sleeps until each point is
 due. A point reached later than one paced step (``step * real_time_factor``) after it was due
