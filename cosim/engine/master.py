@@ -27,6 +27,15 @@ halves, each the same schedule at half the base step (every slave's own steps ha
 of rate r steps r h / 2), recursively up to ``max_halvings`` times. The recorded communication
 points stay those of the base step; a callback sees each of them once.
 
+Per step the master does only what it planned once per run: the schedule (for each step of
+a frame of ``lcm(rates)`` steps, the due slaves in order with their transfers), one move per
+source and type into each slave (a numpy copy between Python slaves' value arrays, an FMU's
+preallocated reader or writer otherwise) and one copy per slave into the preallocated record.
+A slave read through a reader (an FMU) is read once per change, as libcosim reads a slave's
+outputs once per step: after the master stepped it or set its inputs, and after each callback
+(which may set inputs); a slave that changes another one's inputs behind the master's back
+is not seen until that one steps.
+
 Real-time pacing (``real_time_factor``): communication point ``t`` is due at wall time
 ``t * real_time_factor`` after the first step starts; the master sleeps until each point is
 due. A point reached later than one paced step (``step * real_time_factor``) after it was due
@@ -46,7 +55,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.engine.slave import Slave, SlaveError, SlaveTerminated
+from cosim.engine.slave import Slave, SlaveError, SlaveTerminated, as_index
 from cosim.engine.system import Connection, System
 
 __all__ = ["AlgebraicLoopError", "InitializationError", "Master", "SimulationError",
@@ -170,38 +179,145 @@ def initialization_order(system: System, order: Sequence[str]) -> list[str]:
     return _topological(list(order), must) or list(order)
 
 
-class _Transfer:
-    """Copies the Real (fast path) and other connected values into one slave's inputs."""
+class _Outputs:
+    """The Real outputs of a slave read through a reader (an FMU), read once per change: the
+    union of what the transfers and the record take from it, read again only after the master
+    set its inputs or stepped it, or a callback ran (as libcosim reads a slave's outputs once
+    per step)."""
 
-    def __init__(self, system: System, target: str) -> None:
-        by_source: dict[str, list[Connection]] = {}
-        self.other: list[tuple[Slave, str, str]] = []
-        tgt = system.slaves[target]
+    def __init__(self, slave: Slave, names: Sequence[str]) -> None:
+        self.names = list(dict.fromkeys(names))
+        self.at = {n: i for i, n in enumerate(self.names)}
+        self._read = slave.real_reader(self.names)
+        self.fresh = False
+        self.values = np.zeros(len(self.names))
+
+    def get(self) -> np.ndarray:
+        """The current values (read if they may have changed)."""
+        if not self.fresh:
+            self.values = self._read()
+            self.fresh = True
+        return self.values
+
+    def index(self, names: Sequence[str]) -> slice | np.ndarray:
+        """Where ``names`` are in :meth:`get`'s array."""
+        return as_index([self.at[n] for n in names])
+
+
+def _real_move(source: Slave, target: Slave, source_vars: list[str], target_vars: list[str],
+               cached: _Outputs | None = None) -> Callable[[], None]:
+    """Copies Reals of one source into the target: one numpy copy between the slaves' value
+    arrays where both keep one, else from the source's reader (or its ``cached`` outputs)
+    into the target's array or writer."""
+    into = target.real_array(target_vars, inputs=True)
+    fro = source.real_array(source_vars)
+    if fro is not None:
+        src, src_at = fro
+        if into is not None:
+            dst, dst_at = into
+
+            def move() -> None:
+                dst[dst_at] = src[src_at]
+            return move
+        read = source.real_reader(source_vars)
+    elif cached is not None:
+        at, get = cached.index(source_vars), cached.get
+
+        def read() -> np.ndarray:
+            return get()[at]
+    else:
+        read = source.real_reader(source_vars)
+    if into is not None:
+        dst, dst_at = into
+
+        def move() -> None:
+            dst[dst_at] = read()
+    else:
+        write = target.real_writer(target_vars)
+
+        def move() -> None:
+            write(read())
+    return move
+
+
+def _discrete_move(source: Slave, target: Slave, source_vars: list[str],
+                   target_vars: list[str]) -> Callable[[], None]:
+    """Copies Integers and Booleans of one source into the target (one read, one set)."""
+    read = source.discrete_reader(source_vars)
+    kinds = [(name, bool if target.port(name).type == "Boolean" else int)
+             for name in target_vars]
+
+    def move() -> None:
+        target.set({name: kind(v) for (name, kind), v in zip(kinds, read(), strict=True)})
+    return move
+
+
+def _value_move(source: Slave, target: Slave, source_vars: list[str],
+                target_vars: list[str]) -> Callable[[], None]:
+    """Copies values of any type (String, Binary) of one source into the target."""
+    def move() -> None:
+        target.set(dict(zip(target_vars, source.get(source_vars), strict=True)))
+    return move
+
+
+class _Transfer:
+    """Copies every connected value into one slave's inputs: per source and type, one move
+    built once (a numpy copy, or a preallocated reader and writer). With ``outputs`` (slave
+    name -> :class:`_Outputs`), Reals of those sources come from their one read, and the
+    target's own outputs are marked as changed."""
+
+    def __init__(self, system: System, target: str,
+                 outputs: Mapping[str, _Outputs] | None = None) -> None:
+        outputs = outputs or {}
+        groups: dict[tuple[str, Callable], tuple[list[str], list[str]]] = {}
         for c in system.connections_into(target):
-            if system.slaves[c.source].port(c.source_var).type == "Real":
-                by_source.setdefault(c.source, []).append(c)
-            else:
-                self.other.append((system.slaves[c.source], c.source_var, c.target_var))
-        self.real = [(system.slaves[src].real_reader([c.source_var for c in conns]),
-                      tgt.real_writer([c.target_var for c in conns]))
-                     for src, conns in by_source.items()]
-        self.target = tgt
+            kind = system.slaves[c.source].port(c.source_var).type
+            make = (_real_move if kind == "Real" else
+                    _discrete_move if kind in ("Integer", "Boolean") else _value_move)
+            srcs, dsts = groups.setdefault((c.source, make), ([], []))
+            srcs.append(c.source_var)
+            dsts.append(c.target_var)
+        tgt = system.slaves[target]
+        # Reals first, then the others, as they were always set
+        order = sorted(groups, key=lambda key: key[1] is not _real_move)
+        moves = []
+        for src, make in order:
+            source, (source_vars, target_vars) = system.slaves[src], groups[src, make]
+            if make is _real_move:
+                moves.append(make(source, tgt, source_vars, target_vars, outputs.get(src)))
+                continue
+            try:
+                moves.append(make(source, tgt, source_vars, target_vars))
+            except TypeError:  # e.g. an FMI 3.0 array variable: through get and set
+                moves.append(_value_move(source, tgt, source_vars, target_vars))
+        self.moves = tuple(moves)
+        self._changed = outputs.get(target)
 
     def __call__(self) -> None:
-        for read, write in self.real:
-            write(read())
-        if self.other:
-            self.target.set({dst: src.get([var])[0] for src, var, dst in self.other})
+        for move in self.moves:
+            move()
+        if self._changed is not None:  # its inputs are set: outputs may follow them
+            self._changed.fresh = False
+
+    def fastest(self) -> Callable[[], None] | None:
+        """What the schedule calls: None when there is nothing to copy, the one move when
+        there is one and no outputs to mark, else the transfer itself."""
+        if self._changed is None and len(self.moves) <= 1:
+            return self.moves[0] if self.moves else None
+        return self
 
 
 class _Recorder:
-    """Preallocated recording of chosen variables; a numpy structured array at the end."""
+    """Preallocated recording of chosen variables; a numpy structured array at the end.
+
+    Per slave and sample one copy: a slave that keeps its Reals in an array copies that array
+    whole (the chosen columns are taken out at the end), an FMU is read by one preallocated
+    reader per type (Real; Integer and Boolean)."""
 
     def __init__(self, system: System, names: Sequence[str], rows: int) -> None:
         self.names = list(names)
         self.fields: list[tuple[str, type]] = [("time", np.float64)]
-        reals: dict[str, list[tuple[int, str]]] = {}
-        self.other: list[tuple[int, Slave, str]] = []
+        groups: dict[tuple[str, bool], list[tuple[int, str]]] = {}
         for col, full in enumerate(self.names):
             slave, port = system.resolve(full)
             kind = {"Real": np.float64, "Integer": np.int64, "Boolean": np.bool_}.get(port.type)
@@ -209,35 +325,63 @@ class _Recorder:
                 raise TypeError(f"{full} is a {port.type}: only Real, Integer and Boolean "
                                 "variables can be recorded")
             self.fields.append((full, kind))
-            if port.type == "Real":
-                reals.setdefault(slave, []).append((col, port.name))
-            else:
-                self.other.append((col, system.slaves[slave], port.name))
-        self.readers = []
-        for s, cols in reals.items():
-            idx = [c for c, _ in cols]
-            contiguous = idx == list(range(idx[0], idx[0] + len(idx)))
-            self.readers.append((slice(idx[0], idx[0] + len(idx)) if contiguous
-                                 else np.array(idx),
-                                 system.slaves[s].real_reader([v for _, v in cols])))
-        self.data = np.zeros((rows, len(self.names)))
+            groups.setdefault((slave, port.type == "Real"), []).append((col, port.name))
+        self._groups = groups
+        self._rows = rows
+        self._sources: list[tuple] = []  # (block, array or None, reader or None)
+        self._columns: list[tuple] = []  # (block, column of the block, record column)
         self.time = np.zeros(rows)
         self.count = 0
 
+    def reads(self) -> dict[str, list[str]]:
+        """The Real variables it records, by slave."""
+        out: dict[str, list[str]] = {}
+        for (name, real), cols in self._groups.items():
+            if real:
+                out.setdefault(name, []).extend(v for _, v in cols)
+        return out
+
+    def attach(self, system: System, outputs: Mapping[str, _Outputs]) -> None:
+        """Make the readers (after initialization; Reals of the slaves in ``outputs`` from
+        their one read per change) and the blocks the samples go into."""
+        rows = self._rows
+        for (name, real), cols in self._groups.items():
+            slave = system.slaves[name]
+            variables = [v for _, v in cols]
+            found = slave.real_array(variables) if real else None
+            if found is not None and len(found[0]) <= max(64, 4 * len(cols)):
+                array, where = found  # the whole array: one contiguous copy per sample
+                block = np.zeros((rows, len(array)))
+                picked = np.arange(len(array))[where]
+                self._sources.append((block, array, None))
+            else:
+                if real and name in outputs:
+                    cached = outputs[name]
+                    at, get = cached.index(variables), cached.get
+
+                    def read(get: Callable = get, at: slice | np.ndarray = at) -> np.ndarray:
+                        return get()[at]
+                else:
+                    read = (slave.real_reader(variables) if real
+                            else slave.discrete_reader(variables))
+                block = np.zeros((rows, len(cols)))
+                picked = np.arange(len(cols))
+                self._sources.append((block, None, read))
+            self._columns += [(block, int(j), col) for j, (col, _) in zip(picked, cols,
+                                                                          strict=True)]
+
     def sample(self, t: float) -> None:
-        row = self.data[self.count]
-        for cols, read in self.readers:
-            row[cols] = read()
-        for col, slave, var in self.other:
-            row[col] = slave.get([var])[0]
-        self.time[self.count] = t
-        self.count += 1
+        n = self.count
+        for block, array, read in self._sources:
+            block[n] = array if read is None else read()
+        self.time[n] = t
+        self.count = n + 1
 
     def result(self) -> np.ndarray:
         out = np.zeros(self.count, dtype=self.fields)
         out["time"] = self.time[:self.count]
-        for col, full in enumerate(self.names):
-            out[full] = self.data[:self.count, col]
+        for block, j, col in self._columns:
+            out[self.names[col]] = block[:self.count, j]
         return out
 
 
@@ -330,6 +474,7 @@ class Master:
         self.overruns, self.behind_s = 0, 0.0
         #: (slave, time) when a slave ended the last run early, else None
         self.terminated: tuple[str, float] | None = None
+        self._outputs: dict[str, _Outputs] = {}  # per run: the slaves read once per change
 
     def run(self, stop_time: float, record: Sequence[str] = (), start_time: float = 0.0,
             csv_path: str | Path | None = None,
@@ -375,7 +520,11 @@ class Master:
         recorder = _Recorder(self.system, record, n_steps + 1)
         self._t = start_time
         try:
-            transfers = self._initialize(start_time, stop_time)
+            self._initialize(start_time, stop_time)
+            self._outputs = self._read_once(recorder)
+            transfers = {name: _Transfer(self.system, name, self._outputs)
+                         for name in self.order}
+            recorder.attach(self.system, self._outputs)
         except InitializationError as exc:
             exc.result = recorder.result()  # no row, but the recorded columns
             raise
@@ -396,6 +545,7 @@ class Master:
         self.terminated = None
         self.overruns, self.behind_s = 0, 0.0
         self._paced_from = (0, time.perf_counter())  # (communication point, its wall time)
+        self._plan = self._phases(transfers)
         try:
             if self.rollback:
                 for n in range(0, n_steps, self.frame):
@@ -412,7 +562,8 @@ class Master:
             raise self._error(SimulationError, f"run failed at t = {self._t:.6g} s in slave "
                               f"{slave!r}: {exc}", result, self._t, slave, exc) from exc
         finally:
-            if bar is not None:
+            if bar is not None:  # it moves in chunks of 1000 steps: the rest at the end
+                bar.update(self._reported - bar.n)
                 bar.close()
             self._recorder = self._callback = self._bar = None
         result = recorder.result()
@@ -438,7 +589,7 @@ class Master:
         return kind(message, result, t, slave, messages)
 
     # -------------------------------------------------------------- initialization
-    def _initialize(self, start_time: float, stop_time: float) -> dict[str, _Transfer]:
+    def _initialize(self, start_time: float, stop_time: float) -> None:
         """Enter initialization mode everywhere, exchange values to a fixed point, leave it."""
         slaves = self.system.slaves
         for name in self.order:
@@ -451,7 +602,19 @@ class Master:
             self._failing = name
             slaves[name].exit_initialization()
         self._failing = ""
-        return transfers
+
+    def _read_once(self, recorder: _Recorder) -> dict[str, _Outputs]:
+        """One :class:`_Outputs` per slave whose connected or recorded Reals are read through
+        a reader (not a value array)."""
+        wanted: dict[str, list[str]] = {}
+        slaves = self.system.slaves
+        for c in self.system.connections:
+            if slaves[c.source].port(c.source_var).type == "Real":
+                wanted.setdefault(c.source, []).append(c.source_var)
+        for name, variables in recorder.reads().items():
+            wanted.setdefault(name, []).extend(variables)
+        return {name: _Outputs(slaves[name], variables) for name, variables in wanted.items()
+                if slaves[name].real_array(variables) is None}
 
     def _connected(self) -> list:
         """The value every connection carries now (its source output)."""
@@ -508,8 +671,16 @@ class Master:
             self._pace(index)
         if self._bar is not None and index % 1000 == 0:
             self._bar.update(1000)
-        if self._callback is not None and self._callback(t) is False:
-            raise _Stop
+        if self._callback is not None:
+            stop = self._callback(t) is False
+            self._stale()  # it may have set inputs
+            if stop:
+                raise _Stop
+
+    def _stale(self) -> None:
+        """Every slave's outputs may have changed: read them again."""
+        for outputs in self._outputs.values():
+            outputs.fresh = False
 
     def _pace(self, index: int) -> None:
         """Sleep until communication point ``index`` is due; count an overrun when it is more
@@ -524,6 +695,15 @@ class Master:
             self.behind_s += late
             self._paced_from = (index, time.perf_counter())
 
+    def _phases(self, transfers: dict[str, _Transfer]) -> list[list[tuple]]:
+        """The schedule, computed once: for each step ``k`` of a frame (``k % lcm(rates)``)
+        the due slaves in stepping order as ``(name, rate, transfer, do_step, outputs)``
+        (transfer None when nothing flows in; outputs its :class:`_Outputs` or None)."""
+        slaves = self.system.slaves
+        return [[(s, self.rates[s], transfers[s].fastest(), slaves[s].do_step,
+                  self._outputs.get(s)) for s in self.order if k % self.rates[s] == 0]
+                for k in range(self.frame)]
+
     def _frame(self, pos: int, m: int, depth: int, transfers: dict) -> None:
         """Run ``m`` steps of ``step / 2**depth`` from step position ``pos`` (in those units
         from the start): slave s steps when ``k % rate_s == 0``, by ``min(rate_s, m - k)``
@@ -533,18 +713,18 @@ class Master:
         slaves = self.system.slaves
         scale = 1 << depth
         h = self.step / scale
-        rates = [(s, self.rates[s]) for s in self.order]
+        start, phases = self._start, self._plan
+        period = len(phases)
         saved = {s: slaves[s].get_state() for s in self.order} if self.rollback else {}
         mark = self._recorder.count
         try:
             for k in range(m):
-                self._t = self._start + (pos + k) * h
-                due = {s: min(r, m - k) for s, r in rates if k % r == 0}
+                t = self._t = start + (pos + k) * h
                 try:
-                    self._one_step(due, transfers, self._t, h)
+                    self._one_step(phases[k % period], t, h, m - k)
                 except SlaveTerminated as end:  # a normal early end: keep this step's row
                     self.terminated, self._failing = (self._failing, end.time), ""
-                    self._recorder.sample(self._t + h)
+                    self._recorder.sample(t + h)
                     raise _Stop from None
                 if (pos + k + 1) % scale == 0:
                     self._communication_point((pos + k + 1) // scale)
@@ -553,7 +733,9 @@ class Master:
                 raise
             for s, state in saved.items():
                 slaves[s].set_state(state)
+            self._stale()
             self._recorder.count = mark  # those rows are computed again
+            self._failing = ""
             self.rollbacks += 1
             self._frame(2 * pos, m, depth + 1, transfers)
             self._frame(2 * pos + m, m, depth + 1, transfers)
@@ -561,21 +743,30 @@ class Master:
             for s, state in saved.items():
                 slaves[s].free_state(state)
 
-    def _one_step(self, due: dict[str, int], transfers: dict, t: float, h: float) -> None:
-        slaves = self.system.slaves
-        if self.algorithm == "jacobi":
-            for s in due:
-                transfers[s]()
-        ended: tuple[str, SlaveTerminated] | None = None
-        for s in due:
-            self._failing = s
-            if self.algorithm == "gauss-seidel":
-                transfers[s]()
-            try:
-                slaves[s].do_step(t, h * due[s])
-            except SlaveTerminated as end:  # the others still finish this step
-                ended = ended or (s, end)
-        self._failing = ""
+    def _one_step(self, due: list[tuple], t: float, h: float, left: int) -> None:
+        """Step the ``due`` slaves from ``t``, each by ``min(rate, left)`` steps of ``h``,
+        their inputs set first (Jacobi: all before the first step)."""
+        gauss_seidel = self.algorithm == "gauss-seidel"
+        name = ""
+        try:
+            if not gauss_seidel:
+                for entry in due:
+                    name = entry[0]  # named in the error if its transfer fails
+                    if entry[2] is not None:
+                        entry[2]()
+            ended: tuple[str, SlaveTerminated] | None = None
+            for name, rate, transfer, step, outputs in due:
+                if gauss_seidel and transfer is not None:
+                    transfer()
+                if outputs is not None:  # stepped: read its outputs again
+                    outputs.fresh = False
+                try:
+                    step(t, h * (rate if rate <= left else left))
+                except SlaveTerminated as end:  # the others still finish this step
+                    ended = ended or (name, end)
+        except BaseException:
+            self._failing = name
+            raise
         if ended is not None:
             self._failing = ended[0]
             raise ended[1]
