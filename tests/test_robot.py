@@ -133,14 +133,16 @@ def test_batched_equals_single_pose():
 def test_single_pose_results_are_remembered_safely():
     """The last pose's chords and null vector are remembered (a controller asks for them
     several times per step): alternating poses still get their own values, equal to a batch
-    of one, and changing a returned array does not change the next answer."""
+    of one (the null vector: the one-pose cofactors against the batch's LU determinants, to a
+    few ulp), and changing a returned array does not change the next answer."""
     X = _random_poses(3)
     fresh = CameraRobot.paper()
     for x in (X[0], X[1], X[0], X[0], X[2]):
         L, U = fresh.inverse_kinematics(x)
         Lb, Ub = ROBOT.inverse_kinematics(x[None])
         assert np.array_equal(L, Lb[0]) and np.array_equal(U, Ub[0])
-        assert np.array_equal(fresh.null_vector(x), ROBOT.null_vector(x[None])[0])
+        np.testing.assert_allclose(fresh.null_vector(x), ROBOT.null_vector(x[None])[0],
+                                   rtol=0, atol=4 * np.finfo(float).eps)
         L[:] = -1.0
         fresh.null_vector(x)[:] = 0.0
     assert np.array_equal(fresh.inverse_kinematics(X[2])[0], ROBOT.inverse_kinematics(X[2:])[0][0])

@@ -83,7 +83,7 @@ class FeedForwardController(LoopElement):
                 raise ValueError("measure='winch' needs the plant's initial lengths (the "
                                  "context's equilibrium L0)")
             self.estimator = WinchEstimator(robot, self.context.equilibrium.array("L0"))
-        self.T_prev: np.ndarray | None = None
+        self.T_prev: list[float] | None = None
         self.platform_psi, self.h = (p.platform_psi or None), self.context.step
 
     def setup(self, start_time: float) -> None:
@@ -91,9 +91,12 @@ class FeedForwardController(LoopElement):
         r = self.robot
         # at rest at the start, before the first step
         self.write({"X_est": r.start, "T_null": r.null_vector(r.start)})
+        # the drive data as floats, per motor: (A, C, r_w/n)
+        self._drives = list(zip(r.motor_A.tolist(), r.motor_C.tolist(), r.lever.tolist(),
+                                strict=True))
         if eq is not None:  # start from the plant's holding tensions
-            self.T_prev = eq.array("tau_hold") / r.lever - (
-                r.cable_weight_offsets(r.start) if self.cable_weight else 0.0)
+            self.T_prev = (eq.array("tau_hold") / r.lever - (
+                r.cable_weight_offsets(r.start) if self.cable_weight else 0.0)).tolist()
             self.write({"tau": eq.array("tau_hold"), "T_cmd": eq.array("tau_hold") / r.lever,
                         "T_model": eq.array("tau_hold") / r.lever})
         self._dob = None
@@ -105,46 +108,71 @@ class FeedForwardController(LoopElement):
             self._q_force = DiscreteFilter(*tustin(num, den, self.h), 3)
             self._a_prev = None
 
-    def step(self, t: float, h: float) -> dict[str, np.ndarray]:
+    def step(self, t: float, h: float) -> dict[str, list[float]]:
+        # plain floats throughout: one pose's 3x4 problems are a few dozen operations, where
+        # numpy's per-call overhead would cost ten times the arithmetic
         r = self.robot
-        omega = self.input("omega")
+        omega = self.input("omega").tolist()
         if self.estimator is None:
-            X, V = self.input("X"), self.input("V")
+            X, V = self.input("X").tolist(), self.input("V").tolist()
         else:
-            X, V = self.estimator.estimate(self.input("phi"), omega,
-                                           self.T_prev if self.T_prev is not None else None)
-        e, e_dot = self.input("X_d") - X, self.input("V_d") - V
-        a = self.input("A_d") + self.Kp * e + self.Kd * e_dot
+            X, V = (v.tolist() for v in self.estimator.estimate(
+                self.input("phi"), np.array(omega),
+                None if self.T_prev is None else np.array(self.T_prev)))
+        Kp, Kd = self.Kp, self.Kd
+        a = [ad + Kp * (xd - x) + Kd * (vd - v) for ad, xd, x, vd, v in zip(
+            self.input("A_d").tolist(), self.input("X_d").tolist(), X,
+            self.input("V_d").tolist(), V, strict=True)]
         if self.platform_psi:
-            if self._a_prev is None:  # at rest: start the filters in their steady state
-                self._q_pos = DiscreteFilter(self._q_pos.b, self._q_pos.a, 3, initial=X)
-                self._a_prev = np.zeros(3)
-            d_hat = self._q_pos(X) - self._q_force(self.robot.mass * self._a_prev)
-            a = a - d_hat / self.robot.mass
-            self._a_prev = a
-        wrench = r.required_wrench(a)
+            a = self._platform_observer(X, a)
+        m = r.mass
+        wrench = [m * a[0], m * a[1], m * (a[2] + r.gravity)]  # m (a - g), g = (0, 0, -g)
+        pose = r.pose(X)
         if self.cable_weight:
             # the cables' inertia (the paper's P(X) M_c term of eq. 5): a cable fixed at its
             # pulley and dragged by the platform moves with a linear velocity profile, so a
             # third of its mass accelerates with the platform
-            L, _ = r.inverse_kinematics(X)
-            wrench = wrench + r.cable_rho * L.sum() / 3.0 * a
-        dist = r.distribute_tensions(X, wrench, method="closest",
-                                     previous=self.T_prev if self.T_prev is not None
-                                     else np.zeros(4),
-                                     cable_weight=self.cable_weight, raise_on_infeasible=False)
-        T = np.clip(dist.tensions, r.T_min, r.T_max)
-        pulley_T = T + (r.cable_weight_offsets(X) if self.cable_weight else 0.0)
-        _, L_dot, L_ddot = r.cable_kinematics(X, V, a)
-        phi_dot_ref = -L_dot / r.lever
-        tau = (r.motor_torques(pulley_T, L_dot, L_ddot)
-               + self.Kw * (phi_dot_ref - omega))
+            inertia = r.cable_rho * sum(pose.L) / 3.0
+            wrench = [f + inertia * ak for f, ak in zip(wrench, a, strict=True)]
+        dist = r.distribute_pose(X, wrench, method="closest",
+                                 previous=self.T_prev if self.T_prev is not None else [0.0] * 4,
+                                 cable_weight=self.cable_weight)
+        T_min, T_max = r.T_min, r.T_max
+        T = [min(max(v, T_min), T_max) for v in dist.tensions]
+        w = 0.5 * r.cable_rho * r.gravity if self.cable_weight else 0.0
+        vv = V[0] * V[0] + V[1] * V[1] + V[2] * V[2]
+        pulley_T, tau = [], []
+        for Ti, L, u, (A, C, lever), om in zip(T, pose.L, pose.U, self._drives, omega,
+                                               strict=True):
+            pT = Ti + w * L * u[2]  # the pulley end carries half the cable's weight more
+            uv = u[0] * V[0] + u[1] * V[1] + u[2] * V[2]
+            ua = u[0] * a[0] + u[1] * a[1] + u[2] * a[2]
+            L_dot, L_ddot = -uv, -ua + (vv - uv * uv) / L  # of the chord
+            # eq. 6 (phi = reeled-in motor angle) plus the winch damping on the rigid rate
+            phi_dot = -L_dot / lever
+            tau.append(A * (-L_ddot / lever) + C * phi_dot + lever * pT
+                       + self.Kw * (phi_dot - om))
+            pulley_T.append(pT)
         self.T_prev = T
-        return {"tau": tau, "T_cmd": pulley_T, "X_est": X, "T_null": self.robot.null_vector(X),
+        return {"tau": tau, "T_cmd": pulley_T, "X_est": X, "T_null": list(pose.h),
                 "T_model": pulley_T}
 
+    def _platform_observer(self, X: list[float], a: list[float]) -> list[float]:
+        """The commanded acceleration less the platform-level disturbance estimate
+        d_hat = Q m s^2 X - Q m a (both filters Tustin)."""
+        m = self.robot.mass
+        if self._a_prev is None:  # at rest: start the filters in their steady state
+            self._q_pos = DiscreteFilter(self._q_pos.b, self._q_pos.a, 3, initial=np.array(X))
+            self._a_prev = [0.0] * 3
+        d_hat = [p - f for p, f in zip(self._q_pos.step(X),
+                                       self._q_force.step([m * v for v in self._a_prev]),
+                                       strict=True)]
+        a = [ak - d / m for ak, d in zip(a, d_hat, strict=True)]
+        self._a_prev = a
+        return a
+
     def save(self) -> object:
-        return None if self.T_prev is None else self.T_prev.copy()
+        return None if self.T_prev is None else np.array(self.T_prev)
 
     def restore(self, state: object) -> None:
-        self.T_prev = None if state is None else np.array(state)
+        self.T_prev = None if state is None else np.asarray(state, dtype=float).tolist()

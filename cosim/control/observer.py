@@ -121,33 +121,43 @@ class DisturbanceObserver(LoopElement):
                for i in range(4)]  # one per drive: its own nominal inertia and friction
         self._qgn = DiscreteFilter(np.array([b for b, _ in qgn]), np.array([a for _, a in qgn]),
                                    4)
-        self._T_prev: np.ndarray | None = None
-        self._u = np.zeros(4)
+        # the drive data as floats, per motor: (tau_min, tau_max, r_w/n)
+        self._drives = list(zip(r.tau_min.tolist(), r.tau_max.tolist(), r.lever.tolist(),
+                                strict=True))
+        self._T_prev: list[float] | None = None
+        self._u = [0.0] * 4
         if self.context.equilibrium is not None:  # at rest, before the first step
             self.write({"tau": self.context.equilibrium.array("tau_hold")})
 
-    def step(self, t: float, h: float) -> dict[str, np.ndarray]:
-        r = self.robot
-        omega = self.input("omega")
-        T_cmd = self.known_tension()
-        u = np.minimum(np.maximum(self._u, r.tau_min), r.tau_max)  # what the drive applied
+    def step(self, t: float, h: float) -> dict[str, list[float]]:
+        # plain floats: a few dozen operations on four channels, where numpy's per-call
+        # overhead would cost ten times the arithmetic
+        omega = self.input("omega").tolist()
+        T_cmd = _floats(self.known_tension())
         # u was applied over the last step, with the tension commanded then; the first call
         # starts from rest in equilibrium (no disturbance seen yet)
-        load = np.zeros(4) if self._T_prev is None else u - r.lever * self._T_prev
+        if self._T_prev is None:
+            load = [0.0] * 4
+        else:  # the applied u is the last command saturated to the drive's limits
+            load = [min(max(u, lo), hi) - lever * T
+                    for u, (lo, hi, lever), T in zip(self._u, self._drives, self._T_prev,
+                                                     strict=True)]
         self._T_prev = T_cmd
-        d_hat = self._q(load) - self._qgn(omega)
+        d_hat = [q - g for q, g in zip(self._q.step(load), self._qgn.step(omega), strict=True)]
         tau2 = d_hat
         if self.project:
             h_vec = self.null_vector()
-            tau2 = tau2 - h_vec * (h_vec @ tau2)
+            # numpy's dot, not a sum of products: it fuses multiply-adds where the CPU has them
+            along = float(h_vec @ np.array(d_hat))
+            tau2 = [d - hv * along for d, hv in zip(d_hat, h_vec.tolist(), strict=True)]
         if not self.enabled:
-            tau2 = np.zeros(4)
-        self._u = self.input("tau1") + tau2
+            tau2 = [0.0] * 4
+        self._u = [t1 + t2 for t1, t2 in zip(self.input("tau1").tolist(), tau2, strict=True)]
         return {"tau": self._u, "tau2": tau2, "d_hat": d_hat}
 
-    def known_tension(self) -> np.ndarray:
+    def known_tension(self) -> list[float] | np.ndarray:
         """The pulley tensions whose load on the drums counts as known (N): the controller's
-        commanded ones, or the load cells' (``load``)."""
+        commanded ones, or the load cells' (``load``); a vector (4,)."""
         return self.input("T_cmd" if self.params.load == "commanded" else "T_meas")
 
     def null_vector(self) -> np.ndarray:
@@ -156,13 +166,20 @@ class DisturbanceObserver(LoopElement):
         return self.robot.null_vector(self.input("X"))
 
     def save(self) -> object:
-        return ([f.z.copy() for f in (self._q, self._qgn)],
-                None if self._T_prev is None else self._T_prev.copy(), self._u.copy())
+        return ([f.z for f in (self._q, self._qgn)],
+                None if self._T_prev is None else np.array(self._T_prev), np.array(self._u))
 
     def restore(self, state: object) -> None:
-        states, self._T_prev, self._u = state  # type: ignore[misc]
+        states, T_prev, u = state  # type: ignore[misc]
+        self._T_prev = None if T_prev is None else _floats(T_prev)
+        self._u = _floats(u)
         for f, z in zip((self._q, self._qgn), states, strict=True):
-            f.z = z.copy()
+            f.z = z
+
+
+def _floats(vector: object) -> list[float]:
+    """A vector (array or sequence) as a list of plain floats."""
+    return np.asarray(vector, dtype=float).tolist()
 
 
 HEAVY_PSI = 0.3
@@ -200,10 +217,12 @@ class HeavyCableObserver(DisturbanceObserver):
             return params.model_copy(update={"psi": HEAVY_PSI})
         return params
 
-    def known_tension(self) -> np.ndarray:
+    def known_tension(self) -> list[float] | np.ndarray:
         if self.params.load == "commanded":
             return self.input("T_cmd")
-        return self.input("T_cmd") + self.input("T_meas") - self.input("T_model")
+        return [(c + m) - model for c, m, model in zip(
+            self.input("T_cmd").tolist(), self.input("T_meas").tolist(),
+            self.input("T_model").tolist(), strict=True)]
 
     def null_vector(self) -> np.ndarray:
         n = self.input("null")

@@ -20,6 +20,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from cosim.robot.pose import Pose, PoseTensions, distribute, pose_geometry
 from fmus.table import defaults, names
 
 __all__ = ["CameraRobot", "InfeasibleWrench", "TensionDistribution"]
@@ -209,9 +210,22 @@ class CameraRobot:
         """Unit h (..., 4) with W h = 0 and h_1 > 0 (cofactors of W)."""
         X = np.asarray(X, dtype=float)
         if X.shape == (3,):
-            return self._for_pose("null", X,
-                                  lambda X: _null_vector(self.structure_matrix(X))).copy()
+            return np.array(self.pose(X).h)
         return _null_vector(self.structure_matrix(X))
+
+    def pose(self, X: np.ndarray | list[float]) -> Pose:
+        """The cable geometry of one platform position (3,) on plain floats (chords, unit
+        vectors, null vector; see :mod:`cosim.robot.pose`), remembered for the last pose
+        asked: a controller and an observer ask for it several times per step."""
+        x = X.tolist() if isinstance(X, np.ndarray) else [float(v) for v in X]
+        if len(x) != 3:
+            raise ValueError(f"a pose has 3 coordinates, got {len(x)}")
+        key = tuple(x)
+        cache = self.__dict__.setdefault("_pose_cache", {})  # frozen dataclass: no field
+        last = cache.get("pose")
+        if last is None or last.X != key:
+            last = cache["pose"] = pose_geometry(self._pulley_rows, key)
+        return last
 
     def cable_kinematics(self, X: np.ndarray, V: np.ndarray,
                          A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -247,6 +261,34 @@ class CameraRobot:
         """
         L, U = self.inverse_kinematics(X)
         return 0.5 * self.cable_rho * self.gravity * L * U[..., 2]
+
+    def distribute_pose(self, X: np.ndarray | list[float], wrench: list[float] | None = None,
+                        method: Method = "min-norm", previous: list[float] | None = None,
+                        limits: tuple[object, object] | None = None,
+                        cable_weight: bool = False) -> PoseTensions:
+        """:meth:`distribute_tensions` for one pose on plain floats (no arrays: a controller's
+        step), never raising on an infeasible wrench (``feasible`` says it); ``limits`` are
+        scalars or 4 values each. Rounds like the single-pose path of
+        :meth:`distribute_tensions`."""
+        if method not in METHODS:
+            raise ValueError(f"unknown tension method {method!r}; use one of {METHODS}")
+        pose = self.pose(X)
+        if wrench is None:
+            f = [0.0, 0.0, self.mass * self.gravity]
+        else:
+            f = [float(v) for v in wrench]
+        lower, upper = (self.T_min, self.T_max) if limits is None else limits
+        lower = [float(lower)] * 4 if np.ndim(lower) == 0 else [float(v) for v in lower]
+        upper = [float(upper)] * 4 if np.ndim(upper) == 0 else [float(v) for v in upper]
+        if cable_weight:
+            w = 0.5 * self.cable_rho * self.gravity
+            delta = [w * L * u[2] for L, u in zip(pose.L, pose.U, strict=True)]
+            f[2] += w * sum(pose.L)
+            lower = [v + d for v, d in zip(lower, delta, strict=True)]
+            upper = [v - d for v, d in zip(upper, delta, strict=True)]
+        if previous is not None:
+            previous = [float(v) for v in previous]
+        return distribute(pose, f, lower, upper, method, previous)
 
     def distribute_tensions(self, X: np.ndarray, wrench: np.ndarray | None = None,
                             method: Method = "min-norm", previous: np.ndarray | None = None,
@@ -284,10 +326,12 @@ class CameraRobot:
         if method not in METHODS:
             raise ValueError(f"unknown tension method {method!r}; use one of {METHODS}")
         X = np.asarray(X, dtype=float)
-        if X.shape == (3,) and limits is None and not cable_weight:
-            fast = self._distribute_one(X, wrench, method, previous)
-            if fast is not None:
-                return fast
+        if X.shape == (3,) and (limits is None or all(np.shape(v) in ((), (4,)) for v in limits)):
+            one = self.distribute_pose(X, wrench, method, previous, limits, cable_weight)
+            if one.feasible or not raise_on_infeasible:  # else the general path reports it
+                return TensionDistribution(
+                    np.array(one.tensions), np.array(one.lam), np.array(one.interval),
+                    np.array(one.minimum_norm), np.array(self.pose(X).h), np.array(one.feasible))
         if X.shape[-1] != 3:
             raise ValueError(f"poses must have 3 coordinates, got shape {X.shape}")
         f = self.required_wrench() if wrench is None else np.asarray(wrench, dtype=float)
@@ -327,68 +371,6 @@ class CameraRobot:
             self._raise_infeasible(X, f, feasible, lo_i, hi_i, T0, h, flat, lower, upper)
         T = T0 + lam[..., None] * h
         return TensionDistribution(T, lam, np.stack([lo, hi], axis=-1), T0, h, feasible)
-
-    def _distribute_one(self, X: np.ndarray, wrench: np.ndarray | None, method: str,
-                        previous: np.ndarray | None) -> TensionDistribution | None:
-        """The same computation for one pose on plain floats (numpy's per-call overhead
-        dominates 3x4 problems); None when infeasible, to let the general path report it."""
-        x, y, z = float(X[0]), float(X[1]), float(X[2])
-        if wrench is None:
-            fx, fy, fz = 0.0, 0.0, self.mass * self.gravity
-        else:
-            fx, fy, fz = (float(v) for v in wrench)
-        u = []
-        for ax, ay, az in self._pulley_rows:
-            dx, dy, dz = ax - x, ay - y, az - z
-            n = (dx * dx + dy * dy + dz * dz) ** 0.5
-            u.append((dx / n, dy / n, dz / n))
-        # M = W W^T, T0 = W^T M^-1 f (Cramer on the symmetric 3x3)
-        m00 = sum(c[0] * c[0] for c in u)
-        m01 = sum(c[0] * c[1] for c in u)
-        m02 = sum(c[0] * c[2] for c in u)
-        m11 = sum(c[1] * c[1] for c in u)
-        m12 = sum(c[1] * c[2] for c in u)
-        m22 = sum(c[2] * c[2] for c in u)
-        c00, c01, c02 = m11 * m22 - m12 * m12, m02 * m12 - m01 * m22, m01 * m12 - m02 * m11
-        c11, c12, c22 = m00 * m22 - m02 * m02, m01 * m02 - m00 * m12, m00 * m11 - m01 * m01
-        det = m00 * c00 + m01 * c01 + m02 * c02
-        yx = (c00 * fx + c01 * fy + c02 * fz) / det
-        yy = (c01 * fx + c11 * fy + c12 * fz) / det
-        yz = (c02 * fx + c12 * fy + c22 * fz) / det
-        T0 = [c[0] * yx + c[1] * yy + c[2] * yz for c in u]
-
-        def det3(a: tuple, b: tuple, c: tuple) -> float:
-            return (a[0] * (b[1] * c[2] - b[2] * c[1]) - b[0] * (a[1] * c[2] - a[2] * c[1])
-                    + c[0] * (a[1] * b[2] - a[2] * b[1]))
-
-        h = [det3(u[1], u[2], u[3]), -det3(u[0], u[2], u[3]), det3(u[0], u[1], u[3]),
-             -det3(u[0], u[1], u[2])]
-        hn = (sum(v * v for v in h) ** 0.5) * (1.0 if h[0] > 0 else -1.0)
-        h = [v / hn for v in h]
-        lo, hi = -np.inf, np.inf
-        for t0, hv in zip(T0, h, strict=True):
-            if abs(hv) <= 1e-12:
-                if not self.T_min <= t0 <= self.T_max:
-                    return None
-                continue
-            a, b = (self.T_min - t0) / hv, (self.T_max - t0) / hv
-            if hv < 0:
-                a, b = b, a
-            lo, hi = max(lo, a), min(hi, b)
-        if not lo <= hi + 1e-9 * (1 + max(abs(t) for t in T0)):
-            return None
-        if method == "min-norm":
-            target = 0.0
-        elif method == "centred":
-            target = 0.5 * (lo + hi)
-        else:
-            if previous is None:
-                raise ValueError("method 'closest' needs the previous tensions")
-            target = sum((float(p) - t0) * hv for p, t0, hv in zip(previous, T0, h, strict=True))
-        lam = min(max(target, lo), max(lo, hi))
-        return TensionDistribution(np.array([t0 + lam * hv for t0, hv in zip(T0, h, strict=True)]),
-                                   np.array(lam), np.array([lo, hi]), np.array(T0), np.array(h),
-                                   np.array(True))
 
     @cached_property
     def _pulley_rows(self) -> list[tuple[float, float, float]]:
