@@ -134,7 +134,7 @@ class FeedForwardController(LoopElement):
             # third of its mass accelerates with the platform
             inertia = r.cable_rho * sum(pose.L) / 3.0
             wrench = [f + inertia * ak for f, ak in zip(wrench, a, strict=True)]
-        dist = r.distribute_pose(X, wrench, method="closest",
+        dist = r.distribute_pose(pose, wrench, method="closest",
                                  previous=self.T_prev if self.T_prev is not None else [0.0] * 4,
                                  cable_weight=self.cable_weight)
         T_min, T_max = r.T_min, r.T_max

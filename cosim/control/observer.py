@@ -133,13 +133,15 @@ class DisturbanceObserver(LoopElement):
         # plain floats: a few dozen operations on four channels, where numpy's per-call
         # overhead would cost ten times the arithmetic
         omega = self.input("omega").tolist()
-        T_cmd = _floats(self.known_tension())
+        T_cmd = self.known_tension()
+        if not isinstance(T_cmd, list):
+            T_cmd = _floats(T_cmd)
         # u was applied over the last step, with the tension commanded then; the first call
         # starts from rest in equilibrium (no disturbance seen yet)
         if self._T_prev is None:
             load = [0.0] * 4
         else:  # the applied u is the last command saturated to the drive's limits
-            load = [min(max(u, lo), hi) - lever * T
+            load = [(lo if u < lo else hi if u > hi else u) - lever * T
                     for u, (lo, hi, lever), T in zip(self._u, self._drives, self._T_prev,
                                                      strict=True)]
         self._T_prev = T_cmd

@@ -217,10 +217,9 @@ class CameraRobot:
         """The cable geometry of one platform position (3,) on plain floats (chords, unit
         vectors, null vector; see :mod:`cosim.robot.pose`), remembered for the last pose
         asked: a controller and an observer ask for it several times per step."""
-        x = X.tolist() if isinstance(X, np.ndarray) else [float(v) for v in X]
-        if len(x) != 3:
-            raise ValueError(f"a pose has 3 coordinates, got {len(x)}")
-        key = tuple(x)
+        key = tuple(X.tolist() if isinstance(X, np.ndarray) else X)
+        if len(key) != 3:
+            raise ValueError(f"a pose has 3 coordinates, got {len(key)}")
         cache = self.__dict__.setdefault("_pose_cache", {})  # frozen dataclass: no field
         last = cache.get("pose")
         if last is None or last.X != key:
@@ -262,24 +261,25 @@ class CameraRobot:
         L, U = self.inverse_kinematics(X)
         return 0.5 * self.cable_rho * self.gravity * L * U[..., 2]
 
-    def distribute_pose(self, X: np.ndarray | list[float], wrench: list[float] | None = None,
+    def distribute_pose(self, X: np.ndarray | list[float] | Pose, wrench: list[float] | None = None,
                         method: Method = "min-norm", previous: list[float] | None = None,
                         limits: tuple[object, object] | None = None,
                         cable_weight: bool = False) -> PoseTensions:
         """:meth:`distribute_tensions` for one pose on plain floats (no arrays: a controller's
-        step), never raising on an infeasible wrench (``feasible`` says it); ``limits`` are
-        scalars or 4 values each. Rounds like the single-pose path of
-        :meth:`distribute_tensions`."""
+        step), never raising on an infeasible wrench (``feasible`` says it); ``X`` may be the
+        :meth:`pose` itself; ``limits`` are scalars or 4 values each."""
         if method not in METHODS:
             raise ValueError(f"unknown tension method {method!r}; use one of {METHODS}")
-        pose = self.pose(X)
+        pose = X if isinstance(X, Pose) else self.pose(X)
         if wrench is None:
             f = [0.0, 0.0, self.mass * self.gravity]
         else:
             f = [float(v) for v in wrench]
-        lower, upper = (self.T_min, self.T_max) if limits is None else limits
-        lower = [float(lower)] * 4 if np.ndim(lower) == 0 else [float(v) for v in lower]
-        upper = [float(upper)] * 4 if np.ndim(upper) == 0 else [float(v) for v in upper]
+        if limits is None:
+            lower, upper = [self.T_min] * 4, [self.T_max] * 4
+        else:
+            lower, upper = (np.broadcast_to(np.asarray(v, dtype=float), (4,)).tolist()
+                            for v in limits)
         if cable_weight:
             w = 0.5 * self.cable_rho * self.gravity
             delta = [w * L * u[2] for L, u in zip(pose.L, pose.U, strict=True)]

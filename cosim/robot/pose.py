@@ -80,12 +80,13 @@ def minimum_norm(pose: Pose, f: Sequence[float]) -> list[float]:
     """T0 = W^T (W W^T)^-1 f, the smallest tensions (N) with W T = f (f in N)."""
     fx, fy, fz = f
     U = pose.U
-    m00 = sum(c[0] * c[0] for c in U)
-    m01 = sum(c[0] * c[1] for c in U)
-    m02 = sum(c[0] * c[2] for c in U)
-    m11 = sum(c[1] * c[1] for c in U)
-    m12 = sum(c[1] * c[2] for c in U)
-    m22 = sum(c[2] * c[2] for c in U)
+    (x0, y0, z0), (x1, y1, z1), (x2, y2, z2), (x3, y3, z3) = U
+    m00 = x0 * x0 + x1 * x1 + x2 * x2 + x3 * x3
+    m01 = x0 * y0 + x1 * y1 + x2 * y2 + x3 * y3
+    m02 = x0 * z0 + x1 * z1 + x2 * z2 + x3 * z3
+    m11 = y0 * y0 + y1 * y1 + y2 * y2 + y3 * y3
+    m12 = y0 * z0 + y1 * z1 + y2 * z2 + y3 * z3
+    m22 = z0 * z0 + z1 * z1 + z2 * z2 + z3 * z3
     c00, c01, c02 = m11 * m22 - m12 * m12, m02 * m12 - m01 * m22, m01 * m12 - m02 * m11
     c11, c12, c22 = m00 * m22 - m02 * m02, m01 * m02 - m00 * m12, m00 * m11 - m01 * m01
     det = m00 * c00 + m01 * c01 + m02 * c02
@@ -116,7 +117,8 @@ def distribute(pose: Pose, f: Sequence[float], lower: Sequence[float], upper: Se
         if hv < 0:
             a, b = b, a
         lo, hi = max(lo, a), min(hi, b)
-    feasible = not flat and lo <= hi + 1e-9 * (1 + max(abs(t) for t in T0))
+    t0, t1, t2, t3 = T0
+    feasible = not flat and lo <= hi + 1e-9 * (1 + max(abs(t0), abs(t1), abs(t2), abs(t3)))
     if not feasible:
         lam = 0.5 * (lo + hi)
     else:
@@ -125,7 +127,8 @@ def distribute(pose: Pose, f: Sequence[float], lower: Sequence[float], upper: Se
         elif method == "centred":
             target = 0.5 * (lo + hi)
         else:
-            target = sum((p - t0) * hv for p, t0, hv in zip(previous, T0, h, strict=True))
+            p0, p1, p2, p3 = previous
+            target = ((p0 - t0) * h[0] + (p1 - t1) * h[1]) + (p2 - t2) * h[2] + (p3 - t3) * h[3]
         lam = min(max(target, lo), max(lo, hi))
     if not math.isfinite(lam):
         lam = 0.0
