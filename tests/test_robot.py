@@ -130,6 +130,26 @@ def test_batched_equals_single_pose():
         np.testing.assert_allclose(one.interval, batch.interval[n], rtol=1e-12, atol=1e-9)
 
 
+def test_single_pose_with_cable_weight_and_limits_equals_the_batch():
+    """The one-pose path (Cramer's rule and cofactors on floats) against the batched one (LU
+    solve and determinants), with the heavy-cable correction, per-cable limits and "closest",
+    including poses whose wrench is infeasible (not raised: the least-violating choice)."""
+    heavy = ROBOT.replace(cable_rho=0.456)
+    X = _random_poses(40)
+    f = np.array([heavy.required_wrench(a) for a in RNG.uniform(-6, 6, (40, 3))])
+    prev, limits = RNG.uniform(0, 800, (40, 4)), (RNG.uniform(5, 60, 4), 900.0)
+    batch = heavy.distribute_tensions(X, f, "closest", prev, limits, cable_weight=True,
+                                      raise_on_infeasible=False)
+    assert 0 < batch.feasible.sum() < 40
+    for n in range(40):
+        one = heavy.distribute_tensions(X[n], f[n], "closest", prev[n], limits,
+                                        cable_weight=True, raise_on_infeasible=False)
+        assert one.feasible == batch.feasible[n]
+        scale = 1 + np.abs(batch.tensions[n]).max()
+        np.testing.assert_allclose(one.tensions, batch.tensions[n], rtol=0, atol=1e-12 * scale)
+        np.testing.assert_allclose(one.interval, batch.interval[n], rtol=1e-12, atol=1e-9)
+
+
 def test_single_pose_results_are_remembered_safely():
     """The last pose's chords and null vector are remembered (a controller asks for them
     several times per step): alternating poses still get their own values, equal to a batch
