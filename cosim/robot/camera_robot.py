@@ -274,7 +274,7 @@ class CameraRobot:
         if wrench is None:
             f = [0.0, 0.0, self.mass * self.gravity]
         else:
-            f = [float(v) for v in wrench]
+            f = _floats(wrench)
         if limits is None:
             lower, upper = [self.T_min] * 4, [self.T_max] * 4
         else:
@@ -287,7 +287,7 @@ class CameraRobot:
             lower = [v + d for v, d in zip(lower, delta, strict=True)]
             upper = [v - d for v, d in zip(upper, delta, strict=True)]
         if previous is not None:
-            previous = [float(v) for v in previous]
+            previous = _floats(previous)
         return distribute(pose, f, lower, upper, method, previous)
 
     def distribute_tensions(self, X: np.ndarray, wrench: np.ndarray | None = None,
@@ -411,6 +411,13 @@ class CameraRobot:
         phi_dot = -np.asarray(L_dot) / self.lever
         phi_ddot = -np.asarray(L_ddot) / self.lever
         return self.motor_A * phi_ddot + self.motor_C * phi_dot + self.lever * tensions
+
+
+def _floats(vector: object) -> list[float]:
+    """A vector (array or sequence) as a new list of plain floats."""
+    if isinstance(vector, np.ndarray):
+        return vector.astype(float, copy=False).tolist()
+    return [float(v) for v in vector]
 
 
 _MINOR_COLUMNS = np.array([[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]])

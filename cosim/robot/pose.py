@@ -12,16 +12,16 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from typing import NamedTuple
 
 __all__ = ["Pose", "PoseTensions", "distribute", "minimum_norm", "pose_geometry"]
 
 Vector3 = tuple[float, float, float]
 
 
-@dataclass(frozen=True, slots=True)
-class Pose:
-    """The straight-cable geometry of one platform position.
+class Pose(NamedTuple):
+    """The straight-cable geometry of one platform position (a named tuple: cheap to build
+    at every step).
 
     Attributes
     ----------
@@ -41,8 +41,7 @@ class Pose:
     h: tuple[float, float, float, float]
 
 
-@dataclass(frozen=True, slots=True)
-class PoseTensions:
+class PoseTensions(NamedTuple):
     """The tension distribution of one pose (see ``CameraRobot.distribute_tensions``)."""
 
     tensions: list[float]
@@ -109,14 +108,17 @@ def distribute(pose: Pose, f: Sequence[float], lower: Sequence[float], upper: Se
     h = pose.h
     lo, hi, flat = -math.inf, math.inf, False
     for t0, hv, low, up in zip(T0, h, lower, upper, strict=True):
-        if abs(hv) <= 1e-12:
-            # a cable orthogonal to the null space must already be within its limits
+        if hv > 1e-12:
+            a, b = (low - t0) / hv, (up - t0) / hv
+        elif hv < -1e-12:
+            a, b = (up - t0) / hv, (low - t0) / hv
+        else:  # a cable orthogonal to the null space must already be within its limits
             flat = flat or not low <= t0 <= up
             continue
-        a, b = (low - t0) / hv, (up - t0) / hv
-        if hv < 0:
-            a, b = b, a
-        lo, hi = max(lo, a), min(hi, b)
+        if a > lo:
+            lo = a
+        if b < hi:
+            hi = b
     t0, t1, t2, t3 = T0
     feasible = not flat and lo <= hi + 1e-9 * (1 + max(abs(t0), abs(t1), abs(t2), abs(t3)))
     if not feasible:
@@ -129,7 +131,11 @@ def distribute(pose: Pose, f: Sequence[float], lower: Sequence[float], upper: Se
         else:
             p0, p1, p2, p3 = previous
             target = ((p0 - t0) * h[0] + (p1 - t1) * h[1]) + (p2 - t2) * h[2] + (p3 - t3) * h[3]
-        lam = min(max(target, lo), max(lo, hi))
+        # clip to [lo, max(lo, hi)] (lo when the interval is empty within the tolerance)
+        lam = lo if lo > target else target
+        cap = hi if hi > lo else lo
+        if cap < lam:
+            lam = cap
     if not math.isfinite(lam):
         lam = 0.0
     return PoseTensions([t0 + lam * hv for t0, hv in zip(T0, h, strict=True)], lam, (lo, hi),
