@@ -4,7 +4,8 @@
 whenever its sources change (the binary is never committed); ``plant_fmu(fmi_version=3)`` is the
 same model as an FMI 3.0 FMU. ``statics_library()`` does the same
 for ``libcablestatics``, the FMU's chain statics (``CablePlatform/statics.c``) as a shared
-library for controllers.
+library for controllers, and ``pose_library()`` for ``libcablepose`` (``kernels/pose.c``: one
+platform pose's geometry, tension distribution and the paper controller's step).
 """
 
 from __future__ import annotations
@@ -16,14 +17,18 @@ from pathlib import Path
 from fmus.build import (
     BuildError,
     build_fmu,
+    build_pose_library,
     build_statics_library,
     check_fmi_version,
+    pose_digest,
+    pose_library_name,
     source_digest,
     statics_digest,
     statics_library_name,
 )
 
-__all__ = ["BuildError", "build_dir", "plant_fmu", "plant_source_fmu", "statics_library"]
+__all__ = ["BuildError", "build_dir", "plant_fmu", "plant_source_fmu", "pose_library",
+           "statics_library"]
 
 
 def build_dir() -> Path:
@@ -109,19 +114,32 @@ def statics_library(rebuild: bool = False, extra_flags: tuple[str, ...] = (),
     tag : str
         Suffix of the file name for variants (``libcablestatics_asan.so``).
     """
+    return _cached_library(statics_library_name(), statics_digest(extra_flags),
+                           lambda lib: build_statics_library(lib, extra_flags=extra_flags),
+                           rebuild, tag)
+
+
+def pose_library(rebuild: bool = False, extra_flags: tuple[str, ...] = (),
+                 tag: str = "") -> Path:
+    """Path of ``libcablepose`` (one platform pose: geometry, tension distribution, the paper
+    controller's step), built when missing or stale; arguments as :func:`statics_library`."""
+    return _cached_library(pose_library_name(), pose_digest(extra_flags),
+                           lambda lib: build_pose_library(lib, extra_flags=extra_flags),
+                           rebuild, tag)
+
+
+def _cached_library(name: str, digest: str, build, rebuild: bool, tag: str) -> Path:
     out = build_dir()
     out.mkdir(parents=True, exist_ok=True)
-    name = statics_library_name()
     if tag:
         stem, dot, suffix = name.partition(".")
         name = f"{stem}_{tag}{dot}{suffix}"
     lib = out / name
     stamp = out / (name + ".digest")
-    digest = statics_digest(extra_flags)
     with open(out / ".lock", "w") as lock:  # one builder at a time (tests, Dask workers)
         fcntl.flock(lock, fcntl.LOCK_EX)
         fresh = lib.exists() and stamp.exists() and stamp.read_text() == digest
         if rebuild or not fresh:
-            build_statics_library(lib, extra_flags=extra_flags)
+            build(lib)
             stamp.write_text(digest)
     return lib

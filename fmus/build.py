@@ -28,6 +28,11 @@ C_HEADERS = ("model.h", "statics.h", "glue.h", "variables.h")
 # The chain statics alone, as a shared library for controllers (cosim/robot/cable_statics.py).
 STATICS_SOURCES = ("statics.c",)
 STATICS_HEADERS = ("statics.h",)
+# One platform pose (geometry, tension distribution, the paper controller's step), as a shared
+# library for the loop's elements (cosim/robot/pose.py).
+KERNEL_DIR = Path(__file__).with_name("kernels")
+POSE_SOURCES = ("pose.c",)
+POSE_HEADERS = ("pose.h",)
 # -pthread: the glue's instance registry is guarded by a mutex
 CFLAGS = ("-std=c11", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-fvisibility=hidden",
           "-fPIC", "-pthread")
@@ -453,14 +458,50 @@ def statics_library_name() -> str:
     return "libcablestatics" + shared_library_suffix()
 
 
-def statics_digest(extra_flags: tuple[str, ...] = ()) -> str:
-    """Hash of everything that goes into the statics library (rebuilt only when stale)."""
+def pose_library_name() -> str:
+    """File name of the one-pose kernels on this machine: ``libcablepose.so`` etc."""
+    return "libcablepose" + shared_library_suffix()
+
+
+def _library_digest(folder: Path, files: tuple[str, ...], extra_flags: tuple[str, ...]) -> str:
     h = hashlib.sha256()
-    for name in STATICS_SOURCES + STATICS_HEADERS:
-        h.update(name.encode() + (SOURCE_DIR / name).read_bytes())
+    for name in files:
+        h.update(name.encode() + (folder / name).read_bytes())
     h.update(Path(__file__).read_bytes())
     h.update(repr((extra_flags, CFLAGS)).encode())
     return h.hexdigest()
+
+
+def statics_digest(extra_flags: tuple[str, ...] = ()) -> str:
+    """Hash of everything that goes into the statics library (rebuilt only when stale)."""
+    return _library_digest(SOURCE_DIR, STATICS_SOURCES + STATICS_HEADERS, extra_flags)
+
+
+def pose_digest(extra_flags: tuple[str, ...] = ()) -> str:
+    """Hash of everything that goes into the one-pose library (rebuilt only when stale)."""
+    return _library_digest(KERNEL_DIR, POSE_SOURCES + POSE_HEADERS, extra_flags)
+
+
+def _build_library(out: Path, folder: Path, sources: tuple[str, ...], define: str, what: str,
+                   cc: str | None, extra_flags: tuple[str, ...]) -> Path:
+    """Compile ``sources`` of ``folder`` into the shared library ``out`` with the FMU's flags;
+    ``define`` exports the library's functions (everything else stays hidden). Written
+    atomically: a process loading the library never sees half a file."""
+    cc = cc or os.environ.get("CC", "cc")
+    if shutil.which(cc) is None:
+        raise BuildError(f"C compiler {cc!r} not found: install gcc or set CC")
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
+    cmd = [cc, *CFLAGS, *extra_flags, f"-D{define}", "-shared", f"-I{folder}",
+           "-o", str(tmp), *(str(folder / f) for f in sources), "-lm"]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        tmp.unlink(missing_ok=True)
+        raise BuildError(f"compiling the {what} library failed:\n" + " ".join(cmd) + "\n"
+                         + proc.stdout + proc.stderr)
+    os.replace(tmp, out)
+    return out
 
 
 def build_statics_library(out: Path, cc: str | None = None,
@@ -471,21 +512,16 @@ def build_statics_library(out: Path, cc: str | None = None,
     else stays hidden). Written atomically: a process loading the library never sees half a
     file.
     """
-    cc = cc or os.environ.get("CC", "cc")
-    if shutil.which(cc) is None:
-        raise BuildError(f"C compiler {cc!r} not found: install gcc or set CC")
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
-    cmd = [cc, *CFLAGS, *extra_flags, "-DCS_SHARED_LIBRARY", "-shared", f"-I{SOURCE_DIR}",
-           "-o", str(tmp), *(str(SOURCE_DIR / f) for f in STATICS_SOURCES), "-lm"]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    if proc.returncode != 0:
-        tmp.unlink(missing_ok=True)
-        raise BuildError("compiling the statics library failed:\n" + " ".join(cmd) + "\n"
-                         + proc.stdout + proc.stderr)
-    os.replace(tmp, out)
-    return out
+    return _build_library(out, SOURCE_DIR, STATICS_SOURCES, "CS_SHARED_LIBRARY", "statics", cc,
+                          extra_flags)
+
+
+def build_pose_library(out: Path, cc: str | None = None,
+                       extra_flags: tuple[str, ...] = ()) -> Path:
+    """Compile ``kernels/pose.c`` (one platform pose: geometry, tension distribution, the
+    paper controller's step) into the shared library ``out``; exports the ``pk_*`` functions."""
+    return _build_library(out, KERNEL_DIR, POSE_SOURCES, "PK_SHARED_LIBRARY", "pose", cc,
+                          extra_flags)
 
 
 def build_fmu(out_dir: Path, max_nodes: int | None = None, source_only: bool = False,

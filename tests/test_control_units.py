@@ -18,6 +18,7 @@ from cosim.control.filters import DiscreteFilter, q_filter, q_over_gn, tustin
 from cosim.control.observer import DisturbanceObserver
 from cosim.control.observer_stability import sampled_observer_radius, smallest_stable_psi
 from cosim.robot import CameraRobot
+from cosim.robot.pose import FeedForwardKernel
 
 ROBOT = CameraRobot.paper()
 
@@ -315,6 +316,35 @@ def test_controller_at_rest_commands_the_static_tensions():
     np.testing.assert_allclose(tau, ROBOT.lever * T, rtol=1e-12)
     Kp, Kd = critical_gains(3.0)
     assert (Kp, Kd) == (9.0, 6.0)
+
+
+def test_feedforward_kernel_equals_the_numpy_composition():
+    """The compiled step of the paper's controller against the same law composed from the
+    robot's batched numpy functions (LU solve and determinants in the distribution): heavy
+    cables, moving platform, a previous tension choice to stay close to."""
+    robot = ROBOT.replace(cable_rho=0.456)
+    rng = np.random.default_rng(5)
+    kernel = FeedForwardKernel(robot, 0.02, cable_weight=True)
+    for _ in range(20):
+        X = robot.start + rng.uniform(-3, 3, 3)
+        V, a, omega = rng.uniform(-2, 2, 3), rng.uniform(-3, 3, 3), rng.uniform(-50, 50, 4)
+        prev = rng.uniform(100, 600, 4)
+        tau, pulley_T, T, h, feasible = kernel(X.tolist(), V.tolist(), a.tolist(),
+                                               omega.tolist(), prev.tolist())
+        L, _ = robot.inverse_kinematics(X[None])
+        f = robot.required_wrench(a) + robot.cable_rho * L.sum() / 3.0 * a
+        d = robot.distribute_tensions(X[None], f[None], "closest", prev[None],
+                                      cable_weight=True, raise_on_infeasible=False)
+        T_ref = np.clip(d.tensions[0], robot.T_min, robot.T_max)
+        pulley_ref = T_ref + robot.cable_weight_offsets(X[None])[0]
+        _, L_dot, L_ddot = robot.cable_kinematics(X[None], V[None], a[None])
+        tau_ref = (robot.motor_torques(pulley_ref, L_dot[0], L_ddot[0])
+                   + 0.02 * (-L_dot[0] / robot.lever - omega))
+        assert feasible == d.feasible[0]
+        np.testing.assert_allclose(T, T_ref, rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(pulley_T, pulley_ref, rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(tau, tau_ref, rtol=1e-11, atol=1e-11)
+        np.testing.assert_allclose(h, d.null_vector[0], rtol=0, atol=1e-15)
 
 
 def test_winch_estimate_inverts_kinematics_and_sag_awareness_helps():

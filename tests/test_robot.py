@@ -261,3 +261,18 @@ def test_bad_arguments():
         ROBOT.distribute_tensions(ROBOT.start, method="closest")
     with pytest.raises(ValueError, match="3 coordinates"):
         ROBOT.distribute_tensions(np.zeros((5, 2)))
+
+
+def test_one_pose_kernel_refuses_wrong_sizes_and_survives_bad_numbers():
+    """The compiled one-pose functions name a wrong vector length instead of reading past it,
+    and a pose on a pulley or NaN gives NaN or an infeasible mark, never a crash."""
+    with pytest.raises(ValueError, match="platform position needs 3 values"):
+        ROBOT.pose([1.0, 2.0])
+    with pytest.raises(ValueError, match="wrench needs 3 values"):
+        ROBOT.distribute_pose(ROBOT.start, [0.0, 245.0])
+    with pytest.raises(ValueError, match="previous tensions needs 4 values"):
+        ROBOT.distribute_pose(ROBOT.start, None, "closest", [1.0, 2.0])
+    on_pulley = ROBOT.pose(ROBOT.pulleys[0])
+    assert all(np.isnan(v) for v in on_pulley.h)
+    bad = ROBOT.distribute_pose([np.nan, 1.0, 1.0])
+    assert not bad.feasible and bad.lam == 0.0

@@ -25,6 +25,7 @@ from cosim.control.element import LoopContext, LoopElement
 from cosim.control.estimation import WinchEstimator
 from cosim.control.filters import DiscreteFilter, q_filter, tustin
 from cosim.control.parameters import Schema, parameter
+from cosim.robot.pose import FeedForwardKernel
 
 __all__ = ["FeedForwardController", "critical_gains"]
 
@@ -91,9 +92,9 @@ class FeedForwardController(LoopElement):
         r = self.robot
         # at rest at the start, before the first step
         self.write({"X_est": r.start, "T_null": r.null_vector(r.start)})
-        # the drive data as floats, per motor: (A, C, r_w/n)
-        self._drives = list(zip(r.motor_A.tolist(), r.motor_C.tolist(), r.lever.tolist(),
-                                strict=True))
+        # the rest of eq. 10 for one pose: the cable force (with the cables' inertia and
+        # weight), its tension distribution closest to the last step's, the drive torques
+        self._kernel = FeedForwardKernel(r, self.Kw, self.cable_weight)
         if eq is not None:  # start from the plant's holding tensions
             self.T_prev = (eq.array("tau_hold") / r.lever - (
                 r.cable_weight_offsets(r.start) if self.cable_weight else 0.0)).tolist()
@@ -109,9 +110,8 @@ class FeedForwardController(LoopElement):
             self._a_prev = None
 
     def step(self, t: float, h: float) -> dict[str, list[float]]:
-        # plain floats throughout: one pose's 3x4 problems are a few dozen operations, where
-        # numpy's per-call overhead would cost ten times the arithmetic
-        r = self.robot
+        # plain floats and one compiled kernel: one pose's 3x4 problems are a few dozen
+        # operations, where numpy's per-call overhead would cost ten times the arithmetic
         omega = self.input("omega").tolist()
         if self.estimator is None:
             X, V = self.input("X").tolist(), self.input("V").tolist()
@@ -125,37 +125,10 @@ class FeedForwardController(LoopElement):
             self.input("V_d").tolist(), V, strict=True)]
         if self.platform_psi:
             a = self._platform_observer(X, a)
-        m = r.mass
-        wrench = [m * a[0], m * a[1], m * (a[2] + r.gravity)]  # m (a - g), g = (0, 0, -g)
-        pose = r.pose(X)
-        if self.cable_weight:
-            # the cables' inertia (the paper's P(X) M_c term of eq. 5): a cable fixed at its
-            # pulley and dragged by the platform moves with a linear velocity profile, so a
-            # third of its mass accelerates with the platform
-            inertia = r.cable_rho * sum(pose.L) / 3.0
-            wrench = [f + inertia * ak for f, ak in zip(wrench, a, strict=True)]
-        dist = r.distribute_pose(pose, wrench, method="closest",
-                                 previous=self.T_prev if self.T_prev is not None else [0.0] * 4,
-                                 cable_weight=self.cable_weight)
-        T_min, T_max = r.T_min, r.T_max
-        T = [min(max(v, T_min), T_max) for v in dist.tensions]
-        w = 0.5 * r.cable_rho * r.gravity if self.cable_weight else 0.0
-        vv = V[0] * V[0] + V[1] * V[1] + V[2] * V[2]
-        pulley_T, tau = [], []
-        for Ti, L, u, (A, C, lever), om in zip(T, pose.L, pose.U, self._drives, omega,
-                                               strict=True):
-            pT = Ti + w * L * u[2]  # the pulley end carries half the cable's weight more
-            uv = u[0] * V[0] + u[1] * V[1] + u[2] * V[2]
-            ua = u[0] * a[0] + u[1] * a[1] + u[2] * a[2]
-            L_dot, L_ddot = -uv, -ua + (vv - uv * uv) / L  # of the chord
-            # eq. 6 (phi = reeled-in motor angle) plus the winch damping on the rigid rate
-            phi_dot = -L_dot / lever
-            tau.append(A * (-L_ddot / lever) + C * phi_dot + lever * pT
-                       + self.Kw * (phi_dot - om))
-            pulley_T.append(pT)
+        tau, pulley_T, T, null, _ = self._kernel(
+            X, V, a, omega, self.T_prev if self.T_prev is not None else [0.0] * 4)
         self.T_prev = T
-        return {"tau": tau, "T_cmd": pulley_T, "X_est": X, "T_null": list(pose.h),
-                "T_model": pulley_T}
+        return {"tau": tau, "T_cmd": pulley_T, "X_est": X, "T_null": null, "T_model": pulley_T}
 
     def _platform_observer(self, X: list[float], a: list[float]) -> list[float]:
         """The commanded acceleration less the platform-level disturbance estimate

@@ -20,7 +20,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from cosim.robot.pose import Pose, PoseTensions, distribute, pose_geometry
+from cosim.robot.pose import Pose, PoseTensions, distribute, pose_geometry, pulley_array
 from fmus.table import defaults, names
 
 __all__ = ["CameraRobot", "InfeasibleWrench", "TensionDistribution"]
@@ -218,12 +218,10 @@ class CameraRobot:
         vectors, null vector; see :mod:`cosim.robot.pose`), remembered for the last pose
         asked: a controller and an observer ask for it several times per step."""
         key = tuple(X.tolist() if isinstance(X, np.ndarray) else X)
-        if len(key) != 3:
-            raise ValueError(f"a pose has 3 coordinates, got {len(key)}")
         cache = self.__dict__.setdefault("_pose_cache", {})  # frozen dataclass: no field
         last = cache.get("pose")
         if last is None or last.X != key:
-            last = cache["pose"] = pose_geometry(self._pulley_rows, key)
+            last = cache["pose"] = pose_geometry(self._pulleys, key)
         return last
 
     def cable_kinematics(self, X: np.ndarray, V: np.ndarray,
@@ -270,25 +268,16 @@ class CameraRobot:
         :meth:`pose` itself; ``limits`` are scalars or 4 values each."""
         if method not in METHODS:
             raise ValueError(f"unknown tension method {method!r}; use one of {METHODS}")
-        pose = X if isinstance(X, Pose) else self.pose(X)
-        if wrench is None:
-            f = [0.0, 0.0, self.mass * self.gravity]
-        else:
-            f = _floats(wrench)
+        X = X.X if isinstance(X, Pose) else X.tolist() if isinstance(X, np.ndarray) else X
+        f = [0.0, 0.0, self.mass * self.gravity] if wrench is None else _floats(wrench)
         if limits is None:
             lower, upper = [self.T_min] * 4, [self.T_max] * 4
         else:
             lower, upper = (np.broadcast_to(np.asarray(v, dtype=float), (4,)).tolist()
                             for v in limits)
-        if cable_weight:
-            w = 0.5 * self.cable_rho * self.gravity
-            delta = [w * L * u[2] for L, u in zip(pose.L, pose.U, strict=True)]
-            f[2] += w * sum(pose.L)
-            lower = [v + d for v, d in zip(lower, delta, strict=True)]
-            upper = [v - d for v, d in zip(upper, delta, strict=True)]
-        if previous is not None:
-            previous = _floats(previous)
-        return distribute(pose, f, lower, upper, method, previous)
+        return distribute(self._pulleys, X, f, lower, upper, method,
+                          None if previous is None else _floats(previous),
+                          0.5 * self.cable_rho * self.gravity if cable_weight else 0.0)
 
     def distribute_tensions(self, X: np.ndarray, wrench: np.ndarray | None = None,
                             method: Method = "min-norm", previous: np.ndarray | None = None,
@@ -373,8 +362,8 @@ class CameraRobot:
         return TensionDistribution(T, lam, np.stack([lo, hi], axis=-1), T0, h, feasible)
 
     @cached_property
-    def _pulley_rows(self) -> list[tuple[float, float, float]]:
-        return [tuple(map(float, row)) for row in self.pulleys]
+    def _pulleys(self) -> object:
+        return pulley_array(self.pulleys)
 
     @staticmethod
     def _raise_infeasible(X, f, feasible, lo_i, hi_i, T0, h, flat, lower, upper) -> None:

@@ -1,22 +1,52 @@
-"""One platform pose's cable geometry and tension distribution, on plain floats.
+"""One platform pose's cable geometry, tension distribution and the paper controller's step:
+``libcablepose`` (``fmus/kernels/pose.c``) through ctypes.
 
-For one pose these are 3x4 problems of a few dozen multiplications, where numpy's per-call
-overhead costs ten times the arithmetic; a controller asks for them at every step. The batched,
-vectorised versions live in :mod:`cosim.robot.camera_robot` (which calls these for one pose).
-Here the minimum-norm solution is Cramer's rule on the symmetric 3x3 W W^T and the null vector
-the cofactors of W; numpy's solve and det factorize instead, so the two agree to a few ulp, not
-to the bit.
+For one pose these are 3x4 problems of a few dozen multiplications, which a controller asks for
+at every communication step: in Python the interpreter's cost per operation is a hundred times
+the arithmetic, in numpy the per-call overhead. The batched, vectorised versions live in
+:mod:`cosim.robot.camera_robot`, which calls these for one pose. Here the minimum-norm solution
+is Cramer's rule on the symmetric 3x3 W W^T and the null vector the cofactors of W; numpy's
+solve and det factorize instead, so the two agree to a few ulp, not to the bit.
 """
 
 from __future__ import annotations
 
-import math
+import ctypes
+import os
 from collections.abc import Sequence
-from typing import NamedTuple
+from functools import cache
+from typing import TYPE_CHECKING, NamedTuple
 
-__all__ = ["Pose", "PoseTensions", "distribute", "minimum_norm", "pose_geometry"]
+from fmus import pose_library
 
+if TYPE_CHECKING:
+    from cosim.robot.camera_robot import CameraRobot
+
+__all__ = ["ABI_VERSION", "FeedForwardKernel", "Pose", "PoseTensions", "distribute",
+           "pose_geometry", "pulley_array"]
+
+ABI_VERSION = 1
+"""The array layouts of ``fmus/kernels/pose.h`` this module reads (``PK_ABI_VERSION``)."""
+
+METHOD_CODES = {"min-norm": 0, "centred": 1, "closest": 2}
+"""Tension-distribution methods by their code in ``pose.h`` (``enum pk_method``)."""
+
+_Doubles = {n: ctypes.c_double * n for n in (3, 4, 11, 12, 16, 17, 20, 31)}
 Vector3 = tuple[float, float, float]
+
+
+@cache
+def _library() -> ctypes.CDLL:
+    """The built library, its ABI checked (``$CABLECAM_POSE_LIBRARY`` names another build)."""
+    lib = ctypes.CDLL(os.environ.get("CABLECAM_POSE_LIBRARY") or str(pose_library()))
+    if lib.pk_abi_version() != ABI_VERSION:
+        raise ImportError(f"libcablepose ABI {lib.pk_abi_version()} != {ABI_VERSION} of "
+                          f"{__name__}: rebuild with fmus.pose_library(rebuild=True)")
+    # arrays are passed as they are (no argtypes: ctypes' conversion would cost more than the
+    # call); the wrappers below only ever pass arrays of the sizes pose.h declares
+    for name in ("pk_geometry", "pk_distribute", "pk_feedforward"):
+        getattr(lib, name).restype = ctypes.c_int if name != "pk_geometry" else None
+    return lib
 
 
 class Pose(NamedTuple):
@@ -51,92 +81,86 @@ class PoseTensions(NamedTuple):
     feasible: bool
 
 
-def _det3(a: Vector3, b: Vector3, c: Vector3) -> float:
-    return (a[0] * (b[1] * c[2] - b[2] * c[1]) - b[0] * (a[1] * c[2] - a[2] * c[1])
-            + c[0] * (a[1] * b[2] - a[2] * b[1]))
+def _doubles(n: int, values: Sequence[float], what: str) -> ctypes.Array:
+    """``values`` as a C array of n doubles (a wrong count is an error, never zero-filled)."""
+    if len(values) != n:
+        raise ValueError(f"{what} needs {n} values, got {len(values)}")
+    return _Doubles[n](*values)
 
 
-def pose_geometry(pulleys: Sequence[Vector3], X: Sequence[float]) -> Pose:
+def pulley_array(pulleys: Sequence[Sequence[float]]) -> ctypes.Array:
+    """The four pulley exit points (4 rows x, y, z, m) as the kernels read them."""
+    flat = [float(v) for row in pulleys for v in row]
+    if len(flat) != 12:
+        raise ValueError(f"four pulleys of 3 coordinates expected, got {len(flat)} numbers")
+    return _Doubles[12](*flat)
+
+
+def pose_geometry(pulleys: ctypes.Array, X: Sequence[float]) -> Pose:
     """Chords, unit vectors and the null vector at the platform position ``X`` (m) for the
-    pulley exit points ``pulleys`` (4 rows x, y, z)."""
-    x, y, z = X
-    U = []
-    L = []
-    for ax, ay, az in pulleys:
-        dx, dy, dz = ax - x, ay - y, az - z
-        n = math.sqrt(dx * dx + dy * dy + dz * dz)
-        L.append(n)
-        U.append((dx / n, dy / n, dz / n))
-    u0, u1, u2, u3 = U
-    h = (_det3(u1, u2, u3), -_det3(u0, u2, u3), _det3(u0, u1, u3), -_det3(u0, u1, u2))
-    norm = math.sqrt(h[0] * h[0] + h[1] * h[1] + h[2] * h[2] + h[3] * h[3])
-    if h[0] < 0:
-        norm = -norm
-    return Pose((x, y, z), tuple(L), tuple(U), tuple(v / norm for v in h))  # type: ignore[arg-type]
+    pulleys of :func:`pulley_array`."""
+    out = _Doubles[20]()
+    _library().pk_geometry(pulleys, _doubles(3, X, "a platform position"), out)
+    v = out[:]
+    return Pose(tuple(X), tuple(v[0:4]), (tuple(v[4:7]), tuple(v[7:10]), tuple(v[10:13]),
+                                          tuple(v[13:16])), tuple(v[16:20]))
 
 
-def minimum_norm(pose: Pose, f: Sequence[float]) -> list[float]:
-    """T0 = W^T (W W^T)^-1 f, the smallest tensions (N) with W T = f (f in N)."""
-    fx, fy, fz = f
-    U = pose.U
-    (x0, y0, z0), (x1, y1, z1), (x2, y2, z2), (x3, y3, z3) = U
-    m00 = x0 * x0 + x1 * x1 + x2 * x2 + x3 * x3
-    m01 = x0 * y0 + x1 * y1 + x2 * y2 + x3 * y3
-    m02 = x0 * z0 + x1 * z1 + x2 * z2 + x3 * z3
-    m11 = y0 * y0 + y1 * y1 + y2 * y2 + y3 * y3
-    m12 = y0 * z0 + y1 * z1 + y2 * z2 + y3 * z3
-    m22 = z0 * z0 + z1 * z1 + z2 * z2 + z3 * z3
-    c00, c01, c02 = m11 * m22 - m12 * m12, m02 * m12 - m01 * m22, m01 * m12 - m02 * m11
-    c11, c12, c22 = m00 * m22 - m02 * m02, m01 * m02 - m00 * m12, m00 * m11 - m01 * m01
-    det = m00 * c00 + m01 * c01 + m02 * c02
-    yx = (c00 * fx + c01 * fy + c02 * fz) / det
-    yy = (c01 * fx + c11 * fy + c12 * fz) / det
-    yz = (c02 * fx + c12 * fy + c22 * fz) / det
-    return [c[0] * yx + c[1] * yy + c[2] * yz for c in U]
-
-
-def distribute(pose: Pose, f: Sequence[float], lower: Sequence[float], upper: Sequence[float],
-               method: str, previous: Sequence[float] | None = None) -> PoseTensions:
+def distribute(pulleys: ctypes.Array, X: Sequence[float], f: Sequence[float],
+               lower: Sequence[float], upper: Sequence[float], method: str,
+               previous: Sequence[float] | None = None, half_weight: float = 0.0
+               ) -> PoseTensions:
     """T = T0 + lambda h with lambda on the exact interval where lower <= T <= upper.
 
-    ``method`` is "min-norm", "centred" or "closest" (to ``previous``). An infeasible pose gets
-    the least-violating choice, the middle of the (empty) interval, with ``feasible`` False.
+    ``method`` is "min-norm", "centred" or "closest" (to ``previous``). ``half_weight``
+    w = rho g / 2 > 0 adds the heavy-cable correction (see ``pk_distribute`` in pose.h). An
+    infeasible pose gets the least-violating choice, the middle of the (empty) interval, with
+    ``feasible`` False.
     """
+    code = METHOD_CODES.get(method)
+    if code is None:
+        raise ValueError(f"unknown tension method {method!r}; use one of {tuple(METHOD_CODES)}")
     if method == "closest" and previous is None:
         raise ValueError("method 'closest' needs the previous tensions")
-    T0 = minimum_norm(pose, f)
-    h = pose.h
-    lo, hi, flat = -math.inf, math.inf, False
-    for t0, hv, low, up in zip(T0, h, lower, upper, strict=True):
-        if hv > 1e-12:
-            a, b = (low - t0) / hv, (up - t0) / hv
-        elif hv < -1e-12:
-            a, b = (up - t0) / hv, (low - t0) / hv
-        else:  # a cable orthogonal to the null space must already be within its limits
-            flat = flat or not low <= t0 <= up
-            continue
-        if a > lo:
-            lo = a
-        if b < hi:
-            hi = b
-    t0, t1, t2, t3 = T0
-    feasible = not flat and lo <= hi + 1e-9 * (1 + max(abs(t0), abs(t1), abs(t2), abs(t3)))
-    if not feasible:
-        lam = 0.5 * (lo + hi)
-    else:
-        if method == "min-norm":
-            target = 0.0
-        elif method == "centred":
-            target = 0.5 * (lo + hi)
-        else:
-            p0, p1, p2, p3 = previous
-            target = ((p0 - t0) * h[0] + (p1 - t1) * h[1]) + (p2 - t2) * h[2] + (p3 - t3) * h[3]
-        # clip to [lo, max(lo, hi)] (lo when the interval is empty within the tolerance)
-        lam = lo if lo > target else target
-        cap = hi if hi > lo else lo
-        if cap < lam:
-            lam = cap
-    if not math.isfinite(lam):
-        lam = 0.0
-    return PoseTensions([t0 + lam * hv for t0, hv in zip(T0, h, strict=True)], lam, (lo, hi),
-                        T0, feasible)
+    out = _Doubles[11]()
+    feasible = _library().pk_distribute(
+        pulleys, _doubles(3, X, "a platform position"), _doubles(3, f, "the wrench"),
+        _doubles(4, lower, "the lower limits"), _doubles(4, upper, "the upper limits"),
+        ctypes.c_double(half_weight), code,
+        None if previous is None else _doubles(4, previous, "the previous tensions"), out)
+    v = out[:]
+    return PoseTensions(v[0:4], v[8], (v[9], v[10]), v[4:8], bool(feasible))
+
+
+class FeedForwardKernel:
+    """The paper controller's step after its PD law (``pk_feedforward`` in pose.h), with its
+    own buffers: one per controller.
+
+    Parameters
+    ----------
+    robot : CameraRobot
+        The controller's nominal model.
+    winch_damping : float
+        K_w (N m s/rad).
+    cable_weight : bool
+        Feed forward the cables' weight and inertia.
+    """
+
+    def __init__(self, robot: CameraRobot, winch_damping: float, cable_weight: bool) -> None:
+        data = [*(float(v) for v in robot.pulleys.ravel()), robot.mass, robot.gravity,
+                robot.cable_rho, robot.T_min, robot.T_max, *robot.motor_A.tolist(),
+                *robot.motor_C.tolist(), *robot.lever.tolist(), float(winch_damping),
+                1.0 if cable_weight else 0.0]
+        self._robot = _Doubles[31](*data)
+        self._in, self._out = _Doubles[17](), _Doubles[16]()
+        self._fn = _library().pk_feedforward
+
+    def __call__(self, X: list[float], V: list[float], a: list[float], omega: list[float],
+                 T_prev: list[float]) -> tuple[list[float], list[float], list[float],
+                                               list[float], bool]:
+        """(tau, pulley-end T, chord T, null vector h, feasible) for the platform position and
+        velocity, the commanded acceleration, the winch speeds and the last chord tensions."""
+        self._in[:] = X + V + a + omega + T_prev
+        feasible = self._fn(self._robot, self._in, self._out)
+        v = self._out[:]
+        return v[0:4], v[4:8], v[8:12], v[12:16], bool(feasible)
