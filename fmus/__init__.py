@@ -4,8 +4,8 @@
 whenever its sources change (the binary is never committed); ``plant_fmu(fmi_version=3)`` is the
 same model as an FMI 3.0 FMU. ``statics_library()`` does the same
 for ``libcablestatics``, the FMU's chain statics (``CablePlatform/statics.c``) as a shared
-library for controllers, and ``pose_library()`` for ``libcablepose`` (``kernels/pose.c``: one
-platform pose's geometry, tension distribution and the paper controller's step).
+library for controllers, and ``kernels_library()`` for ``libcablekernels``
+(``kernels/kernels.c``: the loop elements' per-step arithmetic).
 """
 
 from __future__ import annotations
@@ -17,17 +17,17 @@ from pathlib import Path
 from fmus.build import (
     BuildError,
     build_fmu,
-    build_pose_library,
+    build_kernels_library,
     build_statics_library,
     check_fmi_version,
-    pose_digest,
-    pose_library_name,
+    kernels_digest,
+    kernels_library_name,
     source_digest,
     statics_digest,
     statics_library_name,
 )
 
-__all__ = ["BuildError", "build_dir", "plant_fmu", "plant_source_fmu", "pose_library",
+__all__ = ["BuildError", "build_dir", "kernels_library", "plant_fmu", "plant_source_fmu",
            "statics_library"]
 
 
@@ -119,12 +119,13 @@ def statics_library(rebuild: bool = False, extra_flags: tuple[str, ...] = (),
                            rebuild, tag)
 
 
-def pose_library(rebuild: bool = False, extra_flags: tuple[str, ...] = (),
-                 tag: str = "") -> Path:
-    """Path of ``libcablepose`` (one platform pose: geometry, tension distribution, the paper
-    controller's step), built when missing or stale; arguments as :func:`statics_library`."""
-    return _cached_library(pose_library_name(), pose_digest(extra_flags),
-                           lambda lib: build_pose_library(lib, extra_flags=extra_flags),
+def kernels_library(rebuild: bool = False, extra_flags: tuple[str, ...] = (),
+                    tag: str = "") -> Path:
+    """Path of ``libcablekernels`` (the loop elements' per-step arithmetic: one pose's tension
+    distribution, the observer's filters), built when missing or stale; arguments as
+    :func:`statics_library`."""
+    return _cached_library(kernels_library_name(), kernels_digest(extra_flags),
+                           lambda lib: build_kernels_library(lib, extra_flags=extra_flags),
                            rebuild, tag)
 
 

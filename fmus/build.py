@@ -28,11 +28,11 @@ C_HEADERS = ("model.h", "statics.h", "glue.h", "variables.h")
 # The chain statics alone, as a shared library for controllers (cosim/robot/cable_statics.py).
 STATICS_SOURCES = ("statics.c",)
 STATICS_HEADERS = ("statics.h",)
-# One platform pose (geometry, tension distribution, the paper controller's step), as a shared
-# library for the loop's elements (cosim/robot/pose.py).
+# The loop elements' per-step arithmetic (one pose's tension distribution, the observer's
+# filters), as a shared library (cosim/robot/kernels.py).
 KERNEL_DIR = Path(__file__).with_name("kernels")
-POSE_SOURCES = ("pose.c",)
-POSE_HEADERS = ("pose.h",)
+KERNEL_SOURCES = ("kernels.c",)
+KERNEL_HEADERS = ("kernels.h",)
 # -pthread: the glue's instance registry is guarded by a mutex
 CFLAGS = ("-std=c11", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-fvisibility=hidden",
           "-fPIC", "-pthread")
@@ -458,9 +458,9 @@ def statics_library_name() -> str:
     return "libcablestatics" + shared_library_suffix()
 
 
-def pose_library_name() -> str:
-    """File name of the one-pose kernels on this machine: ``libcablepose.so`` etc."""
-    return "libcablepose" + shared_library_suffix()
+def kernels_library_name() -> str:
+    """File name of the loop elements' kernels on this machine: ``libcablekernels.so`` etc."""
+    return "libcablekernels" + shared_library_suffix()
 
 
 def _library_digest(folder: Path, files: tuple[str, ...], extra_flags: tuple[str, ...]) -> str:
@@ -477,9 +477,9 @@ def statics_digest(extra_flags: tuple[str, ...] = ()) -> str:
     return _library_digest(SOURCE_DIR, STATICS_SOURCES + STATICS_HEADERS, extra_flags)
 
 
-def pose_digest(extra_flags: tuple[str, ...] = ()) -> str:
-    """Hash of everything that goes into the one-pose library (rebuilt only when stale)."""
-    return _library_digest(KERNEL_DIR, POSE_SOURCES + POSE_HEADERS, extra_flags)
+def kernels_digest(extra_flags: tuple[str, ...] = ()) -> str:
+    """Hash of everything that goes into the kernels library (rebuilt only when stale)."""
+    return _library_digest(KERNEL_DIR, KERNEL_SOURCES + KERNEL_HEADERS, extra_flags)
 
 
 def _build_library(out: Path, folder: Path, sources: tuple[str, ...], define: str, what: str,
@@ -516,11 +516,11 @@ def build_statics_library(out: Path, cc: str | None = None,
                           extra_flags)
 
 
-def build_pose_library(out: Path, cc: str | None = None,
-                       extra_flags: tuple[str, ...] = ()) -> Path:
-    """Compile ``kernels/pose.c`` (one platform pose: geometry, tension distribution, the
-    paper controller's step) into the shared library ``out``; exports the ``pk_*`` functions."""
-    return _build_library(out, KERNEL_DIR, POSE_SOURCES, "PK_SHARED_LIBRARY", "pose", cc,
+def build_kernels_library(out: Path, cc: str | None = None,
+                          extra_flags: tuple[str, ...] = ()) -> Path:
+    """Compile ``kernels/kernels.c`` (the loop elements' per-step arithmetic) into the shared
+    library ``out``; exports the ``pk_*`` functions."""
+    return _build_library(out, KERNEL_DIR, KERNEL_SOURCES, "PK_SHARED_LIBRARY", "kernels", cc,
                           extra_flags)
 
 

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from cosim.robot.kernels import doubles, library
+
 __all__ = ["DiscreteFilter", "q_filter", "q_over_gn", "tustin"]
 
 
@@ -64,10 +66,10 @@ class DiscreteFilter:
     ``b`` and ``a`` are one filter's coefficients (n + 1,) shared by every channel, or one row
     per channel (channels, n + 1): the observer's four Q/Gn filters, one per drive, run as one.
 
-    A step runs on plain floats (:meth:`step`): for a few channels of a third-order filter
-    numpy's per-call overhead costs ten times the arithmetic. Each channel rounds exactly as
-    a whole-array version of the same recursion would (one multiply or add at a time, in the
-    same order), so results do not depend on which of the two runs them.
+    A step is compiled (``pk_filter`` in ``fmus/kernels/kernels.c``): for a few channels of a
+    third-order filter, Python's or numpy's per-operation cost is ten to a hundred times the
+    arithmetic. Each channel rounds as the textbook recursion does, one multiply or add at a
+    time in the order written, as a numpy version of it would.
     """
 
     def __init__(self, b: np.ndarray, a: np.ndarray, channels: int,
@@ -80,10 +82,12 @@ class DiscreteFilter:
         n = self.b.shape[-1] - 1
         b_rows = np.broadcast_to(self.b, (channels, n + 1))
         a_rows = np.broadcast_to(self.a, (channels, n + 1))
-        # per channel (b_0 .. b_n, a_1 .. a_n) as floats; a_0 = 1 is never multiplied
-        self._rows = [tuple(bi.tolist()) + tuple(ai[1:].tolist())
-                      for bi, ai in zip(b_rows, a_rows, strict=True)]
         self.order, self.channels = n, channels
+        # per channel (b_0 .. b_n, a_1 .. a_n), as pk_filter reads them; a_0 = 1 is implied
+        self.coefficients = doubles(channels * (2 * n + 1),
+                                    np.hstack([b_rows, a_rows[:, 1:]]).ravel().tolist())
+        self.state = doubles(channels * n)
+        self._x, self._y = doubles(channels), doubles(channels)
         z = np.zeros((channels, n))
         x0 = np.broadcast_to(np.asarray(initial, dtype=float), (channels,))
         if n and np.any(x0):
@@ -93,11 +97,12 @@ class DiscreteFilter:
                 nxt = z[:, k + 1] if k + 1 < n else 0.0
                 z[:, k] = b_rows[:, k + 1] * x0 - a_rows[:, k + 1] * y0 + nxt
         self.z = z
+        self._step = library().pk_filter
 
     @property
     def z(self) -> np.ndarray:
         """The state (channels, n), a copy: assign to change it."""
-        return np.array(self._z, dtype=float).reshape(self.channels, self.order)
+        return np.array(self.state[:], dtype=float).reshape(self.channels, self.order)
 
     @z.setter
     def z(self, value: np.ndarray) -> None:
@@ -105,27 +110,13 @@ class DiscreteFilter:
         if z.shape != (self.channels, self.order):
             raise ValueError(f"filter state of shape {z.shape}: expected "
                              f"{(self.channels, self.order)}")
-        self._z = [tuple(row) for row in z.tolist()]
+        self.state[:] = z.ravel().tolist()
 
     def step(self, x: list[float]) -> list[float]:
         """One step on every channel: the outputs for the inputs ``x`` (plain floats)."""
-        n = self.order
-        y_all, z_new = [], []
-        if n == 3:  # Q's order: unrolled
-            for (b0, b1, b2, b3, a1, a2, a3), (z0, z1, z2), xi in zip(
-                    self._rows, self._z, x, strict=True):
-                y = b0 * xi + z0
-                z_new.append((b1 * xi - a1 * y + z1, b2 * xi - a2 * y + z2, b3 * xi - a3 * y))
-                y_all.append(y)
-        else:
-            for row, z, xi in zip(self._rows, self._z, x, strict=True):
-                y = row[0] * xi + z[0] if n else row[0] * xi
-                z_new.append(tuple([row[k + 1] * xi - row[n + k + 1] * y + z[k + 1]
-                                    for k in range(n - 1)]
-                                   + ([row[n] * xi - row[2 * n] * y] if n else [])))
-                y_all.append(y)
-        self._z = z_new
-        return y_all
+        self._x[:] = x
+        self._step(self.channels, self.order, self.coefficients, self.state, self._x, self._y)
+        return self._y[:]
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         """:meth:`step` on a vector (channels,)."""

@@ -41,6 +41,7 @@ from cosim.control.observer_stability import (
 )
 from cosim.control.parameters import Schema, parameter
 from cosim.control.signals import Signal
+from cosim.robot.kernels import doubles, library
 
 __all__ = ["DisturbanceObserver", "HeavyCableObserver", "default_psi"]
 
@@ -121,41 +122,32 @@ class DisturbanceObserver(LoopElement):
                for i in range(4)]  # one per drive: its own nominal inertia and friction
         self._qgn = DiscreteFilter(np.array([b for b, _ in qgn]), np.array([a for _, a in qgn]),
                                    4)
-        # the drive data as floats, per motor: (tau_min, tau_max, r_w/n)
-        self._drives = list(zip(r.tau_min.tolist(), r.tau_max.tolist(), r.lever.tolist(),
-                                strict=True))
-        self._T_prev: list[float] | None = None
-        self._u = [0.0] * 4
+        if self._q.order != self._qgn.order:
+            raise ValueError("Q and Q/Gn must have the same order (both from eq. 13)")
+        # the rest of the step compiled (pk_observer in fmus/kernels/kernels.c): a few dozen
+        # operations on four channels, where Python's cost per operation would be 100 times
+        self._drive = doubles(12, [*r.tau_min.tolist(), *r.tau_max.tolist(),
+                                   *r.lever.tolist()], "the drive data")
+        self._state = doubles(9)  # the last command u, the known tension then, started
+        self._kernel_in, self._kernel_out = doubles(16), doubles(12)
+        self._kernel = library().pk_observer
         if self.context.equilibrium is not None:  # at rest, before the first step
             self.write({"tau": self.context.equilibrium.array("tau_hold")})
 
     def step(self, t: float, h: float) -> dict[str, list[float]]:
-        # plain floats: a few dozen operations on four channels, where numpy's per-call
-        # overhead would cost ten times the arithmetic
-        omega = self.input("omega").tolist()
-        T_cmd = self.known_tension()
-        if not isinstance(T_cmd, list):
-            T_cmd = _floats(T_cmd)
-        # u was applied over the last step, with the tension commanded then; the first call
-        # starts from rest in equilibrium (no disturbance seen yet)
-        if self._T_prev is None:
-            load = [0.0] * 4
-        else:  # the applied u is the last command saturated to the drive's limits
-            load = [(lo if u < lo else hi if u > hi else u) - lever * T
-                    for u, (lo, hi, lever), T in zip(self._u, self._drives, self._T_prev,
-                                                     strict=True)]
-        self._T_prev = T_cmd
-        d_hat = [q - g for q, g in zip(self._q.step(load), self._qgn.step(omega), strict=True)]
-        tau2 = d_hat
-        if self.project:
-            h_vec = self.null_vector()
-            # numpy's dot, not a sum of products: it fuses multiply-adds where the CPU has them
-            along = float(h_vec @ np.array(d_hat))
-            tau2 = [d - hv * along for d, hv in zip(d_hat, h_vec.tolist(), strict=True)]
-        if not self.enabled:
-            tau2 = [0.0] * 4
-        self._u = [t1 + t2 for t1, t2 in zip(self.input("tau1").tolist(), tau2, strict=True)]
-        return {"tau": self._u, "tau2": tau2, "d_hat": d_hat}
+        # the load is the last command as the drive applied it (saturated) less the tension
+        # known then; the first call starts from rest in equilibrium (no disturbance seen yet)
+        known = self.known_tension()
+        self._kernel_in[:] = (self.input("omega").tolist()
+                              + (known if isinstance(known, list) else _floats(known))
+                              + self.input("tau1").tolist()
+                              + (self.null_vector().tolist() if self.project else [0.0] * 4))
+        q, g = self._q, self._qgn
+        self._kernel(self._drive, q.order, q.coefficients, q.state, g.coefficients, g.state,
+                     self._kernel_in, self._state, int(self.project), int(self.enabled),
+                     self._kernel_out)
+        out = self._kernel_out[:]
+        return {"tau": out[0:4], "tau2": out[4:8], "d_hat": out[8:12]}
 
     def known_tension(self) -> list[float] | np.ndarray:
         """The pulley tensions whose load on the drums counts as known (N): the controller's
@@ -168,13 +160,15 @@ class DisturbanceObserver(LoopElement):
         return self.robot.null_vector(self.input("X"))
 
     def save(self) -> object:
+        state = self._state[:]
         return ([f.z for f in (self._q, self._qgn)],
-                None if self._T_prev is None else np.array(self._T_prev), np.array(self._u))
+                np.array(state[4:8]) if state[8] else None, np.array(state[0:4]))
 
     def restore(self, state: object) -> None:
         states, T_prev, u = state  # type: ignore[misc]
-        self._T_prev = None if T_prev is None else _floats(T_prev)
-        self._u = _floats(u)
+        started = T_prev is not None
+        self._state[:] = (_floats(u) + (_floats(T_prev) if started else [0.0] * 4)
+                          + [1.0 if started else 0.0])
         for f, z in zip((self._q, self._qgn), states, strict=True):
             f.z = z
 

@@ -1,5 +1,5 @@
-"""One platform pose's cable geometry, tension distribution and the paper controller's step:
-``libcablepose`` (``fmus/kernels/pose.c``) through ctypes.
+"""One platform pose's cable geometry, tension distribution and the paper controller's step,
+compiled (``fmus/kernels/kernels.c``, loaded by :mod:`cosim.robot.kernels`).
 
 For one pose these are 3x4 problems of a few dozen multiplications, which a controller asks for
 at every communication step: in Python the interpreter's cost per operation is a hundred times
@@ -12,41 +12,21 @@ solve and det factorize instead, so the two agree to a few ulp, not to the bit.
 from __future__ import annotations
 
 import ctypes
-import os
 from collections.abc import Sequence
-from functools import cache
 from typing import TYPE_CHECKING, NamedTuple
 
-from fmus import pose_library
+from cosim.robot.kernels import doubles, library
 
 if TYPE_CHECKING:
     from cosim.robot.camera_robot import CameraRobot
 
-__all__ = ["ABI_VERSION", "FeedForwardKernel", "Pose", "PoseTensions", "distribute",
-           "pose_geometry", "pulley_array"]
-
-ABI_VERSION = 1
-"""The array layouts of ``fmus/kernels/pose.h`` this module reads (``PK_ABI_VERSION``)."""
+__all__ = ["FeedForwardKernel", "Pose", "PoseTensions", "distribute", "pose_geometry",
+           "pulley_array"]
 
 METHOD_CODES = {"min-norm": 0, "centred": 1, "closest": 2}
-"""Tension-distribution methods by their code in ``pose.h`` (``enum pk_method``)."""
+"""Tension-distribution methods by their code in ``kernels.h`` (``enum pk_method``)."""
 
-_Doubles = {n: ctypes.c_double * n for n in (3, 4, 11, 12, 16, 17, 20, 31)}
 Vector3 = tuple[float, float, float]
-
-
-@cache
-def _library() -> ctypes.CDLL:
-    """The built library, its ABI checked (``$CABLECAM_POSE_LIBRARY`` names another build)."""
-    lib = ctypes.CDLL(os.environ.get("CABLECAM_POSE_LIBRARY") or str(pose_library()))
-    if lib.pk_abi_version() != ABI_VERSION:
-        raise ImportError(f"libcablepose ABI {lib.pk_abi_version()} != {ABI_VERSION} of "
-                          f"{__name__}: rebuild with fmus.pose_library(rebuild=True)")
-    # arrays are passed as they are (no argtypes: ctypes' conversion would cost more than the
-    # call); the wrappers below only ever pass arrays of the sizes pose.h declares
-    for name in ("pk_geometry", "pk_distribute", "pk_feedforward"):
-        getattr(lib, name).restype = ctypes.c_int if name != "pk_geometry" else None
-    return lib
 
 
 class Pose(NamedTuple):
@@ -81,26 +61,19 @@ class PoseTensions(NamedTuple):
     feasible: bool
 
 
-def _doubles(n: int, values: Sequence[float], what: str) -> ctypes.Array:
-    """``values`` as a C array of n doubles (a wrong count is an error, never zero-filled)."""
-    if len(values) != n:
-        raise ValueError(f"{what} needs {n} values, got {len(values)}")
-    return _Doubles[n](*values)
-
-
 def pulley_array(pulleys: Sequence[Sequence[float]]) -> ctypes.Array:
     """The four pulley exit points (4 rows x, y, z, m) as the kernels read them."""
     flat = [float(v) for row in pulleys for v in row]
     if len(flat) != 12:
         raise ValueError(f"four pulleys of 3 coordinates expected, got {len(flat)} numbers")
-    return _Doubles[12](*flat)
+    return doubles(12, flat)
 
 
 def pose_geometry(pulleys: ctypes.Array, X: Sequence[float]) -> Pose:
     """Chords, unit vectors and the null vector at the platform position ``X`` (m) for the
     pulleys of :func:`pulley_array`."""
-    out = _Doubles[20]()
-    _library().pk_geometry(pulleys, _doubles(3, X, "a platform position"), out)
+    out = doubles(20)
+    library().pk_geometry(pulleys, doubles(3, X, "a platform position"), out)
     v = out[:]
     return Pose(tuple(X), tuple(v[0:4]), (tuple(v[4:7]), tuple(v[7:10]), tuple(v[10:13]),
                                           tuple(v[13:16])), tuple(v[16:20]))
@@ -113,7 +86,7 @@ def distribute(pulleys: ctypes.Array, X: Sequence[float], f: Sequence[float],
     """T = T0 + lambda h with lambda on the exact interval where lower <= T <= upper.
 
     ``method`` is "min-norm", "centred" or "closest" (to ``previous``). ``half_weight``
-    w = rho g / 2 > 0 adds the heavy-cable correction (see ``pk_distribute`` in pose.h). An
+    w = rho g / 2 > 0 adds the heavy-cable correction (see ``pk_distribute`` in kernels.h). An
     infeasible pose gets the least-violating choice, the middle of the (empty) interval, with
     ``feasible`` False.
     """
@@ -122,18 +95,18 @@ def distribute(pulleys: ctypes.Array, X: Sequence[float], f: Sequence[float],
         raise ValueError(f"unknown tension method {method!r}; use one of {tuple(METHOD_CODES)}")
     if method == "closest" and previous is None:
         raise ValueError("method 'closest' needs the previous tensions")
-    out = _Doubles[11]()
-    feasible = _library().pk_distribute(
-        pulleys, _doubles(3, X, "a platform position"), _doubles(3, f, "the wrench"),
-        _doubles(4, lower, "the lower limits"), _doubles(4, upper, "the upper limits"),
+    out = doubles(11)
+    feasible = library().pk_distribute(
+        pulleys, doubles(3, X, "a platform position"), doubles(3, f, "the wrench"),
+        doubles(4, lower, "the lower limits"), doubles(4, upper, "the upper limits"),
         ctypes.c_double(half_weight), code,
-        None if previous is None else _doubles(4, previous, "the previous tensions"), out)
+        None if previous is None else doubles(4, previous, "the previous tensions"), out)
     v = out[:]
     return PoseTensions(v[0:4], v[8], (v[9], v[10]), v[4:8], bool(feasible))
 
 
 class FeedForwardKernel:
-    """The paper controller's step after its PD law (``pk_feedforward`` in pose.h), with its
+    """The paper controller's step after its PD law (``pk_feedforward`` in kernels.h), with its
     own buffers: one per controller.
 
     Parameters
@@ -151,9 +124,9 @@ class FeedForwardKernel:
                 robot.cable_rho, robot.T_min, robot.T_max, *robot.motor_A.tolist(),
                 *robot.motor_C.tolist(), *robot.lever.tolist(), float(winch_damping),
                 1.0 if cable_weight else 0.0]
-        self._robot = _Doubles[31](*data)
-        self._in, self._out = _Doubles[17](), _Doubles[16]()
-        self._fn = _library().pk_feedforward
+        self._robot = doubles(31, data, "the feed-forward's robot data")
+        self._in, self._out = doubles(17), doubles(16)
+        self._fn = library().pk_feedforward
 
     def __call__(self, X: list[float], V: list[float], a: list[float], omega: list[float],
                  T_prev: list[float]) -> tuple[list[float], list[float], list[float],

@@ -1,5 +1,5 @@
-/* One platform pose: geometry, tension distribution, the paper's feed-forward (see pose.h). */
-#include "pose.h"
+/* The loop elements' per-step arithmetic (see kernels.h). */
+#include "kernels.h"
 
 #include <math.h>
 #include <stddef.h>
@@ -164,4 +164,50 @@ PK_API int pk_feedforward(const double robot[PK_FF_ROBOT], const double in[PK_FF
         out[12 + i] = h[i];
     }
     return feasible;
+}
+
+PK_API void pk_filter(int channels, int order, const double *coef, double *z, const double *x,
+                      double *y) {
+    for (int c = 0; c < channels; c++) {
+        const double *b = coef + c * (2 * order + 1), *a = b + order; /* a[k]: a_k, k >= 1 */
+        double *s = z + c * order, xc = x[c];
+        if (order == 0) {
+            y[c] = b[0] * xc;
+            continue;
+        }
+        double yc = b[0] * xc + s[0];
+        for (int k = 0; k < order - 1; k++) s[k] = b[k + 1] * xc - a[k + 1] * yc + s[k + 1];
+        s[order - 1] = b[order] * xc - a[order] * yc;
+        y[c] = yc;
+    }
+}
+
+PK_API void pk_observer(const double drive[12], int order, const double *q_coef, double *q_z,
+                        const double *g_coef, double *g_z, const double in[16], double state[9],
+                        int project, int enabled, double out[12]) {
+    const double *omega = in, *T_known = in + 4, *tau1 = in + 8, *h = in + 12;
+    const double *tau_min = drive, *tau_max = drive + 4, *lever = drive + 8;
+    double *u = state, *T_prev = state + 4, load[4] = {0.0, 0.0, 0.0, 0.0}, q[4], g[4];
+    double *tau = out, *tau2 = out + 4, *d_hat = out + 8;
+    /* u was applied over the last step (saturated by the drive) with the tension known then;
+     * the first step starts from rest in equilibrium: no disturbance seen yet */
+    if (state[8] != 0.0)
+        for (int i = 0; i < 4; i++) {
+            double applied = u[i] < tau_min[i]   ? tau_min[i]
+                             : u[i] > tau_max[i] ? tau_max[i]
+                                                 : u[i];
+            load[i] = applied - lever[i] * T_prev[i];
+        }
+    for (int i = 0; i < 4; i++) T_prev[i] = T_known[i];
+    state[8] = 1.0;
+    pk_filter(4, order, q_coef, q_z, load, q);
+    pk_filter(4, order, g_coef, g_z, omega, g);
+    for (int i = 0; i < 4; i++) d_hat[i] = q[i] - g[i];
+    double along = 0.0;
+    if (project)
+        along = fma(h[3], d_hat[3], fma(h[2], d_hat[2], fma(h[1], d_hat[1], h[0] * d_hat[0])));
+    for (int i = 0; i < 4; i++) {
+        tau2[i] = !enabled ? 0.0 : project ? d_hat[i] - h[i] * along : d_hat[i];
+        u[i] = tau[i] = tau1[i] + tau2[i];
+    }
 }

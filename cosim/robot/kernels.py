@@ -1,0 +1,49 @@
+"""The loop elements' compiled per-step arithmetic: ``libcablekernels``
+(``fmus/kernels/kernels.c``, built by :func:`fmus.kernels_library`) loaded once through ctypes.
+
+In the robot layer, the lowest of the domain layers, so that every element can use it: one
+pose's tension distribution (:mod:`cosim.robot.pose`), the observer's filters
+(:mod:`cosim.control.filters`, :mod:`cosim.control.observer`). Arrays are passed as ctypes
+arrays without declared argument types (ctypes' conversion would cost more than the call): the
+wrappers only ever pass arrays of the sizes ``kernels.h`` declares.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+from collections.abc import Sequence
+from functools import cache
+
+from fmus import kernels_library
+
+__all__ = ["ABI_VERSION", "doubles", "library"]
+
+ABI_VERSION = 1
+"""The array layouts of ``fmus/kernels/kernels.h`` this package reads (``PK_ABI_VERSION``)."""
+
+
+@cache
+def library() -> ctypes.CDLL:
+    """The built library, its ABI checked (``$CABLECAM_KERNELS_LIBRARY`` names another build,
+    e.g. a sanitized one)."""
+    lib = ctypes.CDLL(os.environ.get("CABLECAM_KERNELS_LIBRARY") or str(kernels_library()))
+    if lib.pk_abi_version() != ABI_VERSION:
+        raise ImportError(f"libcablekernels ABI {lib.pk_abi_version()} != {ABI_VERSION} of "
+                          f"{__name__}: rebuild with fmus.kernels_library(rebuild=True)")
+    for name in ("pk_geometry", "pk_filter", "pk_observer"):
+        getattr(lib, name).restype = None
+    return lib
+
+
+@cache
+def _array_type(n: int) -> type[ctypes.Array]:
+    return ctypes.c_double * n
+
+
+def doubles(n: int, values: Sequence[float] = (), what: str = "") -> ctypes.Array:
+    """A C array of n doubles, holding ``values`` when given (a wrong count is an error that
+    names ``what``, never zero-filled)."""
+    if (values or what) and len(values) != n:
+        raise ValueError(f"{what or 'an array'} needs {n} values, got {len(values)}")
+    return _array_type(n)(*values)
