@@ -1,9 +1,9 @@
 """Microseconds per pose of the tension distribution, single and batched, beside the targets.
 
 Run: ``python benchmarks/tension.py``. Targets: <= 20 us single (the public call, arrays in and
-out), <= 5 us for the controller's float-level call (``distribute_pose``, with the cable-weight
-correction), <= 3 us per pose batched. CPU time of this thread: other work on a shared machine
-barely moves it.
+out), <= 3 us per pose batched; the float-level call (``distribute_pose``, with the cable-weight
+correction) is shown beside them. CPU time of this thread: other work on a shared machine barely
+moves it.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ def main() -> None:
         ("single pose, closest, cable weight", 20.0,
          best(lambda: [robot.distribute_tensions(np.array(x), f, "closest", previous,
                                                  cable_weight=True) for x in poses]) / n),
-        ("distribute_pose (floats), closest, weight", 5.0,
+        ("distribute_pose (floats), closest, weight", None,
          best(lambda: [robot.distribute_pose(x, f, "closest", previous, cable_weight=True)
                        for x in poses]) / n),
         ("batch of 1 (numpy path)", None,

@@ -116,6 +116,17 @@ def test_discrete_filter_matches_lfilter(psi):
             assert np.abs(y - ref).max() <= bound
 
 
+def test_discrete_filter_of_other_orders_matches_lfilter():
+    """Orders 0 to 2 (the compiled recursion is general; the observer runs order 3): equal to
+    scipy's lfilter to rounding."""
+    rng = np.random.default_rng(2)
+    x = rng.normal(size=(200, 2))
+    for b, a in (([0.5], [1.0]), ([0.2, 0.1], [1.0, -0.7]), ([0.1, 0.2, 0.1], [1.0, -1.1, 0.3])):
+        f = DiscreteFilter(b, a, 2)
+        y = np.array([f(row) for row in x])
+        np.testing.assert_allclose(y, lfilter(b, a, x, axis=0), rtol=0, atol=1e-14)
+
+
 def test_discrete_filter_per_channel_coefficients_run_each_channel_alone():
     """One coefficient row per channel (the observer's four Q/Gn filters as one) gives each
     channel what a one-channel filter with its own coefficients gives: the same arithmetic,
