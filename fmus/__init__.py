@@ -4,7 +4,8 @@
 whenever its sources change (the binary is never committed); ``plant_fmu(fmi_version=3)`` is the
 same model as an FMI 3.0 FMU. ``statics_library()`` does the same
 for ``libcablestatics``, the FMU's chain statics (``CablePlatform/statics.c``) as a shared
-library for controllers.
+library for controllers, and ``kernels_library()`` for ``libcablekernels``
+(``kernels/kernels.c``: the loop elements' per-step arithmetic).
 """
 
 from __future__ import annotations
@@ -16,14 +17,18 @@ from pathlib import Path
 from fmus.build import (
     BuildError,
     build_fmu,
+    build_kernels_library,
     build_statics_library,
     check_fmi_version,
+    kernels_digest,
+    kernels_library_name,
     source_digest,
     statics_digest,
     statics_library_name,
 )
 
-__all__ = ["BuildError", "build_dir", "plant_fmu", "plant_source_fmu", "statics_library"]
+__all__ = ["BuildError", "build_dir", "kernels_library", "plant_fmu", "plant_source_fmu",
+           "statics_library"]
 
 
 def build_dir() -> Path:
@@ -109,19 +114,33 @@ def statics_library(rebuild: bool = False, extra_flags: tuple[str, ...] = (),
     tag : str
         Suffix of the file name for variants (``libcablestatics_asan.so``).
     """
+    return _cached_library(statics_library_name(), statics_digest(extra_flags),
+                           lambda lib: build_statics_library(lib, extra_flags=extra_flags),
+                           rebuild, tag)
+
+
+def kernels_library(rebuild: bool = False, extra_flags: tuple[str, ...] = (),
+                    tag: str = "") -> Path:
+    """Path of ``libcablekernels`` (the loop elements' per-step arithmetic: one pose's tension
+    distribution, the observer's filters), built when missing or stale; arguments as
+    :func:`statics_library`."""
+    return _cached_library(kernels_library_name(), kernels_digest(extra_flags),
+                           lambda lib: build_kernels_library(lib, extra_flags=extra_flags),
+                           rebuild, tag)
+
+
+def _cached_library(name: str, digest: str, build, rebuild: bool, tag: str) -> Path:
     out = build_dir()
     out.mkdir(parents=True, exist_ok=True)
-    name = statics_library_name()
     if tag:
         stem, dot, suffix = name.partition(".")
         name = f"{stem}_{tag}{dot}{suffix}"
     lib = out / name
     stamp = out / (name + ".digest")
-    digest = statics_digest(extra_flags)
     with open(out / ".lock", "w") as lock:  # one builder at a time (tests, Dask workers)
         fcntl.flock(lock, fcntl.LOCK_EX)
         fresh = lib.exists() and stamp.exists() and stamp.read_text() == digest
         if rebuild or not fresh:
-            build_statics_library(lib, extra_flags=extra_flags)
+            build(lib)
             stamp.write_text(digest)
     return lib

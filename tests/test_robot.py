@@ -130,17 +130,39 @@ def test_batched_equals_single_pose():
         np.testing.assert_allclose(one.interval, batch.interval[n], rtol=1e-12, atol=1e-9)
 
 
+def test_single_pose_with_cable_weight_and_limits_equals_the_batch():
+    """The one-pose path (Cramer's rule and cofactors on floats) against the batched one (LU
+    solve and determinants), with the heavy-cable correction, per-cable limits and "closest",
+    including poses whose wrench is infeasible (not raised: the least-violating choice)."""
+    heavy = ROBOT.replace(cable_rho=0.456)
+    X = _random_poses(40)
+    f = np.array([heavy.required_wrench(a) for a in RNG.uniform(-6, 6, (40, 3))])
+    prev, limits = RNG.uniform(0, 800, (40, 4)), (RNG.uniform(5, 60, 4), 900.0)
+    batch = heavy.distribute_tensions(X, f, "closest", prev, limits, cable_weight=True,
+                                      raise_on_infeasible=False)
+    assert 0 < batch.feasible.sum() < 40
+    for n in range(40):
+        one = heavy.distribute_tensions(X[n], f[n], "closest", prev[n], limits,
+                                        cable_weight=True, raise_on_infeasible=False)
+        assert one.feasible == batch.feasible[n]
+        scale = 1 + np.abs(batch.tensions[n]).max()
+        np.testing.assert_allclose(one.tensions, batch.tensions[n], rtol=0, atol=1e-12 * scale)
+        np.testing.assert_allclose(one.interval, batch.interval[n], rtol=1e-12, atol=1e-9)
+
+
 def test_single_pose_results_are_remembered_safely():
     """The last pose's chords and null vector are remembered (a controller asks for them
     several times per step): alternating poses still get their own values, equal to a batch
-    of one, and changing a returned array does not change the next answer."""
+    of one (the null vector: the one-pose cofactors against the batch's LU determinants, to a
+    few ulp), and changing a returned array does not change the next answer."""
     X = _random_poses(3)
     fresh = CameraRobot.paper()
     for x in (X[0], X[1], X[0], X[0], X[2]):
         L, U = fresh.inverse_kinematics(x)
         Lb, Ub = ROBOT.inverse_kinematics(x[None])
         assert np.array_equal(L, Lb[0]) and np.array_equal(U, Ub[0])
-        assert np.array_equal(fresh.null_vector(x), ROBOT.null_vector(x[None])[0])
+        np.testing.assert_allclose(fresh.null_vector(x), ROBOT.null_vector(x[None])[0],
+                                   rtol=0, atol=4 * np.finfo(float).eps)
         L[:] = -1.0
         fresh.null_vector(x)[:] = 0.0
     assert np.array_equal(fresh.inverse_kinematics(X[2])[0], ROBOT.inverse_kinematics(X[2:])[0][0])
@@ -239,3 +261,18 @@ def test_bad_arguments():
         ROBOT.distribute_tensions(ROBOT.start, method="closest")
     with pytest.raises(ValueError, match="3 coordinates"):
         ROBOT.distribute_tensions(np.zeros((5, 2)))
+
+
+def test_one_pose_kernel_refuses_wrong_sizes_and_survives_bad_numbers():
+    """The compiled one-pose functions name a wrong vector length instead of reading past it,
+    and a pose on a pulley or NaN gives NaN or an infeasible mark, never a crash."""
+    with pytest.raises(ValueError, match="platform position needs 3 values"):
+        ROBOT.pose([1.0, 2.0])
+    with pytest.raises(ValueError, match="wrench needs 3 values"):
+        ROBOT.distribute_pose(ROBOT.start, [0.0, 245.0])
+    with pytest.raises(ValueError, match="previous tensions needs 4 values"):
+        ROBOT.distribute_pose(ROBOT.start, None, "closest", [1.0, 2.0])
+    on_pulley = ROBOT.pose(ROBOT.pulleys[0])
+    assert all(np.isnan(v) for v in on_pulley.h)
+    bad = ROBOT.distribute_pose([np.nan, 1.0, 1.0])
+    assert not bad.feasible and bad.lam == 0.0

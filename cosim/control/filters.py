@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from cosim.robot.kernels import doubles, library
+
 __all__ = ["DiscreteFilter", "q_filter", "q_over_gn", "tustin"]
 
 
@@ -63,6 +65,11 @@ class DiscreteFilter:
 
     ``b`` and ``a`` are one filter's coefficients (n + 1,) shared by every channel, or one row
     per channel (channels, n + 1): the observer's four Q/Gn filters, one per drive, run as one.
+
+    A step is compiled (``pk_filter`` in ``fmus/kernels/kernels.c``): for a few channels of a
+    third-order filter, Python's or numpy's per-operation cost is ten to a hundred times the
+    arithmetic. Each channel rounds as the textbook recursion does, one multiply or add at a
+    time in the order written, as a numpy version of it would.
     """
 
     def __init__(self, b: np.ndarray, a: np.ndarray, channels: int,
@@ -73,25 +80,45 @@ class DiscreteFilter:
             raise ValueError(f"filter coefficients b {self.b.shape} and a {self.a.shape}: give "
                              f"two (n + 1,) vectors or two ({channels}, n + 1) arrays")
         n = self.b.shape[-1] - 1
-        # coefficient k of every channel as one row: the step is a few whole-vector operations
-        self._b = np.ascontiguousarray(np.broadcast_to(self.b, (channels, n + 1)).T)
-        self._a = np.ascontiguousarray(np.broadcast_to(self.a, (channels, n + 1)).T)
-        self.z = np.zeros((channels, n))
+        b_rows = np.broadcast_to(self.b, (channels, n + 1))
+        a_rows = np.broadcast_to(self.a, (channels, n + 1))
+        self.order, self.channels = n, channels
+        # per channel (b_0 .. b_n, a_1 .. a_n), as pk_filter reads them; a_0 = 1 is implied
+        self.coefficients = doubles(channels * (2 * n + 1),
+                                    np.hstack([b_rows, a_rows[:, 1:]]).ravel().tolist())
+        self.state = doubles(channels * n)
+        self._x, self._y = doubles(channels), doubles(channels)
+        z = np.zeros((channels, n))
         x0 = np.broadcast_to(np.asarray(initial, dtype=float), (channels,))
         if n and np.any(x0):
             # steady state for a constant input x0: y0 = x0 * sum(b) / sum(a)
             y0 = x0 * self.b.sum(axis=-1) / self.a.sum(axis=-1)
             for k in range(n - 1, -1, -1):
-                nxt = self.z[:, k + 1] if k + 1 < n else 0.0
-                self.z[:, k] = self._b[k + 1] * x0 - self._a[k + 1] * y0 + nxt
+                nxt = z[:, k + 1] if k + 1 < n else 0.0
+                z[:, k] = b_rows[:, k + 1] * x0 - a_rows[:, k + 1] * y0 + nxt
+        self.z = z
+        self._step = library().pk_filter
+
+    @property
+    def z(self) -> np.ndarray:
+        """The state (channels, n), a copy: assign to change it."""
+        return np.array(self.state[:], dtype=float).reshape(self.channels, self.order)
+
+    @z.setter
+    def z(self, value: np.ndarray) -> None:
+        z = np.asarray(value, dtype=float)
+        if z.shape != (self.channels, self.order):
+            raise ValueError(f"filter state of shape {z.shape}: expected "
+                             f"{(self.channels, self.order)}")
+        self.state[:] = z.ravel().tolist()
+
+    def step(self, x: list[float]) -> list[float]:
+        """One step on every channel: the outputs for the inputs ``x`` (plain floats)."""
+        self._x[:] = x
+        self._step(self.channels, self.order, self.coefficients, self.state, self._x, self._y)
+        return self._y[:]
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
-        z, b, a = self.z, self._b, self._a
-        n = z.shape[1]
-        if not n:
-            return b[0] * x
-        y = b[0] * x + z[:, 0]
-        for k in range(n - 1):
-            z[:, k] = b[k + 1] * x - a[k + 1] * y + z[:, k + 1]
-        z[:, n - 1] = b[n] * x - a[n] * y
-        return y
+        """:meth:`step` on a vector (channels,)."""
+        x = np.broadcast_to(np.asarray(x, dtype=float), (self.channels,))
+        return np.array(self.step(x.tolist()))

@@ -41,6 +41,7 @@ from cosim.control.observer_stability import (
 )
 from cosim.control.parameters import Schema, parameter
 from cosim.control.signals import Signal
+from cosim.robot.kernels import doubles, library
 
 __all__ = ["DisturbanceObserver", "HeavyCableObserver", "default_psi"]
 
@@ -121,33 +122,36 @@ class DisturbanceObserver(LoopElement):
                for i in range(4)]  # one per drive: its own nominal inertia and friction
         self._qgn = DiscreteFilter(np.array([b for b, _ in qgn]), np.array([a for _, a in qgn]),
                                    4)
-        self._T_prev: np.ndarray | None = None
-        self._u = np.zeros(4)
+        if self._q.order != self._qgn.order:
+            raise ValueError("Q and Q/Gn must have the same order (both from eq. 13)")
+        # the rest of the step compiled (pk_observer in fmus/kernels/kernels.c): a few dozen
+        # operations on four channels, where Python's cost per operation would be 100 times
+        self._drive = doubles(12, [*r.tau_min.tolist(), *r.tau_max.tolist(),
+                                   *r.lever.tolist()], "the drive data")
+        self._state = doubles(9)  # the last command u, the known tension then, started
+        self._kernel_in, self._kernel_out = doubles(16), doubles(12)
+        self._kernel = library().pk_observer
         if self.context.equilibrium is not None:  # at rest, before the first step
             self.write({"tau": self.context.equilibrium.array("tau_hold")})
 
-    def step(self, t: float, h: float) -> dict[str, np.ndarray]:
-        r = self.robot
-        omega = self.input("omega")
-        T_cmd = self.known_tension()
-        u = np.minimum(np.maximum(self._u, r.tau_min), r.tau_max)  # what the drive applied
-        # u was applied over the last step, with the tension commanded then; the first call
-        # starts from rest in equilibrium (no disturbance seen yet)
-        load = np.zeros(4) if self._T_prev is None else u - r.lever * self._T_prev
-        self._T_prev = T_cmd
-        d_hat = self._q(load) - self._qgn(omega)
-        tau2 = d_hat
-        if self.project:
-            h_vec = self.null_vector()
-            tau2 = tau2 - h_vec * (h_vec @ tau2)
-        if not self.enabled:
-            tau2 = np.zeros(4)
-        self._u = self.input("tau1") + tau2
-        return {"tau": self._u, "tau2": tau2, "d_hat": d_hat}
+    def step(self, t: float, h: float) -> dict[str, list[float]]:
+        # the load is the last command as the drive applied it (saturated) less the tension
+        # known then; the first call starts from rest in equilibrium (no disturbance seen yet)
+        known = self.known_tension()
+        self._kernel_in[:] = (self.input("omega").tolist()
+                              + (known if isinstance(known, list) else _floats(known))
+                              + self.input("tau1").tolist()
+                              + (self.null_vector().tolist() if self.project else [0.0] * 4))
+        q, g = self._q, self._qgn
+        self._kernel(self._drive, q.order, q.coefficients, q.state, g.coefficients, g.state,
+                     self._kernel_in, self._state, int(self.project), int(self.enabled),
+                     self._kernel_out)
+        out = self._kernel_out[:]
+        return {"tau": out[0:4], "tau2": out[4:8], "d_hat": out[8:12]}
 
-    def known_tension(self) -> np.ndarray:
+    def known_tension(self) -> list[float] | np.ndarray:
         """The pulley tensions whose load on the drums counts as known (N): the controller's
-        commanded ones, or the load cells' (``load``)."""
+        commanded ones, or the load cells' (``load``); a vector (4,)."""
         return self.input("T_cmd" if self.params.load == "commanded" else "T_meas")
 
     def null_vector(self) -> np.ndarray:
@@ -156,13 +160,22 @@ class DisturbanceObserver(LoopElement):
         return self.robot.null_vector(self.input("X"))
 
     def save(self) -> object:
-        return ([f.z.copy() for f in (self._q, self._qgn)],
-                None if self._T_prev is None else self._T_prev.copy(), self._u.copy())
+        state = self._state[:]
+        return ([f.z for f in (self._q, self._qgn)],
+                np.array(state[4:8]) if state[8] else None, np.array(state[0:4]))
 
     def restore(self, state: object) -> None:
-        states, self._T_prev, self._u = state  # type: ignore[misc]
+        states, T_prev, u = state  # type: ignore[misc]
+        started = T_prev is not None
+        self._state[:] = (_floats(u) + (_floats(T_prev) if started else [0.0] * 4)
+                          + [1.0 if started else 0.0])
         for f, z in zip((self._q, self._qgn), states, strict=True):
-            f.z = z.copy()
+            f.z = z
+
+
+def _floats(vector: object) -> list[float]:
+    """A vector (array or sequence) as a list of plain floats."""
+    return np.asarray(vector, dtype=float).tolist()
 
 
 HEAVY_PSI = 0.3
@@ -200,10 +213,12 @@ class HeavyCableObserver(DisturbanceObserver):
             return params.model_copy(update={"psi": HEAVY_PSI})
         return params
 
-    def known_tension(self) -> np.ndarray:
+    def known_tension(self) -> list[float] | np.ndarray:
         if self.params.load == "commanded":
             return self.input("T_cmd")
-        return self.input("T_cmd") + self.input("T_meas") - self.input("T_model")
+        return [(c + m) - model for c, m, model in zip(
+            self.input("T_cmd").tolist(), self.input("T_meas").tolist(),
+            self.input("T_model").tolist(), strict=True)]
 
     def null_vector(self) -> np.ndarray:
         n = self.input("null")
