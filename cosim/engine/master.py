@@ -37,7 +37,6 @@ restarts from that point (the run does not rush to catch up), so one slow step c
 
 from __future__ import annotations
 
-import csv
 import math
 import sys
 import time
@@ -46,6 +45,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cosim.engine.result_csv import write_csv
 from cosim.engine.slave import Slave, SlaveError, SlaveTerminated
 from cosim.engine.system import Connection, System
 
@@ -579,18 +579,3 @@ class Master:
         if ended is not None:
             self._failing = ended[0]
             raise ended[1]
-
-
-def write_csv(path: str | Path, result: np.ndarray) -> Path:
-    """Write a structured result as CSV in the FMI cross-check style: ``time`` first, names
-    quoted exactly as in the model description, full-precision numbers."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("w", newline="") as f:
-        writer = csv.writer(f, quoting=csv.QUOTE_NONNUMERIC)
-        writer.writerow(list(result.dtype.names))
-        for row in result:
-            writer.writerow([float(v) if isinstance(v, np.floating) else
-                             (int(v) if isinstance(v, np.integer | np.bool_) else v)
-                             for v in row])
-    return path
