@@ -3,9 +3,8 @@ refuses a psi which makes the observer unstable at the communication step."""
 
 from __future__ import annotations
 
-import control
 import numpy as np
-from scipy.signal import tf2ss
+from scipy.linalg import expm
 
 from cosim.control.filters import q_filter, q_over_gn, tustin
 from cosim.robot import CameraRobot
@@ -17,11 +16,21 @@ DRIVE_INERTIA_RANGE = (0.8, 1.25)
 of the frequency-domain design (analysis.design.robust.drive_family) and the refusal of a psi."""
 
 
-def _df2t(b: np.ndarray, a: np.ndarray, step: float) -> control.StateSpace:
-    """The filter b/a (powers of z^-1, len(b) == len(a)) in direct form II transposed, the
-    realization ``DiscreteFilter`` runs: scipy's tf2ss (controllable canonical), transposed."""
-    A, B, C, D = tf2ss(b, a)
-    return control.ss(A.T, C.T, B.T, D.T, dt=step)
+def _df2t(b: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, ...]:
+    """(A, B, C, D) of the filter b/a (powers of z^-1, len(b) == len(a), a[0] == 1) in direct
+    form II transposed, the realization ``DiscreteFilter`` runs: the controllable canonical
+    form (scipy's ``tf2ss``), transposed."""
+    n = len(a) - 1
+    A = np.vstack([-a[1:][None, :], np.eye(n - 1, n)])
+    C = (b[1:] - b[0] * a[1:])[None, :]
+    return A.T, C.T, np.eye(n, 1).T, np.array([[b[0]]])
+
+
+def _zoh(inertia: float, friction: float, step: float) -> tuple[float, float]:
+    """omega+ = ad omega + bd u of the drive 1/(inertia s + friction), u held over the step
+    (the matrix exponential of the augmented system, as scipy's ``cont2discrete`` forms it)."""
+    m = expm(step * np.array([[-friction / inertia, 1.0 / inertia], [0.0, 0.0]]))
+    return float(m[0, 0]), float(m[0, 1])
 
 
 def sampled_observer_radius(psi: float, step: float, inertia: float, friction: float,
@@ -39,18 +48,25 @@ def sampled_observer_radius(psi: float, step: float, inertia: float, friction: f
     here, drive and delay first, the filters in direct form II transposed, gives it as well as
     the hand-built matrix before it did: within 1e-10 of an exact rational Schur-Cohn test of
     the same coefficients for psi up to 1000 steps, about 1e-8 at 10^4, up to 4e-7 at 2 10^4
-    (tests/test_control_units.py).
+    (tests/test_control_units.py). The loop matrix is composed with numpy, block by block as
+    python-control's ``append`` and ``feedback(plant, observer, sign=1)`` compose it (the
+    same matrix to the bit; python-control's import alone took longer than a run's start-up).
     """
-    drive = control.c2d(control.ss([[-friction / inertia]], [[1.0 / inertia]], [[1.0]],
-                                   [[0.0]]), step, "zoh")
-    delay = control.ss([[0.0]], [[1.0]], [[1.0]], [[0.0]], dt=step)  # the last applied u
-    q = _df2t(*tustin(*q_filter(psi), step), step)
-    q_gn = _df2t(*tustin(*q_over_gn(psi, nominal_inertia, nominal_friction), step), step)
-    # states [omega, u_prev, Q/Gn, Q]: u -> (omega, u_prev), d_hat = Q u_prev - (Q/Gn) omega
-    plant = control.append(drive, delay) * np.array([[1.0], [1.0]])
-    observer = np.array([[-1.0, 1.0]]) * control.append(q_gn, q)
-    loop = control.feedback(plant, observer, sign=1)  # u = d_hat
-    return float(np.abs(np.linalg.eigvals(loop.A)).max())
+    ad, bd = _zoh(inertia, friction, step)
+    Af, Bf, Cf, Df = _df2t(*tustin(*q_over_gn(psi, nominal_inertia, nominal_friction), step))
+    Aq, Bq, Cq, Dq = _df2t(*tustin(*q_filter(psi), step))
+    nf, nq = len(Af), len(Aq)
+    # plant: states [omega, u_prev], input u, outputs (omega, u_prev)
+    A1 = np.array([[ad, 0.0], [0.0, 0.0]])
+    B1 = np.array([[bd], [1.0]])
+    # observer: states [Q/Gn, Q], inputs (omega, u_prev), output d_hat = Q u_prev - Q/Gn omega
+    A2 = np.block([[Af, np.zeros((nf, nq))], [np.zeros((nq, nf)), Aq]])
+    B2 = np.block([[Bf, np.zeros((nf, 1))], [np.zeros((nq, 1)), Bq]])
+    C2 = np.array([[-1.0, 1.0]]) @ np.block([[Cf, np.zeros((1, nq))], [np.zeros((1, nf)), Cq]])
+    D2 = np.array([[-1.0, 1.0]]) @ np.block([[Df, np.zeros((1, 1))], [np.zeros((1, 1)), Dq]])
+    # u = d_hat (positive feedback); the plant has no feed-through, its outputs are its states
+    loop = np.block([[A1 + B1 @ D2, B1 @ C2], [B2, A2]])
+    return float(np.abs(np.linalg.eigvals(loop)).max())
 
 
 def smallest_stable_psi(step: float, robot: CameraRobot) -> float:
