@@ -4,7 +4,6 @@ refuses a psi which makes the observer unstable at the communication step."""
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import expm
 
 from cosim.control.filters import q_filter, q_over_gn, tustin
 from cosim.robot import CameraRobot
@@ -27,10 +26,11 @@ def _df2t(b: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, ...]:
 
 
 def _zoh(inertia: float, friction: float, step: float) -> tuple[float, float]:
-    """omega+ = ad omega + bd u of the drive 1/(inertia s + friction), u held over the step
-    (the matrix exponential of the augmented system, as scipy's ``cont2discrete`` forms it)."""
-    m = expm(step * np.array([[-friction / inertia, 1.0 / inertia], [0.0, 0.0]]))
-    return float(m[0, 0]), float(m[0, 1])
+    """omega+ = ad omega + bd u of the drive 1/(inertia s + friction), u held over the step:
+    the closed form of the matrix exponential (scipy's expm of the 2 x 2 augmented matrix took
+    milliseconds a call and agrees with it to a few ulp)."""
+    x = -friction * step / inertia
+    return float(np.exp(x)), float(-np.expm1(x) / friction)
 
 
 def sampled_observer_radius(psi: float, step: float, inertia: float, friction: float,
@@ -49,8 +49,8 @@ def sampled_observer_radius(psi: float, step: float, inertia: float, friction: f
     the hand-built matrix before it did: within 1e-10 of an exact rational Schur-Cohn test of
     the same coefficients for psi up to 1000 steps, about 1e-8 at 10^4, up to 4e-7 at 2 10^4
     (tests/test_control_units.py). The loop matrix is composed with numpy, block by block as
-    python-control's ``append`` and ``feedback(plant, observer, sign=1)`` compose it (the
-    same matrix to the bit; python-control's import alone took longer than a run's start-up).
+    python-control's ``append`` and ``feedback(plant, observer, sign=1)`` compose it
+    (python-control's import alone took longer than a run's start-up).
     """
     ad, bd = _zoh(inertia, friction, step)
     Af, Bf, Cf, Df = _df2t(*tustin(*q_over_gn(psi, nominal_inertia, nominal_friction), step))
