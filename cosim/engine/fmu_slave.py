@@ -17,17 +17,15 @@ and writers hold their value-reference and value arrays once and call the C func
 from __future__ import annotations
 
 import ctypes
-import shutil
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 
 import fmpy
 import numpy as np
-from fmpy import extract, read_model_description, supported_platforms
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Model, FMU2Slave, fmi2Discard
 
-from cosim.engine import fmu_log
+from cosim.engine import fmu_cache, fmu_log
 from cosim.engine.fmi_types import FmiType, fmi_type
 from cosim.engine.me_driver import SOLVERS, ModelExchangeDriver
 from cosim.engine.slave import Port, Slave, SlaveError, SlaveTerminated
@@ -143,7 +141,7 @@ class FmuSlave(Slave):
         if not self.path.is_file():
             raise FileNotFoundError(f"FMU {self.path} does not exist")
         try:
-            md = read_model_description(str(self.path))
+            md = fmu_cache.model_description(self.path)  # parsed once per process
         except Exception as exc:  # fmpy raises plain Exceptions for broken archives
             raise FmuError(f"{self.path} is not a readable FMU: {exc}") from exc
         self.model_description = md
@@ -161,7 +159,7 @@ class FmuSlave(Slave):
         if interface == "me" and md.modelExchange is None:
             raise FmuError(f"{self.path} has no Model Exchange interface")
         self.interface = interface
-        have = set(supported_platforms(str(self.path)))
+        have = set(fmu_cache.platforms(self.path))
         if not have & _platform_names():
             hint = " (it has sources: run `fmpy compile` on it)" if "c-code" in have else ""
             raise FmuError(f"{self.path} has no binary for this platform "
@@ -183,7 +181,10 @@ class FmuSlave(Slave):
         self._deferred: dict[str, object] = {}  # Model Exchange: values for the next event
         self._solver_options = dict(solver=solver, rtol=rtol, max_step=max_step, method=method)
         self._me: ModelExchangeDriver | None = None
-        self._unzipped = extract(str(self.path))
+        # one extracted folder per process for FMUs that allow several instances in one
+        self._unzipped = fmu_cache.unzip(self.path, shareable=not getattr(
+            md.coSimulation if interface == "cs" else md.modelExchange,
+            "canBeInstantiatedOnlyOncePerProcess", True))
         self._instantiate(logging)
         self._closed = False
         caps = md.coSimulation if interface == "cs" else md.modelExchange
@@ -207,7 +208,7 @@ class FmuSlave(Slave):
                                       logMessage=fmu_log.fmi3_logger(self._log))
             except Exception as exc:
                 self._fmu.freeLibrary()
-                shutil.rmtree(self._unzipped, ignore_errors=True)
+                self._unzipped.release()
                 kind = "ModelExchange" if me else "CoSimulation"
                 raise FmuError(f"{self.name}: fmi3Instantiate{kind} failed: "
                                f"{self._log_text()}") from exc
@@ -225,7 +226,7 @@ class FmuSlave(Slave):
         except Exception as exc:
             fmu_log.release(self._log_key)
             self._fmu.freeLibrary()
-            shutil.rmtree(self._unzipped, ignore_errors=True)
+            self._unzipped.release()
             raise FmuError(f"{self.name}: fmi2Instantiate failed: {self._log_text()}") from exc
         if not me:
             self._do_step_raw = self.raw("fmi2DoStep")
@@ -550,7 +551,7 @@ class FmuSlave(Slave):
             finally:
                 if self.fmi_version == 2:
                     fmu_log.release(self._log_key)
-                shutil.rmtree(self._unzipped, ignore_errors=True)
+                self._unzipped.release()
 
     def __enter__(self) -> FmuSlave:
         return self
