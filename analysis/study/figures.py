@@ -1,18 +1,25 @@
-"""Figures of closed-loop runs, analogous to the paper's Figures 5-9."""
+"""Figures of closed-loop runs, analogous to the paper's Figures 5-9.
+
+Drawn on Agg figures made directly (no pyplot: nothing global, nothing to close), with fixed
+margins and legends above the axes: ``tight_layout`` and ``loc="best"`` laid every figure out
+twice and searched 20,001-point lines for a free corner, most of a run's figure time.
+matplotlib is imported on the first figure, not with this module.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
 
 from analysis.study.metrics import tracking_error
 from cosim.loop.assembly import LoopRun
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
 
 __all__ = ["compare_planners", "compare_tracking", "run_figures"]
 
@@ -21,10 +28,31 @@ def _series(run: LoopRun, pattern: str, n: int) -> np.ndarray:
     return np.stack([run.result[pattern.format(j)] for j in range(1, n + 1)], axis=1)
 
 
-def _save(fig: plt.Figure, path: Path) -> Path:
-    fig.tight_layout()
+def _figure(rows: int, cols: int, size: tuple[float, float], title: bool = False,
+            **kwargs) -> tuple[Figure, np.ndarray]:
+    """An Agg figure of ``rows`` x ``cols`` axes (an array) with fixed margins: room for tick
+    labels of six characters, an axis label, a legend above the top axes (and a title)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=size)
+    FigureCanvasAgg(fig)
+    ax = fig.subplots(rows, cols, squeeze=False, **kwargs)
+    top = 1.0 - (0.85 if title else 0.45) / size[1]  # inches: a title and a legend row
+    fig.subplots_adjust(left=0.9 / size[0], right=1.0 - 0.15 / size[0], bottom=0.55 / size[1],
+                        top=top, wspace=2.0 / size[0], hspace=0.12)
+    return fig, ax
+
+
+def _legend(ax: Axes, *args, **kwargs) -> None:
+    """A legend in one row above ``ax``: it never hides a line and needs no search."""
+    labels = args[0] if args else ax.get_legend_handles_labels()[1]
+    ax.legend(*args, loc="lower left", bbox_to_anchor=(0.0, 1.0), frameon=False,
+              borderaxespad=0.1, ncol=max(1, len(labels)), **kwargs)
+
+
+def _save(fig: Figure, path: Path) -> Path:
     fig.savefig(path, dpi=100)
-    plt.close(fig)
     return path
 
 
@@ -34,16 +62,18 @@ def run_figures(run: LoopRun, out: Path) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     t = run.result["time"]
     paths = []
-    fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    fig, ax = _figure(2, 1, (8, 6), title=True, sharex=True)
+    ax = ax[:, 0]
     ax[0].plot(t, _series(run, "plant.cable[{}].T_pulley", 4))
     ax[0].set_ylabel("pulley-end tension (N)")
-    ax[0].legend([f"cable {i}" for i in range(1, 5)], ncol=4, fontsize=8)
+    _legend(ax[0], [f"cable {i}" for i in range(1, 5)], fontsize=8)
     ax[1].plot(t, _series(run, "plant.cable[{}].L0", 4))
     ax[1].set_ylabel("unstretched length (m)")
     ax[1].set_xlabel("t (s)")
     fig.suptitle(f"cables, {run.options.planner} planning")
     paths.append(_save(fig, out / "cables.png"))
-    fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    fig, ax = _figure(2, 1, (8, 6), title=True, sharex=True)
+    ax = ax[:, 0]
     ax[0].plot(t, _series(run, "plant.platform.v[{}]", 3))
     ax[0].plot(t, _series(run, "traj.V_d[{}]", 3), "k--", lw=0.7)
     ax[0].set_ylabel("velocity (m/s)")
@@ -53,24 +83,26 @@ def run_figures(run: LoopRun, out: Path) -> list[Path]:
     ax[1].set_xlabel("t (s)")
     fig.suptitle("platform motion (dashed: reference)")
     paths.append(_save(fig, out / "motion.png"))
-    fig, ax = plt.subplots(1, 2, figsize=(11, 4.5))
+    fig, ax = _figure(1, 2, (11, 4.5))
+    ax = ax[0]
     X, Xd = _series(run, "plant.platform.r[{}]", 3), _series(run, "traj.X_d[{}]", 3)
     ax[0].plot(Xd[:, 0], Xd[:, 1], "k--", label="reference")
     ax[0].plot(X[:, 0], X[:, 1], label="platform")
     ax[0].set_xlabel("x (m)")
     ax[0].set_ylabel("y (m)")
     ax[0].axis("equal")
-    ax[0].legend()
+    _legend(ax[0])
     ax[1].plot(t, tracking_error(run.result), label="true |X - X_d|")
     if "ctrl.X_est[1]" in run.result.dtype.names:
         ax[1].plot(t, tracking_error(run.result, believed=True), label="believed", alpha=0.7)
     ax[1].set_xlabel("t (s)")
     ax[1].set_ylabel("error (m)")
-    ax[1].legend()
+    _legend(ax[1])
     paths.append(_save(fig, out / "tracking.png"))
     if "obs.d_hat[1]" not in run.result.dtype.names:  # a loop without the paper's observer
         return paths
-    fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    fig, ax = _figure(2, 1, (8, 6), title=True, sharex=True)
+    ax = ax[:, 0]
     ax[0].plot(t, _series(run, "obs.d_hat[{}]", 4))
     ax[0].set_ylabel("estimated disturbance (N m)")
     ax[1].plot(t, _series(run, "obs.tau2[{}]", 4))
@@ -84,8 +116,7 @@ def run_figures(run: LoopRun, out: Path) -> list[Path]:
 
 def compare_planners(runs: Sequence[LoopRun], path: Path) -> Path:
     """Paper Fig. 5: tension and length of every cable per planner."""
-    fig, ax = plt.subplots(2, len(runs), figsize=(3.4 * len(runs), 5.5), sharex=True,
-                           squeeze=False)
+    fig, ax = _figure(2, len(runs), (3.4 * len(runs), 5.5), title=True, sharex=True)
     for col, run in enumerate(runs):
         t = run.result["time"]
         ax[0, col].plot(t, _series(run, "plant.cable[{}].T_pulley", 4))
@@ -99,7 +130,8 @@ def compare_planners(runs: Sequence[LoopRun], path: Path) -> Path:
 
 def compare_tracking(runs: Sequence[LoopRun], labels: Sequence[str], path: Path) -> Path:
     """Paper Figs. 7/8: horizontal paths and tracking errors of several runs."""
-    fig, ax = plt.subplots(1, 2, figsize=(11, 4.5))
+    fig, ax = _figure(1, 2, (11, 4.5))
+    ax = ax[0]
     for run, label in zip(runs, labels, strict=True):
         X = _series(run, "plant.platform.r[{}]", 3)
         ax[0].plot(X[:, 0], X[:, 1], label=label)
@@ -111,6 +143,6 @@ def compare_tracking(runs: Sequence[LoopRun], labels: Sequence[str], path: Path)
     ax[0].set_ylabel("y (m)")
     ax[1].set_xlabel("t (s)")
     ax[1].set_ylabel("|X - X_d| (m)")
-    ax[0].legend(fontsize=8)
-    ax[1].legend(fontsize=8)
+    _legend(ax[0], fontsize=8)
+    _legend(ax[1], fontsize=8)
     return _save(fig, path)
