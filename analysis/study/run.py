@@ -9,8 +9,10 @@ from pathlib import Path
 
 import numpy as np
 
+from analysis.study.background import Background
 from analysis.study.figures import run_figures
 from analysis.study.metrics import loop_metrics
+from cosim.engine.master import write_csv
 from cosim.loop.assembly import Loop, LoopRun, build_closed_loop, run_loop
 from cosim.loop.options import LoopOptions
 from cosim.robot.trajectory import plan
@@ -64,12 +66,18 @@ def run_and_write(opts: LoopOptions | Loop, out: Path, record: str | Sequence[st
     except OSError:
         loop.close()
         raise
-    run = run_loop(loop, csv_path=str(out / "timeseries.csv"), record=record,
-                   real_time_factor=real_time_factor, progress=progress)
-    metrics = loop_metrics(run)
-    metrics["real_time_factor"], metrics["overruns"] = run.real_time_factor, run.overruns
-    metrics["options"] = run.options.as_dict()
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=2))
-    if len(run.result) > 1:
-        run_figures(run, out)
+    run = run_loop(loop, record=record, real_time_factor=real_time_factor, progress=progress)
+    # the CSV (what was recorded, also of a failed run) is written while the figures are drawn
+    csv = (Background(write_csv, out / "timeseries.csv", run.result, what="timeseries.csv")
+           if len(run.result) else None)
+    try:
+        metrics = loop_metrics(run)
+        metrics["real_time_factor"], metrics["overruns"] = run.real_time_factor, run.overruns
+        metrics["options"] = run.options.as_dict()
+        (out / "metrics.json").write_text(json.dumps(metrics, indent=2))
+        if len(run.result) > 1:
+            run_figures(run, out)
+    finally:
+        if csv is not None:
+            csv.wait()
     return run, metrics
