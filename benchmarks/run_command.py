@@ -70,7 +70,8 @@ def _child(report: str, argv: list[str]) -> None:
         return run_cmd(args)
     cli._cmd_run = cmd
     t, c = time.perf_counter(), time.process_time()
-    code = cli.main(["run", *argv])
+    sys.argv = ["cablecam", "run", *argv]
+    code = cli.main()  # as the console script calls it
     parts["parser"], parts["parser_cpu"] = began["t"] - t, began["c"] - c
     parts["end_cpu"] = time.process_time()
     parts.update(spent)

@@ -4,6 +4,10 @@ The cases are a 4 x 4 x 4 grid (observer psi, platform loop bandwidth, speed fac
 light-cable loop (one 1.5 m edge in 1.5 s, 2 nodes per cable), each a full closed-loop run on
 the plant FMU. Both sweeps write their tables; the metrics must agree exactly.
 
+Where a case's time goes is printed too: its loop (``wall_time_s`` of its metrics) and the rest
+(path check, loop build, metrics), and what the Dask run spends beyond its cases' share (cluster
+start and stop, scheduling). Target: >= 1.8x with 2 workers (issue 14).
+
 Run: ``python benchmarks/sweep_scaling.py [--workers 2] [--nodes 2]``. The machine load is
 printed too: on a shared machine other processes take cores from both.
 """
@@ -11,6 +15,7 @@ printed too: on a shared machine other processes take cores from both.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import tempfile
 import time
@@ -30,6 +35,12 @@ def config(nodes: int):
                  "speed": [0.8, 0.9, 1.0, 1.1]}})
 
 
+def _loop_time(out: Path, case: str) -> float:
+    """The loop's own wall time of a case (metrics.json), without its start-up."""
+    record = json.loads((out / "cases" / case / "metrics.json").read_text())
+    return float(record["metrics"]["wall_time_s"])
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--workers", type=int, default=2)
@@ -47,6 +58,8 @@ def main() -> None:
         t_dask = time.perf_counter() - start
         a = {r["case"]: r for r in read_results(Path(tmp) / "serial")}
         b = {r["case"]: r for r in read_results(Path(tmp) / "dask")}
+        loop = {name: sum(_loop_time(Path(tmp) / name, c) for c in rows)
+                for name, rows in (("serial", a), ("dask", b))}
     case_wall = {name: sum(float(r["wall_time_s"]) for r in rows.values())
                  for name, rows in (("serial", a), ("dask", b))}
     keys = ("status", "mean_error_m", "max_error_m", "tension_min_N")
@@ -59,8 +72,15 @@ def main() -> None:
           f"cluster start included), {dask.ok} ok, {dask.failed} failed; a case takes "
           f"{case_wall['dask'] / n:.2f} s in a worker, {case_wall['dask'] / t_dask:.2f} cases "
           "at a time on average")
-    print(f"  speed-up {t_serial / t_dask:.2f}x (ideal {args.workers}x: parallel efficiency "
-          f"{100 * t_serial / t_dask / args.workers:.0f} %); identical results: {same}")
+    for name in ("serial", "dask"):
+        print(f"  a case in {name:6s}: {case_wall[name] / n:.3f} s = loop {loop[name] / n:.3f} s "
+              f"+ start-up and metrics {(case_wall[name] - loop[name]) / n:.3f} s")
+    print(f"  Dask wall beyond its cases' share ({args.workers} workers): "
+          f"{t_dask - case_wall['dask'] / args.workers:.1f} s (cluster start and stop, "
+          "scheduling, results back)")
+    print(f"  speed-up {t_serial / t_dask:.2f}x (target >= 1.8x with 2 workers; ideal "
+          f"{args.workers}x: parallel efficiency {100 * t_serial / t_dask / args.workers:.0f} "
+          f"%); identical results: {same}")
 
 
 if __name__ == "__main__":  # workers are spawned processes: they must not rerun the benchmark

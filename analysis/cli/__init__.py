@@ -10,6 +10,7 @@ import path) or ``path/to/file.py:Class``.
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import os
 import sys
@@ -314,7 +315,9 @@ def build_parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``cablecam`` console script."""
+    """Entry point of the ``cablecam`` console script (``argv``: the arguments, default the
+    process's own; then the process is taken to end with the command)."""
+    whole_process = argv is None
     argv = list(sys.argv[1:] if argv is None else argv)
     if os.getcwd() not in sys.path:  # plug-ins by module name from where the user works
         sys.path.append(os.getcwd())
@@ -326,6 +329,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (FmuError, BuildError, ValueError, KeyError) as exc:
         print(f"cablecam {command}: error: {exc}", file=sys.stderr)
         return 2
+    finally:
+        if whole_process:  # the interpreter's shutdown collections then skip every object
+            gc.freeze()  # built so far (0.2-0.3 s of CPU after a run's figures)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -15,7 +15,8 @@ from __future__ import annotations
 import json
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 import numpy as np
@@ -23,9 +24,11 @@ import numpy as np
 from analysis.study.figures import compare_planners, compare_tracking, run_figures
 from analysis.study.metrics import loop_metrics
 from cosim.control.element import load_element
+from cosim.engine.fmu_cache import model_description
 from cosim.loop.assembly import LoopRun, run_closed_loop
 from cosim.loop.options import LoopOptions
 from cosim.robot.trajectory import PLANNERS, paper_triangle, plan
+from fmus import plant_fmu
 
 __all__ = ["PAPER", "experiment_matrix", "planner_times", "reproduce"]
 
@@ -76,8 +79,10 @@ def experiment_matrix(densities: tuple[float, ...] = DENSITIES,
     return runs
 
 
-def _run(options: dict) -> LoopRun:
-    return run_closed_loop(LoopOptions(**options))
+def _run(options: dict) -> tuple[dict, LoopRun]:
+    """One run of the matrix and its metrics (in a worker: the main process only draws)."""
+    run = run_closed_loop(LoopOptions(**options))
+    return loop_metrics(run), run
 
 
 def planner_times() -> dict[str, float]:
@@ -103,43 +108,62 @@ def reproduce(out: Path, densities: tuple[float, ...] = DENSITIES,
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     workers = workers or min(len(matrix), os.cpu_count() or 1)
+    jobs = _figure_jobs(densities, planners, controllers, out)
+    figures: list[list[Path]] = [[] for _ in jobs]
+    metrics, runs = {}, {}
+    plant_fmu()  # built and its model description parsed here: forked workers inherit both
+    model_description(plant_fmu())
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        done = pool.map(_run, [o.as_dict() for o in matrix.values()])
+        futures = {pool.submit(_run, o.as_dict()): name for name, o in matrix.items()}
+        done = as_completed(futures)
         if progress:
             from tqdm import tqdm
 
             done = tqdm(done, total=len(matrix), unit="run", desc="reproduce")
-        runs = dict(zip(matrix, done, strict=True))
-    metrics = {name: loop_metrics(run) for name, run in runs.items()}
+        for future in done:  # each figure drawn once its runs are in, while the rest run
+            name = futures[future]
+            metrics[name], runs[name] = future.result()
+            for k, (needs, draw) in enumerate(jobs):
+                if not figures[k] and name in needs and all(n in runs for n in needs):
+                    figures[k] = draw(*(runs[n] for n in needs))
+    metrics = {name: metrics[name] for name in matrix}  # the matrix's order
     (out / "summary.json").write_text(json.dumps(metrics, indent=2))
-    figures = []
-    for rho in densities:
-        tag = f"rho={rho:g}"
-        order = [runs[f"{p} nodob {tag}"] for p in planners]
-        figures.append(compare_planners(order, out / f"fig5_planners_{tag}.png"))
-        if "none" in planners and "quintic" in planners:
-            figures.append(compare_tracking([runs[f"none nodob {tag}"],
-                                             runs[f"quintic nodob {tag}"]],
-                                            ["without transition planning", "quintic"],
-                                            out / f"fig7_tracking_{tag}.png"))
-        if "quintic" in planners:
-            figures.append(compare_tracking(
-                [runs[f"quintic nodob {tag}"], runs[f"quintic dob {tag}"]],
-                ["PD feed-forward", "PD feed-forward + observer"], out / f"fig8_dob_{tag}.png"))
-        for spec in controllers:
-            name = load_element(spec).__qualname__
-            if "quintic" in planners and f"{name} quintic dob {tag}" in runs:
-                figures.append(compare_tracking(
-                    [runs[f"quintic dob {tag}"], runs[f"{name} quintic dob {tag}"]],
-                    ["paper: eq. 10 + observer", f"{name} + observer"],
-                    out / f"controllers_{name}_{tag}.png"))
-    light = min(densities)
-    for name in (f"quintic dob torque rho={light:g}",):
-        figures += run_figures(runs[name], out / "fig6_9_quintic_dob_torque")
     names = [load_element(spec).__qualname__ for spec in controllers]
-    report = _report(metrics, densities, planners, planner_times(), figures, out, names)
+    report = _report(metrics, densities, planners, planner_times(),
+                     [p for paths in figures for p in paths], out, names)
     (out / "report.md").write_text(report)
     return metrics
+
+
+def _figure_jobs(densities: tuple[float, ...], planners: tuple[str, ...],
+                 controllers: tuple[str, ...], out: Path
+                 ) -> list[tuple[list[str], Callable[..., list[Path]]]]:
+    """The report's figures, in its order: (the runs each needs, drawing it from them)."""
+    jobs: list[tuple[list[str], Callable[..., list[Path]]]] = []
+
+    def tracking(labels: list[str], path: Path) -> Callable[..., list[Path]]:
+        return lambda *runs: [compare_tracking(list(runs), labels, path)]
+
+    for rho in densities:
+        tag = f"rho={rho:g}"
+        jobs.append(([f"{p} nodob {tag}" for p in planners], lambda *runs, tag=tag: [
+            compare_planners(list(runs), out / f"fig5_planners_{tag}.png")]))
+        if "none" in planners and "quintic" in planners:
+            jobs.append(([f"none nodob {tag}", f"quintic nodob {tag}"], tracking(
+                ["without transition planning", "quintic"], out / f"fig7_tracking_{tag}.png")))
+        if "quintic" in planners:
+            jobs.append(([f"quintic nodob {tag}", f"quintic dob {tag}"], tracking(
+                ["PD feed-forward", "PD feed-forward + observer"], out / f"fig8_dob_{tag}.png")))
+        for spec in controllers:
+            name = load_element(spec).__qualname__
+            if "quintic" in planners:
+                jobs.append(([f"quintic dob {tag}", f"{name} quintic dob {tag}"], tracking(
+                    ["paper: eq. 10 + observer", f"{name} + observer"],
+                    out / f"controllers_{name}_{tag}.png")))
+    light = min(densities)
+    jobs.append(([f"quintic dob torque rho={light:g}"],
+                 lambda run: run_figures(run, out / "fig6_9_quintic_dob_torque")))
+    return jobs
 
 
 def _fmt(x: float | None) -> str:
