@@ -19,8 +19,9 @@ restarted by its nanny and the scheduler gives the case to a worker again (up to
 ``distributed.scheduler.allowed-failures`` deaths, after which the case is a failed row saying
 so); ``retries`` re-runs a task that raised outside the case (e.g. while unpickling).
 
-Dask's LocalCluster starts its workers as spawned processes, which import the main module
-again: a script that calls :func:`run_sweep` needs the ``if __name__ == "__main__":`` guard.
+Dask's LocalCluster starts its workers as forked processes on Linux (fast: they inherit the
+imported package), as spawned ones elsewhere, which import the main module again: a script that
+calls :func:`run_sweep` needs the ``if __name__ == "__main__":`` guard.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ import json
 import math
 import os
 import platform
+import sys
 import time
 import uuid
 from collections.abc import Callable, Iterator
@@ -256,6 +258,27 @@ def _serial(cases: list[Case], runner: Runner, check: bool) -> Iterator[dict]:
         yield runner(case, check)
 
 
+def _start_method() -> str:
+    """How the LocalCluster starts its workers: forked on Linux, where a worker then starts in
+    a tenth of a second with the case code already imported and the plant FMU's model
+    description parsed (spawned, each re-imported Python, Dask and the package: 1.5-4 s of a
+    64-case sweep that computes for 5-30 s); spawned elsewhere (Dask's default)."""
+    return "fork" if sys.platform.startswith("linux") else "spawn"
+
+
+def _warm_up() -> None:
+    """Import what a case runs and parse the plant FMU's model description here, once, for
+    forked workers to inherit."""
+    import importlib
+
+    from cosim.engine.fmu_cache import model_description
+    from fmus import plant_fmu
+
+    for module in ("analysis.study.metrics", "analysis.study.run", "cosim.loop.assembly"):
+        importlib.import_module(module)
+    model_description(plant_fmu())
+
+
 def _dask(cases: list[Case], runner: Runner, check: bool, scheduler: str | None,
           workers: int, retries: int) -> Iterator[dict]:
     from distributed import Client, LocalCluster, as_completed
@@ -268,8 +291,12 @@ def _dask(cases: list[Case], runner: Runner, check: bool, scheduler: str | None,
             raise ValueError(f"cannot connect to the Dask scheduler at {scheduler!r}: {exc} "
                              "(give its address as tcp://host:port)") from exc
     else:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None)
+        import dask
+
+        _warm_up()
+        with dask.config.set({"distributed.worker.multiprocessing-method": _start_method()}):
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=None)
         client = Client(cluster)
     try:
         token = uuid.uuid4().hex[:8]  # unique keys: a shared scheduler may know older ones
