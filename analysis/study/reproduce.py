@@ -108,7 +108,8 @@ def reproduce(out: Path, densities: tuple[float, ...] = DENSITIES,
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     workers = workers or min(len(matrix), os.cpu_count() or 1)
-    jobs = _figure_jobs(densities, planners, controllers, out)
+    jobs = [(needs, draw) for needs, draw in _figure_jobs(densities, planners, controllers, out)
+            if set(needs) <= set(matrix)]  # a controller without an observer row: no figure
     figures: list[list[Path]] = [[] for _ in jobs]
     metrics, runs = {}, {}
     plant_fmu()  # built and its model description parsed here: forked workers inherit both
