@@ -530,6 +530,17 @@ class FmuSlave(Slave):
         """A state for :meth:`set_state` from :meth:`serialize_state`'s bytes, at ``time``."""
         return self._state_call("deSerializeFMUstate", "deserializeFMUState", data), time
 
+    def reset(self) -> None:
+        """Back to the instantiated state (``fmi2Reset``/``fmi3Reset``), as a fresh instance:
+        the FMU's start values, then the parameters given at construction applied again at the
+        next initialization (cheaper than a new instance: no library load, no allocation)."""
+        self._call("reset")
+        self._initialized = False
+        self._me = None
+        self._deferred.clear()
+        self._inputs_changed = True
+        self.time = 0.0
+
     # -------------------------------------------------------------- end
     def terminate(self) -> None:
         self.close()

@@ -22,7 +22,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cosim.control.element import Equilibrium, LoopElement
-from cosim.engine.fmu_slave import FmuSlave
 from cosim.engine.master import Master, SimulationError
 from cosim.engine.suggest import did_you_mean
 from cosim.engine.system import Connection, System
@@ -37,7 +36,6 @@ from cosim.loop.wiring import (
     route,
 )
 from cosim.robot.trajectory import plan
-from fmus import plant_fmu
 
 __all__ = [
     "RECORD_ELEMENTS",
@@ -132,9 +130,15 @@ class LoopRun:
 
 
 def _equilibrium(opts: LoopOptions) -> Equilibrium:
-    with Plant(opts.plant_values()) as probe:  # the plant's own heavy-cable equilibrium
-        probe.initialize()
-        eq = probe.equilibrium()
+    with Plant(opts.plant_values()) as probe:
+        return _equilibrium_of(probe)
+
+
+def _equilibrium_of(plant: Plant) -> Equilibrium:
+    """The plant's own heavy-cable equilibrium: ``plant`` initialized for it, then reset."""
+    plant.initialize()
+    eq = plant.equilibrium()
+    plant.reset()
     return Equilibrium(**{k: tuple(map(float, eq[k])) for k in Equilibrium.model_fields})
 
 
@@ -156,10 +160,15 @@ def build_closed_loop(opts: LoopOptions, equilibrium: Equilibrium | None = None)
     FmuError
         The plant cannot start there (no feasible equilibrium, ...).
     """
-    eq = _equilibrium(opts) if equilibrium is None else equilibrium
-    context = opts.context(eq)
+    plant = Plant(opts.plant_values(), name="plant")
+    try:  # one instance: initialized for the equilibrium, reset, then the loop's plant
+        eq = _equilibrium_of(plant) if equilibrium is None else equilibrium
+        context = opts.context(eq)
+    except Exception:
+        plant.close()
+        raise
     system = System()
-    system.add("plant", FmuSlave(plant_fmu(), name="plant", parameters=opts.plant_values()))
+    system.add("plant", plant)
     system.add("traj", TrajectorySlave(plan(np.asarray(opts.waypoints), opts.durations,
                                             opts.planner)))
     elements = {s.slot: system.add(s.slot, s.build(context)) for s in opts.element_setups}
