@@ -4,7 +4,8 @@
 whenever its sources change (the binary is never committed); ``plant_fmu(fmi_version=3)`` is the
 same model as an FMI 3.0 FMU. ``statics_library()`` does the same
 for ``libcablestatics``, the FMU's chain statics (``CablePlatform/statics.c``) as a shared
-library for controllers.
+library for controllers, and ``dynamics_library()`` for ``libcabledynamics``, the cables'
+inverse dynamics on the FMU's own physics (``CablePlatform/cable_dynamics.c`` with ``model.c``).
 """
 
 from __future__ import annotations
@@ -13,17 +14,23 @@ import fcntl
 import os
 from pathlib import Path
 
+from collections.abc import Callable
+
 from fmus.build import (
     BuildError,
+    build_dynamics_library,
     build_fmu,
     build_statics_library,
     check_fmi_version,
+    dynamics_digest,
+    dynamics_library_name,
     source_digest,
     statics_digest,
     statics_library_name,
 )
 
-__all__ = ["BuildError", "build_dir", "plant_fmu", "plant_source_fmu", "statics_library"]
+__all__ = ["BuildError", "build_dir", "dynamics_library", "plant_fmu", "plant_source_fmu",
+           "statics_library"]
 
 
 def build_dir() -> Path:
@@ -96,6 +103,26 @@ def plant_source_fmu(rebuild: bool = False, fmi_version: int = 2) -> Path:
                    rebuild, fmi_version=fmi_version)
 
 
+def _library(name: str, digest: str, build: Callable[..., Path], rebuild: bool,
+             extra_flags: tuple[str, ...], tag: str) -> Path:
+    """A shared library in the build folder, built when missing, stale (its digest stamp) or
+    asked for; ``tag`` goes into the file name (``libcablestatics_asan.so``)."""
+    out = build_dir()
+    out.mkdir(parents=True, exist_ok=True)
+    if tag:
+        stem, dot, suffix = name.partition(".")
+        name = f"{stem}_{tag}{dot}{suffix}"
+    lib = out / name
+    stamp = out / (name + ".digest")
+    with open(out / ".lock", "w") as lock:  # one builder at a time (tests, Dask workers)
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        fresh = lib.exists() and stamp.exists() and stamp.read_text() == digest
+        if rebuild or not fresh:
+            build(lib, extra_flags=extra_flags)
+            stamp.write_text(digest)
+    return lib
+
+
 def statics_library(rebuild: bool = False, extra_flags: tuple[str, ...] = (),
                     tag: str = "") -> Path:
     """Path of ``libcablestatics`` (the plant's chain statics), built when missing or stale.
@@ -109,19 +136,13 @@ def statics_library(rebuild: bool = False, extra_flags: tuple[str, ...] = (),
     tag : str
         Suffix of the file name for variants (``libcablestatics_asan.so``).
     """
-    out = build_dir()
-    out.mkdir(parents=True, exist_ok=True)
-    name = statics_library_name()
-    if tag:
-        stem, dot, suffix = name.partition(".")
-        name = f"{stem}_{tag}{dot}{suffix}"
-    lib = out / name
-    stamp = out / (name + ".digest")
-    digest = statics_digest(extra_flags)
-    with open(out / ".lock", "w") as lock:  # one builder at a time (tests, Dask workers)
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        fresh = lib.exists() and stamp.exists() and stamp.read_text() == digest
-        if rebuild or not fresh:
-            build_statics_library(lib, extra_flags=extra_flags)
-            stamp.write_text(digest)
-    return lib
+    return _library(statics_library_name(), statics_digest(extra_flags), build_statics_library,
+                    rebuild, extra_flags, tag)
+
+
+def dynamics_library(rebuild: bool = False, extra_flags: tuple[str, ...] = (),
+                     tag: str = "") -> Path:
+    """Path of ``libcabledynamics`` (the cables' inverse dynamics on the plant's own model.c),
+    built when missing or stale; parameters as :func:`statics_library`."""
+    return _library(dynamics_library_name(), dynamics_digest(extra_flags),
+                    build_dynamics_library, rebuild, extra_flags, tag)

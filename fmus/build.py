@@ -28,6 +28,10 @@ C_HEADERS = ("model.h", "statics.h", "glue.h", "variables.h")
 # The chain statics alone, as a shared library for controllers (cosim/robot/cable_statics.py).
 STATICS_SOURCES = ("statics.c",)
 STATICS_HEADERS = ("statics.h",)
+# The cables' inverse dynamics for controllers (cosim/robot/cable_dynamics.py): the FMU's own
+# model.c with the kernel around it, and the generated variable table (variables.c).
+DYNAMICS_SOURCES = ("cable_dynamics.c", "model.c", "statics.c")
+DYNAMICS_HEADERS = ("cable_dynamics.h", "model.h", "statics.h")
 # -pthread: the glue's instance registry is guarded by a mutex
 CFLAGS = ("-std=c11", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-fvisibility=hidden",
           "-fPIC", "-pthread")
@@ -463,29 +467,70 @@ def statics_digest(extra_flags: tuple[str, ...] = ()) -> str:
     return h.hexdigest()
 
 
-def build_statics_library(out: Path, cc: str | None = None,
-                          extra_flags: tuple[str, ...] = ()) -> Path:
-    """Compile ``statics.c`` (the FMU's own chain statics) into the shared library ``out``.
+def dynamics_library_name() -> str:
+    """File name of the cable-dynamics library on this machine: ``libcabledynamics.so`` etc."""
+    return "libcabledynamics" + shared_library_suffix()
 
-    Same flags as the FMU; ``CS_SHARED_LIBRARY`` exports the ``cs_*`` functions (everything
-    else stays hidden). Written atomically: a process loading the library never sees half a
-    file.
-    """
+
+def dynamics_digest(extra_flags: tuple[str, ...] = ()) -> str:
+    """Hash of everything that goes into the cable-dynamics library (its C sources, the
+    variable table and the code that generates from it)."""
+    h = hashlib.sha256()
+    for name in DYNAMICS_SOURCES + DYNAMICS_HEADERS + ("variables.toml",):
+        h.update(name.encode() + (SOURCE_DIR / name).read_bytes())
+    for path in (Path(__file__), Path(__file__).with_name("table.py")):
+        h.update(path.read_bytes())
+    h.update(repr((extra_flags, CFLAGS)).encode())
+    return h.hexdigest()
+
+
+def _compile_library(out: Path, sources: list[Path], include: Path, define: str, what: str,
+                     cc: str | None, extra_flags: tuple[str, ...]) -> Path:
+    """Compile ``sources`` into the shared library ``out`` with the FMU's flags; ``define``
+    exports the library's API (everything else stays hidden). Written atomically: a process
+    loading the library never sees half a file."""
     cc = cc or os.environ.get("CC", "cc")
     if shutil.which(cc) is None:
         raise BuildError(f"C compiler {cc!r} not found: install gcc or set CC")
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
-    cmd = [cc, *CFLAGS, *extra_flags, "-DCS_SHARED_LIBRARY", "-shared", f"-I{SOURCE_DIR}",
-           "-o", str(tmp), *(str(SOURCE_DIR / f) for f in STATICS_SOURCES), "-lm"]
+    cmd = [cc, *CFLAGS, *extra_flags, f"-D{define}", "-shared", f"-I{include}",
+           "-o", str(tmp), *map(str, sources), "-lm"]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         tmp.unlink(missing_ok=True)
-        raise BuildError("compiling the statics library failed:\n" + " ".join(cmd) + "\n"
+        raise BuildError(f"compiling the {what} library failed:\n" + " ".join(cmd) + "\n"
                          + proc.stdout + proc.stderr)
     os.replace(tmp, out)
     return out
+
+
+def build_statics_library(out: Path, cc: str | None = None,
+                          extra_flags: tuple[str, ...] = ()) -> Path:
+    """Compile ``statics.c`` (the FMU's own chain statics) into the shared library ``out``.
+
+    Same flags as the FMU; ``CS_SHARED_LIBRARY`` exports the ``cs_*`` functions.
+    """
+    return _compile_library(out, [SOURCE_DIR / f for f in STATICS_SOURCES], SOURCE_DIR,
+                            "CS_SHARED_LIBRARY", "statics", cc, extra_flags)
+
+
+def build_dynamics_library(out: Path, cc: str | None = None,
+                           extra_flags: tuple[str, ...] = ()) -> Path:
+    """Compile the cable-dynamics kernel (``cable_dynamics.c``) with the FMU's physics
+    (``model.c``, ``statics.c``) and the generated variable table (``variables.c``, all the
+    table's node slots) into the shared library ``out``; ``CD_SHARED_LIBRARY`` exports the
+    ``cd_*`` functions."""
+    table = load_table()
+    with tempfile.TemporaryDirectory(prefix="cablecam-dynamics-") as tmp:
+        src = Path(tmp)
+        for name in DYNAMICS_SOURCES + DYNAMICS_HEADERS:
+            shutil.copy2(SOURCE_DIR / name, src / name)
+        (src / "variables.h").write_text(render_header(table))
+        (src / "variables.c").write_text(render_tables(table))
+        return _compile_library(out, [src / f for f in (*DYNAMICS_SOURCES, "variables.c")],
+                                src, "CD_SHARED_LIBRARY", "cable-dynamics", cc, extra_flags)
 
 
 def build_fmu(out_dir: Path, max_nodes: int | None = None, source_only: bool = False,

@@ -129,7 +129,9 @@ class HeavyCableController(LoopElement):
         super().__init__(context, **parameters)
         p, r = self.params, self.robot
         self.statics = CableStatics(r, n_nodes=p.nodes)
-        self.reference = CableStatics(r, n_nodes=p.nodes)  # its own warm start, at X_d
+        # the quasi-static references, with their own warm start at X_d ('static' only)
+        self.reference = (CableStatics(r, n_nodes=p.nodes) if p.dynamics == "static"
+                          else None)
         reflected = r.motor_A + r.lever ** 2 * r.mass / 4
         self.Kp_w = reflected * p.servo_bandwidth ** 2
         self.Kd_w = 2.0 * reflected * p.servo_bandwidth + p.winch_damping
@@ -142,7 +144,8 @@ class HeavyCableController(LoopElement):
         start = np.asarray(self.context.r_start, dtype=float)
         _, self._lam, _ = self.statics.interval(start)
         first = self._last = self.statics.solve(start, lam=self._lam)
-        self.reference.solve(start, lam=self._lam)
+        if self.reference is not None:
+            self.reference.solve(start, lam=self._lam)
         self.L0_start = first.L0 if eq is None else eq.array("L0")
         # the filtered length reference and its rate (state of the reference filter)
         self._L0, self._L0_dot = first.L0.copy(), np.zeros(4)
@@ -266,7 +269,7 @@ class HeavyCableController(LoopElement):
                 "(a transition planner, e.g. quintic), or use dynamics = 'static' or the "
                 "paper's controller")
         self._V_prev, self._A_prev = V_d.copy(), A_d.copy()
-        phi_ref, omega_ref = model.x[model._phi].copy(), model.x[model._omega].copy()
+        phi_ref, omega_ref = model.phi, model.omega  # replaced (not changed) by advance
         ff = model.advance(X_ref, V_d, A_d, sol.T_platform + self._target_offset, h)
         tau = ff.tau + self.Kp_w * (phi_ref - phi) + self.Kd_w * (omega_ref - omega)
         return {"tau": tau, "T_cmd": ff.load, "X_est": X, "T_null": sol.null_direction,

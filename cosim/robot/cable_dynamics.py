@@ -1,6 +1,6 @@
 """The heavy cables' inverse dynamics along a moving reference, through the plant FMU's own
-equations (its Model Exchange interface): which cable lengths and drive torques make the
-platform follow a path while the cables swing.
+equations: which cable lengths and drive torques make the platform follow a path while the
+cables swing.
 
 Quasi-static chains (:mod:`cosim.robot.cable_statics`) give the lengths a path needs when the
 cables are at rest in every pose. Long heavy cables are not: their first transverse modes sit at
@@ -31,45 +31,67 @@ f = EA (len - l_s)/l_s + c (len_dot - l_s_dot), the platform end carrying half a
 
 The platform acceleration the FMU returns for the chosen lengths is the check of steps 1-2: it
 equals the reference's to round-off (``residual``).
+
+The whole step runs in C (``fmus/CablePlatform/cable_dynamics.c``, built with ``model.c`` into
+``libcabledynamics`` by :func:`fmus.dynamics_library`): the model is the FMU's own ``ModelData``
+with its parameters set by value reference from the variable table, started by
+``model_initialize`` and evaluated by ``model_outputs`` (the right-hand side and the tensions)
+at every sub-step; one call per controller step. Through the FMU's Model Exchange interface
+(fmpy and ctypes per sub-step) the same step cost some 100 us; the kernel a few.
 """
 
 from __future__ import annotations
 
-import math
+import ctypes
+import weakref
 from dataclasses import dataclass
+from functools import cache
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from cosim.engine.fmu_slave import FmuSlave
-from fmus import plant_fmu
+from fmus import dynamics_library
+from fmus.table import load_table
 
 if TYPE_CHECKING:
     from cosim.robot.camera_robot import CameraRobot
 
-__all__ = ["CableDynamics", "DynamicsStep"]
+__all__ = ["CableDynamics", "CableDynamicsError", "DynamicsStep"]
 
 NC = 4
-GRAVITY_AXIS = np.array([0.0, 0.0, 1.0])
-_MINORS = np.array([[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]])
-_SIGNS = np.array([1.0, -1.0, 1.0, -1.0])
+ABI_VERSION = 1
+_FIELDS = ("phi", "omega", "phi_ddot", "tau", "load", "T_pulley")
+_STEP_DOUBLES = 4 * len(_FIELDS) + 2  # cd_step: the per-cable fields, residual, substeps
 
 
-def _run(index: np.ndarray) -> slice | np.ndarray:
-    """A slice for consecutive state indices (a view, no gather: the same values, cheaper at
-    every sub-step), else the indices."""
-    if len(index) and np.array_equal(index, np.arange(index[0], index[0] + len(index))):
-        return slice(int(index[0]), int(index[0]) + len(index))
-    return index
+class CableDynamicsError(RuntimeError):
+    """The cable model failed (bad parameters, an impossible start or a diverging step); the
+    message says why."""
 
 
-def _null_direction(u: np.ndarray) -> np.ndarray:
-    """Unit n with sum_i n_i u_i = 0 for four directions u (4, 3): the cofactors."""
-    n = np.linalg.det(u[_MINORS]) * _SIGNS
-    return n / np.sqrt(n @ n)
+@cache
+def _library() -> ctypes.CDLL:
+    """The built kernel with its argument types declared and its ABI checked."""
+    lib = ctypes.CDLL(str(dynamics_library()))
+    p, d, i = ctypes.c_void_p, ctypes.c_double, ctypes.c_int
+    size = ctypes.c_size_t
+    sigs = {"cd_abi_version": (i, []), "cd_step_size": (size, []), "cd_new": (p, []),
+            "cd_free": (None, [p]), "cd_message": (ctypes.c_char_p, [p]),
+            "cd_set_real": (i, [p, ctypes.c_uint, d]),
+            "cd_set_integer": (i, [p, ctypes.c_uint, i]), "cd_start": (i, [p, d, p]),
+            "cd_end_tensions": (i, [p, p]), "cd_motors": (i, [p, p, p]),
+            "cd_advance": (i, [p, p, d, i, p]), "cd_state_size": (size, [p]),
+            "cd_save": (i, [p, p, size]), "cd_restore": (i, [p, p, size])}
+    for name, (res, args) in sigs.items():
+        fn = getattr(lib, name)
+        fn.restype, fn.argtypes = res, args
+    if lib.cd_abi_version() != ABI_VERSION or lib.cd_step_size() != 8 * _STEP_DOUBLES:
+        raise ImportError(f"libcabledynamics ABI {lib.cd_abi_version()} != {ABI_VERSION} of "
+                          f"{__name__}: rebuild with fmus.dynamics_library(rebuild=True)")
+    return lib
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class DynamicsStep:
     """The feed-forward over one controller step (arrays per cable, (4,))."""
 
@@ -97,7 +119,7 @@ class CableDynamics:
     Parameters
     ----------
     robot : CameraRobot
-        The nominal robot (its parameters go to the FMU instance).
+        The nominal robot (its parameters go to the model by their FMU names).
     n_nodes : int
         Interior nodes per cable of the model (>= 1: without nodes a cable has no dynamics).
     substeps : int, optional
@@ -117,162 +139,96 @@ class CableDynamics:
         if substeps is not None and substeps < 1:
             raise ValueError(f"substeps = {substeps} must be at least 1")
         self.robot, self.n, self.substeps = robot, int(n_nodes), substeps
-        self.EA = robot.EA
-        self._gravity = robot.gravity * GRAVITY_AXIS
-        self.wave_speed = float(np.sqrt(self.EA / robot.cable_rho))  # axial waves (m/s)
-        params = {**robot.fmu_parameters(), "N_nodes": self.n}
-        self.fmu = FmuSlave(plant_fmu(max_nodes=self.n), name="cable model", interface="me",
-                            parameters=params)
-        names = self.fmu.state_names()
-        index = {name: j for j, name in enumerate(names)}
-
-        def at(pattern: str, cables: bool = False) -> np.ndarray:
-            """State indices of a name pattern: per axis k, per motor i, or per cable and
-            axis."""
-            if cables:
-                return np.array([[index[pattern.format(i=i, k=k)] for k in (1, 2, 3)]
-                                 for i in range(1, NC + 1)])
-            count = 3 if "{k}" in pattern else NC
-            return np.array([index[pattern.format(i=j, k=j)] for j in range(1, count + 1)])
-
-        self._r, self._v = _run(at("platform.r[{k}]")), _run(at("platform.v[{k}]"))
-        self._phi, self._omega = _run(at("motor[{i}].phi")), _run(at("motor[{i}].omega"))
-        self._last_r = at(f"cable[{{i}}].node[{self.n}].r[{{k}}]", cables=True)
-        self._last_v = at(f"cable[{{i}}].node[{self.n}].v[{{k}}]", cables=True)
-        node_r = [j for j, name in enumerate(names) if ".node[" in name and "].r[" in name]
-        self._node_r = _run(np.array(node_r))
-        self._node_v = _run(np.array([index[names[j].replace("].r[", "].v[")]
-                                      for j in node_r]))
-        self.lever = robot.lever
         self.segments = self.n + 1
-        self._pulley_tensions = self.fmu.real_reader([f"cable[{i}].T_pulley"
-                                                      for i in range(1, NC + 1)])
-        self.x = np.zeros(len(names))
+        self.lever = robot.lever
+        lib = self._lib = _library()
+        handle = lib.cd_new()
+        if not handle:
+            raise MemoryError("no memory for the cable model")
+        self._k = handle
+        self._finalizer = weakref.finalize(self, lib.cd_free, handle)
+        variables = load_table().by_name()
+        for name, value in {**robot.fmu_parameters(), "N_nodes": self.n}.items():
+            v = variables[name]
+            if v.type == "Integer":
+                status = lib.cd_set_integer(handle, v.vr, int(value))
+            else:
+                status = lib.cd_set_real(handle, v.vr, float(value))
+            if status:
+                raise ValueError(f"cable model: {self._message()}")
+        # the step's buffers, allocated once: in = X, V, A, target; out = cd_step
+        self._in = np.zeros(13)
+        self._out = np.zeros(_STEP_DOUBLES)
+        self._in_ptr, self._out_ptr = self._in.ctypes.data, self._out.ctypes.data
+        self._advance = lib.cd_advance
+        self._steps = substeps or 0
         self.L0_start = np.zeros(NC)
+        # the model's motor angles (rad) and speeds (rad/s) now
+        self.phi, self.omega = np.zeros(NC), np.zeros(NC)
+
+    def _message(self) -> str:
+        return self._lib.cd_message(self._k).decode()
+
+    def _check(self, status: int) -> None:
+        if status:
+            raise CableDynamicsError(f"cable model: {self._message()}")
 
     def start(self, time: float = 0.0) -> np.ndarray:
         """Initialize the model at the robot's start (the FMU's own equilibrium, at its
         ``tension_split``); returns the unstretched lengths at motor angle 0 (m)."""
-        self.fmu.initialize(time, None)
-        self.x = self.fmu.continuous_states()
-        self.L0_start = np.array(self.fmu.get([f"cable[{i}].L0" for i in range(1, NC + 1)]),
-                                 dtype=float)
-        self._ls = self.L0_start / self.segments
-        self._ls_dot = np.zeros(NC)
+        self._check(self._lib.cd_start(self._k, float(time), self.L0_start.ctypes.data))
+        self._read_motors()
         return self.L0_start.copy()
+
+    def _read_motors(self) -> None:
+        self.phi, self.omega = np.zeros(NC), np.zeros(NC)
+        self._lib.cd_motors(self._k, self.phi.ctypes.data, self.omega.ctypes.data)
 
     def end_tensions(self) -> np.ndarray:
         """The platform-end segments' tensions of the model now (N): what :meth:`advance`'s
         ``target`` is measured in."""
-        r, v = self.x[self._r], self.x[self._v]
-        d = r - self.x[self._last_r]
-        length = np.linalg.norm(d, axis=1)
-        u = d / length[:, None]
-        length_dot = np.einsum("ik,ik->i", u, v - self.x[self._last_v])
-        e = length - self._ls
-        f = self.EA * e / self._ls + self.robot.cable_c * (length_dot - self._ls_dot)
-        return np.where(e > 0.0, np.maximum(f, 0.0), 0.0)
+        out = np.zeros(NC)
+        self._check(self._lib.cd_end_tensions(self._k, out.ctypes.data))
+        return out
 
     @property
     def lengths(self) -> np.ndarray:
         """The model's unstretched lengths now (m)."""
-        return self.L0_start - self.lever * self.x[self._phi]
-
-    def _end_tensions(self, r: np.ndarray, v: np.ndarray, a: np.ndarray,
-                      target: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """End-segment tensions that give the platform the acceleration a, with the
-        null-direction component of ``target``; also the end segments' lengths and rates."""
-        rob = self.robot
-        d = r - self.x[self._last_r]                       # (4, 3) last node -> platform
-        length = np.linalg.norm(d, axis=1)
-        u = d / length[:, None]
-        length_dot = np.einsum("ik,ik->i", u, v - self.x[self._last_v])
-        half = 0.5 * rob.cable_rho * self._ls              # the platform end's half nodes
-        mass = rob.mass + half.sum()
-        mass_dot = 0.5 * rob.cable_rho * self._ls_dot.sum()
-        need = -mass * (a + self._gravity) - mass_dot * v   # sum f_i u_i
-        f = u @ np.linalg.solve(u.T @ u, need)            # the least-norm solution
-        null = _null_direction(u)
-        f = f + null * (null @ (target - f))
-        return f, length, length_dot
-
-    def _rest_length(self, f: list[float], length: list[float], length_dot: list[float],
-                     dt: float) -> list[float]:
-        """l_s with EA (len - l_s)/l_s + c (len_dot - (l_s - l_s,prev)/dt) = f: the segment law
-        of ``model.c`` inverted, implicit in the rest-length rate (a quadratic in l_s)."""
-        c, EA = self.robot.cable_c, self.EA
-        a2 = c / dt
-        out = []
-        for g, d, d_dot, prev in zip(f, length, length_dot, self._ls.tolist(), strict=True):
-            a1 = g + EA - c * d_dot - c * prev / dt
-            a0 = -EA * d
-            if a2 == 0.0:
-                out.append(-a0 / a1)
-                continue
-            disc = a1 * a1 - 4.0 * a2 * a0
-            out.append((-a1 + (math.sqrt(disc) if disc >= 0.0 else math.nan)) / (2.0 * a2))
-        return out
+        return self.L0_start - self.lever * self.phi
 
     def advance(self, X: np.ndarray, V: np.ndarray, A: np.ndarray, target: np.ndarray,
                 h: float) -> DynamicsStep:
         """Move the model over one controller step of length ``h`` with its platform on the
         reference (position ``X``, velocity ``V`` and acceleration ``A`` at the step's start,
         extrapolated at constant acceleration), the end-segment tensions' null-direction
-        component taken from ``target`` (4,) (N)."""
-        rob, fmu, x = self.robot, self.fmu, self.x
-        X, V, A = (np.asarray(z, dtype=float) for z in (X, V, A))
-        target = np.asarray(target, dtype=float)
-        n = self.substeps or max(1, math.ceil(h * 2.0 * self.wave_speed / self._ls.min()))
-        dt = h / n
-        omega0 = x[self._omega].copy()
-        # per-cable arithmetic on plain floats, in numpy's order of operations (the same
-        # values): numpy's per-call overhead is most of the cost on four elements
-        Xl, Vl, Al = X.tolist(), V.tolist(), A.tolist()
-        L0_start, lever = self.L0_start.tolist(), self.lever.tolist()
-        motor_A, motor_C = rob.motor_A.tolist(), rob.motor_C.tolist()
-        segments, T_min = self.segments, rob.T_min
-        load, pulley = [0.0] * NC, np.zeros(NC)
-        residual = 0.0
-        for s in range(n):
-            t = s * dt
-            x[self._r] = [p + q * t + 0.5 * a * t * t for p, q, a in zip(Xl, Vl, Al, strict=True)]
-            x[self._v] = [q + a * t for q, a in zip(Vl, Al, strict=True)]
-            f, length, length_dot = self._end_tensions(x[self._r], x[self._v], A, target)
-            ls = self._rest_length([max(g, T_min) for g in f.tolist()], length.tolist(),
-                                   length_dot.tolist(), dt)
-            prev = self._ls.tolist()
-            ls_dot = [(a - b) / dt for a, b in zip(ls, prev, strict=True)]
-            self._ls, self._ls_dot = np.array(ls), np.array(ls_dot)
-            x[self._phi] = [(s0 - segments * a) / w
-                            for s0, a, w in zip(L0_start, ls, lever, strict=True)]
-            omega = [-segments * a / w for a, w in zip(ls_dot, lever, strict=True)]
-            x[self._omega] = omega
-            fmu.set_continuous_states(x)
-            dx = fmu.derivatives()
-            residual = max(residual, float(np.abs(dx[self._v] - A).max()))
-            # the drive's load: A omega_dot = tau - C omega + Q  (dx at tau = 0)
-            load = [q - (ma * d + mc * w) for q, ma, d, mc, w
-                    in zip(load, motor_A, dx[self._omega].tolist(), motor_C, omega, strict=True)]
-            pulley += self._pulley_tensions()
-            nv, nr = self._node_v, self._node_r
-            x[nv] += dt * dx[nv]
-            x[nr] += dt * x[nv]
-        load = np.array(load) / (n * self.lever)
-        omega = x[self._omega].copy()
-        phi_ddot = (omega - omega0) / h
-        tau = rob.motor_A * phi_ddot + rob.motor_C * omega + self.lever * load
-        return DynamicsStep(x[self._phi].copy(), omega, phi_ddot, tau, load, pulley / n,
-                            residual)
+        component taken from ``target`` (4,) (N). On failure (:class:`CableDynamicsError`)
+        the model stays where it was."""
+        buf = self._in
+        buf[0:3], buf[3:6], buf[6:9], buf[9:13] = X, V, A, target
+        if self._advance(self._k, self._in_ptr, h, self._steps, self._out_ptr):
+            raise CableDynamicsError(f"cable model: {self._message()}")
+        d = self._out.copy()  # one copy; the fields are views of it
+        step = object.__new__(DynamicsStep)  # frozen: fill its __dict__ (no __setattr__)
+        step.__dict__.update(phi=d[0:4], omega=d[4:8], phi_ddot=d[8:12], tau=d[12:16],
+                             load=d[16:20], T_pulley=d[20:24], residual=float(d[24]))
+        self.phi, self.omega = step.phi, step.omega
+        return step
 
-    def save(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def save(self) -> np.ndarray:
         """The model's state (for a rollback)."""
-        return self.x.copy(), self._ls.copy(), self._ls_dot.copy()
+        state = np.empty(self._lib.cd_state_size(self._k))
+        self._check(self._lib.cd_save(self._k, state.ctypes.data, state.size))
+        return state
 
-    def restore(self, state: tuple[np.ndarray, np.ndarray, np.ndarray]) -> None:
+    def restore(self, state: np.ndarray) -> None:
         """Back to a state from :meth:`save`."""
-        x, ls, ls_dot = state
-        self.x, self._ls, self._ls_dot = x.copy(), ls.copy(), ls_dot.copy()
+        x = np.ascontiguousarray(state, dtype=float)
+        if x.ndim != 1 or x.size != self._lib.cd_state_size(self._k):
+            raise ValueError(f"a cable-model state has {self._lib.cd_state_size(self._k)} "
+                             f"values, got shape {x.shape}")
+        self._check(self._lib.cd_restore(self._k, x.ctypes.data, x.size))
+        self._read_motors()
 
     def close(self) -> None:
-        """Free the FMU instance."""
-        self.fmu.close()
+        """Free the model (idempotent)."""
+        self._finalizer()

@@ -1,0 +1,70 @@
+/* The heavy cables' inverse dynamics along a prescribed platform path, for controllers
+ * (cosim/robot/cable_dynamics.py through ctypes; compiled with model.c, statics.c and the
+ * generated variables.c into libcabledynamics by fmus/build.py).
+ *
+ * A cd_model holds one instance of the plant's model (a ModelData, parameters set by value
+ * reference from the variable table) whose platform is prescribed to move along a reference;
+ * the interior nodes move freely under model.c's own right-hand side (semi-implicit Euler), and
+ * at every sub-step each cable's unstretched length is chosen so that its platform-end segment
+ * pulls with the force the platform's motion needs (the segment law of model.c inverted). The
+ * algorithm is described in cosim/robot/cable_dynamics.py. No allocation after cd_new, no
+ * global state: one cd_model per caller. */
+#ifndef CABLEPLATFORM_CABLE_DYNAMICS_H
+#define CABLEPLATFORM_CABLE_DYNAMICS_H
+
+#include <stddef.h>
+
+#if defined(CD_SHARED_LIBRARY) && defined(__GNUC__)
+#define CD_API __attribute__((visibility("default")))
+#else
+#define CD_API
+#endif
+
+#define CD_ABI_VERSION 1 /* bump when cd_step or a signature below changes */
+
+/* Return codes. */
+enum { CD_OK = 0, CD_BAD_INPUT = 1, CD_NOT_STARTED = 2, CD_FAILED = 3 };
+
+typedef struct cd_model cd_model;
+
+/* The feed-forward over one controller step (per cable). */
+typedef struct {
+    double phi[4];      /* motor angles at the end of the step (rad) */
+    double omega[4];    /* motor speeds at the end of the step (rad/s) */
+    double phi_ddot[4]; /* mean motor acceleration over the step (rad/s2) */
+    double tau[4];      /* drive torques for that motion on the nominal drive (N m) */
+    double load[4];     /* mean drum load as a pulley tension: tau = A phi_ddot + C omega +
+                         * (r_w/n) load (N) */
+    double T_pulley[4]; /* pulley-end tensions, mean over the step (N) */
+    double residual;    /* largest platform-acceleration mismatch of the model (m/s2) */
+    double substeps;    /* sub-steps taken */
+} cd_step;
+
+CD_API int cd_abi_version(void);
+CD_API size_t cd_step_size(void);
+/* A model with the table's start values (NULL when out of memory); cd_free(NULL) is a no-op. */
+CD_API cd_model *cd_new(void);
+CD_API void cd_free(cd_model *k);
+/* The last error message (empty when none). */
+CD_API const char *cd_message(const cd_model *k);
+/* A Real parameter or an Integer (N_nodes) by value reference, checked as the FMU checks it. */
+CD_API int cd_set_real(cd_model *k, unsigned vr, double value);
+CD_API int cd_set_integer(cd_model *k, unsigned vr, int value);
+/* model_initialize: the static equilibrium at platform.r_start; needs N_nodes >= 1. Writes the
+ * unstretched lengths at motor angle 0 into L0_start. */
+CD_API int cd_start(cd_model *k, double time, double L0_start[4]);
+/* The platform-end segments' tensions now (N). */
+CD_API int cd_end_tensions(const cd_model *k, double T[4]);
+/* Motor angles and speeds now. */
+CD_API int cd_motors(const cd_model *k, double phi[4], double omega[4]);
+/* One controller step of length h with the platform on X + V t + A t^2/2 (in: X, V, A, then
+ * the target end tensions, 13 doubles), the end tensions' null-direction component taken from
+ * the target; substeps 0: as many as the stiffest segment needs. On failure the state is left
+ * as it was and cd_message says why. */
+CD_API int cd_advance(cd_model *k, const double in[13], double h, int substeps, cd_step *out);
+/* The state for a rollback: platform, motors, nodes and segment rest lengths and rates. */
+CD_API size_t cd_state_size(const cd_model *k);
+CD_API int cd_save(const cd_model *k, double *state, size_t n);
+CD_API int cd_restore(cd_model *k, const double *state, size_t n);
+
+#endif
