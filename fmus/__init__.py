@@ -12,9 +12,8 @@ from __future__ import annotations
 
 import fcntl
 import os
-from pathlib import Path
-
 from collections.abc import Callable
+from pathlib import Path
 
 from fmus.build import (
     BuildError,

@@ -51,7 +51,7 @@ from cosim.control.element import LoopContext, LoopElement
 from cosim.control.feedforward import FeedForwardController, critical_gains
 from cosim.control.parameters import Schema, parameter
 from cosim.robot.cable_dynamics import CableDynamics
-from cosim.robot.cable_statics import CableStatics, InfeasibleStatics, StaticsSolution
+from cosim.robot.cable_statics import CableStatics, StaticsSolution
 
 __all__ = ["HeavyCableController"]
 
@@ -143,6 +143,7 @@ class HeavyCableController(LoopElement):
         r, eq = self.robot, self.context.equilibrium
         start = np.asarray(self.context.r_start, dtype=float)
         _, self._lam, _ = self.statics.interval(start)
+        self._held = False  # the last step found no feasible tensions
         first = self._last = self.statics.solve(start, lam=self._lam)
         if self.reference is not None:
             self.reference.solve(start, lam=self._lam)
@@ -208,19 +209,20 @@ class HeavyCableController(LoopElement):
         """The heavy-cable equilibrium at X for the acceleration A_d + feedback, lambda moved
         toward the interval's most robust point at the limited rate. Where no tensions within
         the limits give that acceleration, the feedback is dropped for this step (the cables can
-        only pull), and where none give even the reference's, the last tensions are held."""
-        p = self.params
-        for share in (1.0, 0.0):
-            force = -self._mass * (A_d + share * feedback)
-            try:
-                lo, best, hi = self.statics.interval(X, force)
-            except InfeasibleStatics:
-                continue
-            step = p.tension_rate * h  # scalar clips: np.clip costs microseconds on floats
-            self._lam = min(max(self._lam + min(max(best - self._lam, -step), step), lo), hi)
-            self._last = self.statics.solve(X, force=force, lam=self._lam)
+        only pull), and where none give even the reference's, the last tensions are held (and
+        the next steps search from the last feasible interval, without a cold scan, until one
+        is found again)."""
+        force_d = -self._mass * A_d
+        fallback = None
+        if feedback.any():  # without feedback the fallback is the same force
+            fallback, force_d = force_d, -self._mass * (A_d + feedback)
+        sol = self.statics.regulate(X, force_d, self._lam, self.params.tension_rate * h,
+                                    fallback, local=self._held)
+        self._held = sol is None
+        if sol is None:  # nothing feasible even at the reference: hold the last tensions
             return self._last
-        return self._last  # nothing feasible even at the reference: hold the last tensions
+        self._lam, self._last = sol.lam, sol
+        return sol
 
     def step(self, t: float, h: float) -> dict[str, np.ndarray]:
         r, p = self.robot, self.params

@@ -49,7 +49,7 @@ if TYPE_CHECKING:
 __all__ = ["CableStatics", "InfeasibleStatics", "StaticsRates", "StaticsSolution"]
 
 NC = 4
-ABI_VERSION = 3
+ABI_VERSION = 4
 
 _d = ctypes.c_double
 _i = ctypes.c_int
@@ -144,6 +144,8 @@ def _library() -> ctypes.CDLL:
         "cs_solve": (_i, [P(_Robot), pd, pd, _d, P(_Warm), P(_Solution)]),
         "cs_find_interval": (_i, [P(_Robot), pd, pd, P(_Warm), P(_Interval)]),
         "cs_solve_best": (_i, [P(_Robot), pd, pd, P(_Warm), P(_Interval), P(_Solution)]),
+        "cs_regulate": (_i, [P(_Robot), pd, pd, _i, pd, _d, _i, P(_Warm), P(_Interval),
+                             P(_Solution), P(_i)]),
         "cs_node_positions": (_i, [P(_Robot), P(_Solution), _i, pd]),
         "cs_rates": (_i, [P(_Robot), pd, pd, pd, pd, pd, pd, _d, _d, P(_Warm), P(_Solution),
                           pd, pd]),
@@ -317,6 +319,9 @@ class CableStatics:
         self._P, self._F = _D3(), _D3()
         self._V, self._A, self._Fdot, self._Fddot = _D3(), _D3(), _D3(), _D3()
         self._rate1, self._rate2 = _D4(), _D4()
+        # regulate(): the forces tried, lambda in and out, the force used
+        self._forces, self._lam, self._used = (_d * 6)(), _d(), _i()
+        self._forces_v = np.frombuffer(self._forces, dtype=float)
         # numpy views of the buffers the library writes (copied out once per call)
         self._Pv = np.frombuffer(self._P, dtype=float)
         self._Fv = np.frombuffer(self._F, dtype=float)
@@ -397,6 +402,37 @@ class CableStatics:
         if status != CS_OK:
             self._raise(status, None, iv)
         return float(iv.lo), float(iv.best), float(iv.hi)
+
+    def regulate(self, X, force, lam: float, step: float,
+                 fallback=None, local: bool = False) -> StaticsSolution | None:
+        """One step of a regulated internal tension (one library call): the feasible interval
+        at ``X`` for ``force``, ``lam`` moved toward its most robust point by at most ``step``
+        (N) and clamped into it, and the equilibrium there (its ``lam`` is the new value).
+        When the interval is empty the same for ``fallback`` (another force, e.g. without a
+        feedback share); when that fails too (or the pose has no statics), None: the warm start
+        keeps the last feasible interval. ``local``: the last step found none, so an
+        infeasible warm search is final (no cold scan for another branch, milliseconds per
+        call; see ``cs_find_interval_local``)."""
+        forces = self._forces_v
+        try:
+            self._Pv[:] = X
+            forces[0:3] = force
+            if fallback is not None:
+                forces[3:6] = fallback
+        except (ValueError, TypeError):
+            _vec3(X, "X")  # names the bad argument
+            _vec3(force, "force")
+            _vec3(fallback, "fallback")
+            raise
+        if np.shape(X) != (3,) or np.shape(force) != (3,):  # a scalar would broadcast
+            _vec3(X, "X")
+            _vec3(force, "force")
+        self._lam.value = lam
+        status = self._lib.cs_regulate(self._r, self._P, self._forces,
+                                       1 if fallback is None else 2, ctypes.byref(self._lam),
+                                       step, local, self._w, self._i, self._s,
+                                       ctypes.byref(self._used))
+        return self._solution() if status == CS_OK else None
 
     @property
     def last_interval(self) -> dict:

@@ -183,6 +183,7 @@ typedef struct {
     double lam, mu, H[NC], dmu, dH[NC], start_lam;
     int solved, has_start;
     int evaluations;
+    int local; /* an infeasible warm best point is final (no cold search for another) */
 } Work;
 
 typedef struct {
@@ -976,7 +977,7 @@ static int search_best(Work *W, const cs_warm *w, Eval *e, Snapshot *snap, int *
         if (!evaluate(W, w->best, e, 0)) {
             refine_best(W, -INFINITY, INFINITY, trust, e, snap);
             *cold = 0;
-            if (e->margin >= 0.0) return 0;
+            if (e->margin >= 0.0 || W->local) return 0;
             /* infeasible here: another local maximum may not be (a cold search decides) */
             Snapshot local = *snap;
             const Eval e_local = *e;
@@ -1294,8 +1295,21 @@ int cs_solve(const cs_robot *r, const double P[3], const double F[3], double lam
     return CS_OK;
 }
 
+static int find_interval_api(const cs_robot *r, const double P[3], const double F[3],
+                             cs_warm *w, cs_interval *out, int local);
+
 int cs_find_interval(const cs_robot *r, const double P[3], const double F[3], cs_warm *w,
                      cs_interval *out) {
+    return find_interval_api(r, P, F, w, out, 0);
+}
+
+int cs_find_interval_local(const cs_robot *r, const double P[3], const double F[3], cs_warm *w,
+                           cs_interval *out) {
+    return find_interval_api(r, P, F, w, out, 1);
+}
+
+static int find_interval_api(const cs_robot *r, const double P[3], const double F[3],
+                             cs_warm *w, cs_interval *out, int local) {
     if (!out) return CS_BAD_INPUT;
     memset(out, 0, sizeof *out);
     out->lo = out->best = out->hi = out->margin = NAN;
@@ -1305,6 +1319,7 @@ int cs_find_interval(const cs_robot *r, const double P[3], const double F[3], cs
     Work W;
     const int status = setup(&W, r, P, F ? F : ZERO3);
     if (status) return out->status = status;
+    W.local = local;
     find_interval(&W, w, out);
     keep_warm(&W, w);
     if (out->status != CS_OK && w) w->has_interval = 0;
@@ -1424,4 +1439,29 @@ int cs_rates(const cs_robot *r, const double P[3], const double V[3], const doub
         L0_ddot[i] = (L0[1][i] - 2.0 * out->L0[i] + L0[0][i]) / (dt * dt);
     }
     return centre_status;
+}
+
+int cs_regulate(const cs_robot *r, const double P[3], const double *F, int n, double *lam,
+                double step, int local, cs_warm *w, cs_interval *iv, cs_solution *out,
+                int *used) {
+    if (!lam || !w || !iv || !out || !used || !F || n < 1 || !isfinite(*lam) || !(step >= 0.0))
+        return CS_BAD_INPUT;
+    *used = -1;
+    const cs_warm before = *w;
+    int status = CS_BAD_INPUT;
+    for (int k = 0; k < n; k++) {
+        status = (local ? cs_find_interval_local : cs_find_interval)(r, P, F + 3 * k, w, iv);
+        if (status == CS_OK) {
+            const double next = fmin(fmax(*lam + fmin(fmax(iv->best - *lam, -step), step),
+                                          iv->lo), iv->hi);
+            status = cs_solve(r, P, F + 3 * k, next, w, out);
+            if (status == CS_OK) {
+                *lam = next;
+                *used = k;
+                return CS_OK;
+            }
+        }
+        *w = before; /* the last feasible interval stays the warm start */
+    }
+    return status;
 }

@@ -36,7 +36,7 @@
 
 #define CS_CABLES 4
 #define CS_MAX_NODES 2000 /* interior nodes per cable the library accepts (the FMU: 50) */
-#define CS_ABI_VERSION 3  /* bump when a struct below changes (the Python side checks) */
+#define CS_ABI_VERSION 4  /* bump when a struct below changes (the Python side checks) */
 
 /* Return codes. */
 enum {
@@ -154,6 +154,23 @@ CS_API int cs_solve(const cs_robot *r, const double P[3], const double F[3], dou
  * CS_NO_TAUT when no lambda gives taut cables. */
 CS_API int cs_find_interval(const cs_robot *r, const double P[3], const double F[3], cs_warm *w,
                             cs_interval *out);
+
+/* cs_find_interval, but a warm search that finds its best point infeasible stops there (no
+ * cold scan for another local maximum): for a caller that already knows the last poses were
+ * infeasible and holds its last tensions meanwhile (a cold scan costs milliseconds). */
+CS_API int cs_find_interval_local(const cs_robot *r, const double P[3], const double F[3],
+                                  cs_warm *w, cs_interval *out);
+
+/* One step of a regulated internal tension: for the first of the n forces F[3 n] (the wanted
+ * one, then fallbacks) whose feasible interval at P is not empty, lambda moved from *lam toward
+ * the interval's most robust point by at most step, clamped into the interval, and the
+ * equilibrium there in out; *used = the force's index, *lam the new lambda. When no force has
+ * one, out and *lam are left as they were, w is put back as it was before the call (its last
+ * feasible interval stays the warm start) and the status of the last try is returned. local:
+ * cs_find_interval_local instead of cs_find_interval (the last step found none). */
+CS_API int cs_regulate(const cs_robot *r, const double P[3], const double *F, int n,
+                       double *lam, double step, int local, cs_warm *w, cs_interval *iv,
+                       cs_solution *out, int *used);
 
 /* cs_find_interval, then cs_solve at the most robust point (iv may be NULL). Returns the
  * solution's status, or the interval's when that failed. */
