@@ -196,6 +196,17 @@ def test_winch_estimate_finds_the_plant_where_it_hangs(rho):
     ctrl.terminate()
 
 
+def test_a_short_fast_edge_with_infeasible_tensions_completes():
+    """0.5 m in 0.5 s with Table 1's cables: the tensions the reference asks for are beyond
+    the limits for much of the edge, so the controller holds its last feasible tensions and
+    searches on from the last feasible interval without a cold scan (which took some 70 ms per
+    step before; the whole run now takes about 1.5 s CPU)."""
+    run = run_closed_loop(LoopOptions(cable_density=TABLE1, durations=[0.5],
+                                      waypoints=[[10.0, 10.0, 5.0], [10.5, 10.0, 5.0]]))
+    assert run.error is None
+    assert loop_metrics(run)["completed"]
+
+
 def test_platform_pd_is_refused_with_the_dynamic_feed_forward():
     with pytest.raises(ValueError, match="correction_bandwidth"):
         LoopOptions(params={"ctrl.bandwidth": 4.0})

@@ -204,19 +204,18 @@ class HeavyCableController(LoopElement):
         self._L0, self._L0_dot = L0, L0_dot
         return L0, L0_dot, L0_ddot
 
-    def _tensions(self, X: np.ndarray, A_d: np.ndarray, feedback: np.ndarray,
-                  h: float) -> StaticsSolution:
-        """The heavy-cable equilibrium at X for the acceleration A_d + feedback, lambda moved
-        toward the interval's most robust point at the limited rate. Where no tensions within
-        the limits give that acceleration, the feedback is dropped for this step (the cables can
-        only pull), and where none give even the reference's, the last tensions are held (and
-        the next steps search from the last feasible interval, without a cold scan, until one
-        is found again)."""
-        force_d = -self._mass * A_d
-        fallback = None
-        if feedback.any():  # without feedback the fallback is the same force
-            fallback, force_d = force_d, -self._mass * (A_d + feedback)
-        sol = self.statics.regulate(X, force_d, self._lam, self.params.tension_rate * h,
+    def _tensions(self, X: np.ndarray, force_d: np.ndarray, A_d: np.ndarray,
+                  feedback: np.ndarray | None, h: float) -> StaticsSolution:
+        """The heavy-cable equilibrium at X for the acceleration A_d + feedback (force_d =
+        -m A_d), lambda moved toward the interval's most robust point at the limited rate.
+        Where no tensions within the limits give that acceleration, the feedback is dropped for
+        this step (the cables can only pull), and where none give even the reference's, the
+        last tensions are held (and the next steps search from the last feasible interval,
+        without a cold scan, until one is found again)."""
+        force, fallback = force_d, None
+        if feedback is not None and feedback.any():  # else the fallback is the same force
+            force, fallback = -self._mass * (A_d + feedback), force_d
+        sol = self.statics.regulate(X, force, self._lam, self.params.tension_rate * h,
                                     fallback, local=self._held)
         self._held = sol is None
         if sol is None:  # nothing feasible even at the reference: hold the last tensions
@@ -229,17 +228,19 @@ class HeavyCableController(LoopElement):
         X_d, V_d, A_d = self.input("X_d"), self.input("V_d"), self.input("A_d")
         phi, omega = self.input("phi"), self.input("omega")
         force_d = -self._mass * A_d
+        pd = self.Kp > 0 or self.Kd > 0  # the platform PD ('static' only)
         if p.measure == "tracker":
-            X, V = self.input("X"), self.input("V")
+            X = self.input("X")
+            V = self.input("V") if pd else V_d
             if p.correction_bandwidth > 0:
                 self._correction += p.correction_bandwidth * (X_d - X) * h
         else:
             X = self._estimate(phi, force_d)
             V = V_d
-        X_ref = X_d + self._correction
-        feedback = self.Kp * (X_d - X) + self.Kd * (V_d - V)
+        X_ref = X_d + self._correction if p.correction_bandwidth > 0 else X_d
+        feedback = self.Kp * (X_d - X) + self.Kd * (V_d - V) if pd else None
         at = X if self.Kp > 0 else X_ref  # the tensions that hold the platform where it is
-        sol = self._tensions(at, A_d, feedback, h)
+        sol = self._tensions(at, force_d, A_d, feedback, h)
         if self.dynamics is not None:
             return self._dynamic_step(X, X_ref, V_d, A_d, sol, phi, omega, h)
         if p.rates == "kinematic":  # the same force and lambda a step back along the path
@@ -264,13 +265,13 @@ class HeavyCableController(LoopElement):
         model = self.dynamics
         # a velocity jump asks the cables for an infinite force
         jump = V_d - self._V_prev - 0.5 * h * (A_d + self._A_prev)
-        if float(np.abs(jump).max()) > VELOCITY_JUMP:
+        if max(map(abs, jump.tolist())) > VELOCITY_JUMP:
             raise ValueError(
                 f"the reference's velocity jumps by {float(np.linalg.norm(jump)):.3g} m/s at "
                 "this step: the dynamic feed-forward needs a path planned with its acceleration "
                 "(a transition planner, e.g. quintic), or use dynamics = 'static' or the "
                 "paper's controller")
-        self._V_prev, self._A_prev = V_d.copy(), A_d.copy()
+        self._V_prev, self._A_prev = V_d, A_d  # fresh arrays from self.input, never changed
         phi_ref, omega_ref = model.phi, model.omega  # replaced (not changed) by advance
         ff = model.advance(X_ref, V_d, A_d, sol.T_platform + self._target_offset, h)
         tau = ff.tau + self.Kp_w * (phi_ref - phi) + self.Kd_w * (omega_ref - omega)

@@ -491,7 +491,8 @@ class CableStatics:
     def _solution(self) -> StaticsSolution:
         s, d = self._sol, self._doubles.copy()  # one copy; the array fields are views of it
         out = object.__new__(StaticsSolution)  # frozen: fill its __dict__ (no __setattr__)
-        fields = {name: d[a:b].reshape(shape) for name, a, b, shape in _ARRAY_FIELDS}
+        fields = {name: d[a:b] if len(shape) == 1 else d[a:b].reshape(shape)
+                  for name, a, b, shape in _ARRAY_FIELDS}
         fields.update(lam=float(d[_LAM]), margin=float(d[_MARGIN]), feasible=bool(s.feasible),
                       limiting=s.limiting, limit=_LIMITS[s.limit])
         out.__dict__.update(fields)
