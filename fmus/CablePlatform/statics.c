@@ -1441,15 +1441,65 @@ int cs_rates(const cs_robot *r, const double P[3], const double V[3], const doub
     return centre_status;
 }
 
+/* cs_regulate's fast path for one force, from a warm interval: the best point (as
+ * find_interval), then the rate-limited step from lam; when that lands on the best point or
+ * clearly inside the interval (margin >= 1.5 eps, where the clamp into [lo, hi] cannot act) the
+ * ends are not needed: the warm ends stay the last ones (a later search starts from them) and
+ * the solution is the best point's state or continued from it. 1 = done (out, *next, w), 0 =
+ * take the full path (w untouched). */
+static int regulate_fast(Work *W, cs_warm *w, double lam, double step, cs_interval *iv,
+                         cs_solution *out, double *next) {
+    if (!w->has_interval) return 0;
+    memset(iv, 0, sizeof *iv);
+    iv->lo = iv->hi = NAN;
+    W->local = 1; /* an infeasible best point goes to the full path, which scans */
+    Eval e;
+    Snapshot best;
+    int cold = 0;
+    if (search_best(W, w, &e, &best, &cold) || cold || !(e.margin >= 0.0)) return 0;
+    const double at_best = W->lam + 0.0, eps = 1e-9 * W->scale;
+    const double to = lam + fmin(fmax(at_best - lam, -step), step);
+    if (to != at_best) {
+        Eval en;
+        if (!(e.margin >= 1.5 * eps) || evaluate(W, to, &en, 0) || !(en.margin >= 1.5 * eps))
+            return 0;
+    }
+    iv->status = CS_OK;
+    iv->best = at_best;
+    iv->margin = e.margin;
+    iv->limiting = e.limiting;
+    iv->limit = e.limit;
+    iv->evaluations = W->evaluations;
+    Snapshot here;
+    save(W, &here);
+    restore(W, &best);
+    store_state(W, &w->best_state);
+    w->best = at_best;
+    restore(W, &here);
+    fill(W, out);
+    keep_warm(W, w);
+    *next = to;
+    return 1;
+}
+
 int cs_regulate(const cs_robot *r, const double P[3], const double *F, int n, double *lam,
                 double step, int local, cs_warm *w, cs_interval *iv, cs_solution *out,
                 int *used) {
     if (!lam || !w || !iv || !out || !used || !F || n < 1 || !isfinite(*lam) || !(step >= 0.0))
         return CS_BAD_INPUT;
     *used = -1;
+    if (cs_check_robot(r, NULL, 0)) return CS_BAD_ROBOT;
     const cs_warm before = *w;
     int status = CS_BAD_INPUT;
     for (int k = 0; k < n; k++) {
+        Work W;
+        double next;
+        if (!local && !setup(&W, r, P, F + 3 * k) &&
+            regulate_fast(&W, w, *lam, step, iv, out, &next)) {
+            *lam = next;
+            *used = k;
+            return CS_OK;
+        }
         status = (local ? cs_find_interval_local : cs_find_interval)(r, P, F + 3 * k, w, iv);
         if (status == CS_OK) {
             const double next = fmin(fmax(*lam + fmin(fmax(iv->best - *lam, -step), step),

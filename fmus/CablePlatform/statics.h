@@ -167,7 +167,9 @@ CS_API int cs_find_interval_local(const cs_robot *r, const double P[3], const do
  * equilibrium there in out; *used = the force's index, *lam the new lambda. When no force has
  * one, out and *lam are left as they were, w is put back as it was before the call (its last
  * feasible interval stays the warm start) and the status of the last try is returned. local:
- * cs_find_interval_local instead of cs_find_interval (the last step found none). */
+ * cs_find_interval_local instead of cs_find_interval (the last step found none). From a warm
+ * interval the ends are searched only when the step does not land clearly inside it (then
+ * iv->lo and iv->hi are NaN: not needed); the solution equals cs_solve's to round-off. */
 CS_API int cs_regulate(const cs_robot *r, const double P[3], const double *F, int n,
                        double *lam, double step, int local, cs_warm *w, cs_interval *iv,
                        cs_solution *out, int *used);
