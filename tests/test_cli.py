@@ -104,13 +104,14 @@ def test_run_sets_any_plant_parameter_and_element_parameter(tmp_path):
 
 
 def test_a_run_that_fails_part_way_keeps_what_it_recorded(tmp_path):
-    """Nothing lost: light cables with 20 nodes need a smaller internal step than 1 ms, so the
-    plant diverges after about 0.09 s; the rows before it and a metrics file saying where and
-    why are on disk."""
+    """Nothing lost: light cables with 25 nodes need a much smaller internal step than 1 ms, so
+    the plant diverges after about 0.02 s; the rows before it and a metrics file saying where
+    and why are on disk. (With 20 nodes the instability is marginal: whether it crosses the
+    FMU's divergence check within the 3 s turned on the last bit of the controller's EA.)"""
     from analysis.study.run import run_and_write
     from cosim.loop import LoopOptions
 
-    opts = LoopOptions(cable_density=0.0456, nodes=20, plant_parameters={"h_internal": 1e-3},
+    opts = LoopOptions(cable_density=0.0456, nodes=25, plant_parameters={"h_internal": 1e-3},
                        waypoints=np.array([[10.0, 10.0, 5.0], [11.0, 10.0, 5.0]]),
                        durations=np.array([3.0]))
     run, _ = run_and_write(opts, tmp_path)
