@@ -51,7 +51,7 @@ from cosim.control.element import LoopContext, LoopElement
 from cosim.control.feedforward import FeedForwardController, critical_gains
 from cosim.control.parameters import Schema, parameter
 from cosim.robot.cable_dynamics import CableDynamics
-from cosim.robot.cable_statics import CableStatics, StaticsSolution
+from cosim.robot.cable_statics import CableStatics, RegulatedTensions, StaticsSolution
 
 __all__ = ["HeavyCableController"]
 
@@ -143,7 +143,6 @@ class HeavyCableController(LoopElement):
         r, eq = self.robot, self.context.equilibrium
         start = np.asarray(self.context.r_start, dtype=float)
         _, self._lam, _ = self.statics.interval(start)
-        self._held = False  # the last step found no feasible tensions
         first = self._last = self.statics.solve(start, lam=self._lam)
         if self.reference is not None:
             self.reference.solve(start, lam=self._lam)
@@ -205,19 +204,19 @@ class HeavyCableController(LoopElement):
         return L0, L0_dot, L0_ddot
 
     def _tensions(self, X: np.ndarray, force_d: np.ndarray, A_d: np.ndarray,
-                  feedback: np.ndarray | None, h: float) -> StaticsSolution:
+                  feedback: np.ndarray | None, h: float) -> RegulatedTensions | StaticsSolution:
         """The heavy-cable equilibrium at X for the acceleration A_d + feedback (force_d =
         -m A_d), lambda moved toward the interval's most robust point at the limited rate.
         Where no tensions within the limits give that acceleration, the feedback is dropped for
         this step (the cables can only pull), and where none give even the reference's, the
-        last tensions are held (and the next steps search from the last feasible interval,
-        without a cold scan, until one is found again)."""
+        last tensions are held. The search follows the branch of equilibria it started on,
+        from the last feasible interval (no cold scan for another branch: that took some
+        35 ms per infeasible step, twice, on short fast paths)."""
         force, fallback = force_d, None
         if feedback is not None and feedback.any():  # else the fallback is the same force
             force, fallback = -self._mass * (A_d + feedback), force_d
         sol = self.statics.regulate(X, force, self._lam, self.params.tension_rate * h,
-                                    fallback, local=self._held)
-        self._held = sol is None
+                                    fallback, local=True)
         if sol is None:  # nothing feasible even at the reference: hold the last tensions
             return self._last
         self._lam, self._last = sol.lam, sol
@@ -257,7 +256,8 @@ class HeavyCableController(LoopElement):
                 "T_model": sol.T_pulley}
 
     def _dynamic_step(self, X: np.ndarray, X_ref: np.ndarray, V_d: np.ndarray,
-                      A_d: np.ndarray, sol: StaticsSolution, phi: np.ndarray,
+                      A_d: np.ndarray, sol: RegulatedTensions | StaticsSolution,
+                      phi: np.ndarray,
                       omega: np.ndarray, h: float) -> dict[str, np.ndarray]:
         """The cable model moved along the reference over this step: its motor angles and
         speeds now are the servo's references, its torques the feed-forward and its drum load

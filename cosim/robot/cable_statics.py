@@ -37,7 +37,7 @@ import math
 import os
 from dataclasses import dataclass
 from functools import cache
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -46,7 +46,8 @@ from fmus import statics_library
 if TYPE_CHECKING:
     from cosim.robot.camera_robot import CameraRobot
 
-__all__ = ["CableStatics", "InfeasibleStatics", "StaticsRates", "StaticsSolution"]
+__all__ = ["CableStatics", "InfeasibleStatics", "RegulatedTensions", "StaticsRates",
+           "StaticsSolution"]
 
 NC = 4
 ABI_VERSION = 4
@@ -253,6 +254,24 @@ class StaticsSolution:
         return (self.T_platform[:, None] * self.u_platform).sum(axis=0)
 
 
+class RegulatedTensions(NamedTuple):
+    """What one step of a regulated internal tension gives (:meth:`CableStatics.regulate`;
+    arrays per cable (4,), the same values as the full :class:`StaticsSolution` there)."""
+
+    lam: float
+    """the new null-space coordinate (N)"""
+    T_platform: np.ndarray
+    """tension magnitude at the platform end (N)"""
+    T_pulley: np.ndarray
+    """tension magnitude at the pulley end (N)"""
+    null_direction: np.ndarray
+    """d T_platform / d lam"""
+
+
+_TENSION_FIELDS = tuple(_SLICES[name][0] for name in ("T_platform", "T_pulley",
+                                                      "null_direction"))
+
+
 @dataclass(frozen=True, eq=False)
 class StaticsRates:
     """Unstretched lengths and their rates along a moving reference (finite differences)."""
@@ -404,15 +423,17 @@ class CableStatics:
         return float(iv.lo), float(iv.best), float(iv.hi)
 
     def regulate(self, X, force, lam: float, step: float,
-                 fallback=None, local: bool = False) -> StaticsSolution | None:
+                 fallback=None, local: bool = False) -> RegulatedTensions | None:
         """One step of a regulated internal tension (one library call): the feasible interval
         at ``X`` for ``force``, ``lam`` moved toward its most robust point by at most ``step``
-        (N) and clamped into it, and the equilibrium there (its ``lam`` is the new value).
+        (N) and clamped into it, and the tensions of the equilibrium there with the new
+        ``lam`` (:meth:`solve` at it gives the same to round-off; the interval's ends are
+        searched only when the step comes near them, see ``cs_regulate``).
         When the interval is empty the same for ``fallback`` (another force, e.g. without a
         feedback share); when that fails too (or the pose has no statics), None: the warm start
-        keeps the last feasible interval. ``local``: the last step found none, so an
-        infeasible warm search is final (no cold scan for another branch, milliseconds per
-        call; see ``cs_find_interval_local``)."""
+        keeps the last feasible interval. ``local``: an infeasible warm search is final (the
+        branch of the warm start is followed; no cold scan for another, milliseconds per call;
+        see ``cs_find_interval_local``)."""
         forces = self._forces_v
         try:
             self._Pv[:] = X
@@ -432,7 +453,11 @@ class CableStatics:
                                        1 if fallback is None else 2, ctypes.byref(self._lam),
                                        step, local, self._w, self._i, self._s,
                                        ctypes.byref(self._used))
-        return self._solution() if status == CS_OK else None
+        if status != CS_OK:
+            return None
+        d = self._doubles.copy()  # one copy; the fields are views of it
+        platform, pulley, null = _TENSION_FIELDS
+        return RegulatedTensions(self._lam.value, d[platform], d[pulley], d[null])
 
     @property
     def last_interval(self) -> dict:

@@ -991,6 +991,7 @@ static int search_best(Work *W, const cs_warm *w, Eval *e, Snapshot *snap, int *
             restore(W, snap);
             return 0;
         }
+        if (W->local) return CS_NO_TAUT; /* no taut state on the warm branch: no scan either */
     }
     *cold = 1;
     W->solved = W->has_start = 0;
@@ -1494,8 +1495,7 @@ int cs_regulate(const cs_robot *r, const double P[3], const double *F, int n, do
     for (int k = 0; k < n; k++) {
         Work W;
         double next;
-        if (!local && !setup(&W, r, P, F + 3 * k) &&
-            regulate_fast(&W, w, *lam, step, iv, out, &next)) {
+        if (!setup(&W, r, P, F + 3 * k) && regulate_fast(&W, w, *lam, step, iv, out, &next)) {
             *lam = next;
             *used = k;
             return CS_OK;

@@ -155,9 +155,10 @@ CS_API int cs_solve(const cs_robot *r, const double P[3], const double F[3], dou
 CS_API int cs_find_interval(const cs_robot *r, const double P[3], const double F[3], cs_warm *w,
                             cs_interval *out);
 
-/* cs_find_interval, but a warm search that finds its best point infeasible stops there (no
- * cold scan for another local maximum): for a caller that already knows the last poses were
- * infeasible and holds its last tensions meanwhile (a cold scan costs milliseconds). */
+/* cs_find_interval, but a warm search that finds its best point infeasible, or no taut state
+ * on its branch (CS_NO_TAUT), stops there (no cold scan for another local maximum or branch):
+ * for a caller that follows one branch and holds its last tensions meanwhile (a cold scan
+ * costs milliseconds, up to a quarter of a second where no taut equilibrium exists at all). */
 CS_API int cs_find_interval_local(const cs_robot *r, const double P[3], const double F[3],
                                   cs_warm *w, cs_interval *out);
 
@@ -167,7 +168,8 @@ CS_API int cs_find_interval_local(const cs_robot *r, const double P[3], const do
  * equilibrium there in out; *used = the force's index, *lam the new lambda. When no force has
  * one, out and *lam are left as they were, w is put back as it was before the call (its last
  * feasible interval stays the warm start) and the status of the last try is returned. local:
- * cs_find_interval_local instead of cs_find_interval (the last step found none). From a warm
+ * cs_find_interval_local instead of cs_find_interval (stay on the warm branch: no cold scan
+ * for another, which costs milliseconds). From a warm
  * interval the ends are searched only when the step does not land clearly inside it (then
  * iv->lo and iv->hi are NaN: not needed); the solution equals cs_solve's to round-off. */
 CS_API int cs_regulate(const cs_robot *r, const double P[3], const double *F, int n,
