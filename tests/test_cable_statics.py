@@ -295,6 +295,48 @@ def test_warm_start_along_the_triangle_equals_cold_start(n, rho):
     assert warm.last_interval["cold"] is False  # the path never needed a search from scratch
 
 
+@pytest.mark.parametrize("rho", [0.0456, 0.456])
+def test_regulate_is_interval_clamp_and_solve(rho):
+    """regulate() (one call, the interval's ends only near them) against the same step from
+    interval(), the clamp and solve() on a second instance, along the triangle at 1 kHz with a
+    rate that both tracks the best point and rides the limit (every 50th pose)."""
+    r = robot(rho)
+    _, s = _triangle()
+    fast, slow = CableStatics(r, 10), CableStatics(r, 10)
+    forces = -r.mass * s.acceleration
+    lam = fast.interval(s.position[0], forces[0])[1]
+    slow.interval(s.position[0], forces[0])
+    for k in range(0, len(s.t), 50):
+        step = 0.5 if k % 100 else 5.0
+        out = fast.regulate(s.position[k], forces[k], lam, step, local=True)
+        lo, best, hi = slow.interval(s.position[k], forces[k])
+        ref = slow.solve(s.position[k], forces[k], min(max(lam + min(max(best - lam, -step),
+                                                                     step), lo), hi))
+        assert out.lam == pytest.approx(ref.lam, rel=1e-12, abs=1e-9)
+        np.testing.assert_allclose(out.T_platform, ref.T_platform, rtol=1e-11)
+        np.testing.assert_allclose(out.T_pulley, ref.T_pulley, rtol=1e-11)
+        np.testing.assert_allclose(out.null_direction, ref.null_direction, rtol=1e-9, atol=1e-12)
+        lam = out.lam
+
+
+def test_regulate_holds_and_keeps_the_last_feasible_interval():
+    """A force no tensions within the limits give: None, quickly (no cold scan), and the next
+    feasible pose is found from the last interval; a fallback force is tried second."""
+    r = robot()
+    statics = CableStatics(r, 10)
+    X = np.array([10.0, 10.0, 5.0])
+    lam = statics.interval(X)[1]
+    up = np.array([0.0, 0.0, 2000.0])  # lifts platform and cables: no taut equilibrium
+    assert statics.regulate(X, up, lam, 0.5, local=True) is None
+    assert statics.last_interval["cold"] is False
+    back = statics.regulate(X, np.zeros(3), lam, 0.5, local=True)
+    assert back is not None and back.lam == pytest.approx(lam, abs=1e-9)
+    fallback = statics.regulate(X, up, lam, 0.5, fallback=np.zeros(3), local=True)
+    np.testing.assert_allclose(fallback.T_platform, back.T_platform, rtol=1e-12)
+    with pytest.raises(ValueError, match="X must have 3 components"):
+        statics.regulate([1.0, 2.0], np.zeros(3), lam, 0.5)
+
+
 def test_rates_match_a_direct_difference_along_the_trajectory():
     """rates() on the local Taylor path against solves on the trajectory itself (F = -m a)."""
     r = robot()

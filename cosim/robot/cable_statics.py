@@ -341,6 +341,7 @@ class CableStatics:
         # regulate(): the forces tried, lambda in and out, the force used
         self._forces, self._lam, self._used = (_d * 6)(), _d(), _i()
         self._forces_v = np.frombuffer(self._forces, dtype=float)
+        self._lam_ref, self._used_ref = ctypes.byref(self._lam), ctypes.byref(self._used)
         # numpy views of the buffers the library writes (copied out once per call)
         self._Pv = np.frombuffer(self._P, dtype=float)
         self._Fv = np.frombuffer(self._F, dtype=float)
@@ -450,9 +451,8 @@ class CableStatics:
             _vec3(force, "force")
         self._lam.value = lam
         status = self._lib.cs_regulate(self._r, self._P, self._forces,
-                                       1 if fallback is None else 2, ctypes.byref(self._lam),
-                                       step, local, self._w, self._i, self._s,
-                                       ctypes.byref(self._used))
+                                       1 if fallback is None else 2, self._lam_ref, step,
+                                       local, self._w, self._i, self._s, self._used_ref)
         if status != CS_OK:
             return None
         d = self._doubles.copy()  # one copy; the fields are views of it
