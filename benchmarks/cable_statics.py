@@ -10,6 +10,8 @@ Columns (us per pose; "ev": vertical-balance solves per pose, each one Newton so
   ``C`` is the same through the bare ctypes call (no result object), i.e. the library itself;
 - ``warm best``: ``solve(X, -m a)`` (lam=None: interval and most robust point) at every sample;
 - ``warm interval``: ``interval(X, -m a)`` at every sample;
+- ``regulate``: ``regulate(X, -m a, lam, 0.5)`` at every sample, lam carried on (the heavy-cable
+  controller's step: interval, the rate-limited lambda and its tensions in one call);
 - ``rates``: ``rates(X, V, A, -m a, lam, 1e-3, -m jerk)`` (three solves) at every sample;
 - ``cold lam`` / ``cold best`` / ``cold interval``: the same from scratch (``reset()`` before each
   call), at every 100th sample.
@@ -59,6 +61,13 @@ def bench(robot: CameraRobot, n_nodes: int, s, repeat: int) -> str:
     best = per_pose(lambda k: st.solve(s.position[k], F[k]), n, repeat)
     ev_best = (st.evaluations - ev0) / (n * repeat)
     interval = per_pose(lambda k: st.interval(s.position[k], F[k]), n, repeat)
+    held = [st.interval(s.position[0], F[0])[1]]
+
+    def regulate(k: int) -> None:
+        out = st.regulate(s.position[k], F[k], held[0], 0.5, local=True)
+        held[0] = held[0] if out is None else out.lam
+
+    regulated = per_pose(regulate, n, repeat)
     rates = per_pose(lambda k: st.rates(s.position[k], s.velocity[k], s.acceleration[k], F[k],
                                         lam, 1e-3, Fdot[k]), n, 1)
     idx = np.arange(0, n, 100)
@@ -73,7 +82,7 @@ def bench(robot: CameraRobot, n_nodes: int, s, repeat: int) -> str:
     cold_best = cold(lambda k: st.solve(s.position[k], F[k]))
     cold_iv = cold(lambda k: st.interval(s.position[k], F[k]))
     return (f"  {robot.cable_rho:<6} {n_nodes:2d} | {warm:8.1f} {c_only:6.1f} {ev_warm:4.1f} |"
-            f" {best:9.1f} {ev_best:4.1f} | {interval:13.1f} | {rates:5.1f} |"
+            f" {best:9.1f} {ev_best:4.1f} | {interval:13.1f} | {regulated:8.1f} | {rates:5.1f} |"
             f" {cold_lam:8.1f} | {cold_best:9.1f} | {cold_iv:13.1f}")
 
 
@@ -87,7 +96,8 @@ def main() -> None:
     s = traj.sample(t)
     repeat = 1 if args.quick else 3
     print(f"paper's quintic triangle, {len(t)} poses at 1 kHz, d'Alembert force -m a")
-    print("  rho     N | warm lam      C   ev | warm best   ev | warm interval | rates |"
+    print("  rho     N | warm lam      C   ev | warm best   ev | warm interval | regulate |"
+          " rates |"
           " cold lam | cold best | cold interval")
     for rho in (0.456, 0.0456):
         robot = CameraRobot.paper().replace(cable_rho=rho)

@@ -2,8 +2,9 @@
 paper's eq. 10): a dynamic feed-forward from a model of the swinging cables, stiff collocated
 winch servos, and the plant's own heavy-cable statics for the internal tension.
 
-Default (``dynamics = "dynamic"``): the controller carries a model of its cables, an instance of
-the plant FMU with the nominal parameters (:class:`cosim.robot.cable_dynamics.CableDynamics`):
+Default (``dynamics = "dynamic"``): the controller carries a model of its cables, the plant
+FMU's own model code with the nominal parameters, compiled into a kernel that moves it one
+controller step per call (:class:`cosim.robot.cable_dynamics.CableDynamics`):
 its platform moves along the reference, its cables swing behind it under their own dynamics,
 and each step it says which unstretched lengths make the cables pull that platform with the
 force its motion needs, and which drive torques reel them (the cables' generalized forces on
@@ -12,9 +13,12 @@ each winch's servo reference (``servo_bandwidth``, critically damped on the driv
 with a quarter of the platform reflected, plus ``winch_damping``), those torques its
 feed-forward, and the drum load is ``T_cmd``. The heavy chains' statics
 (:class:`cosim.robot.cable_statics.CableStatics`, the plant's C code) regulate the internal
-tension: lambda follows the most robust point of the feasible interval at a limited rate, and
-the cable model's end tensions take their null-direction component from it, so the internal
-tension never drifts to a limit.
+tension: lambda follows the most robust point of the feasible interval at a limited rate (one
+library call per step, :meth:`~cosim.robot.cable_statics.CableStatics.regulate`, on the branch
+of equilibria it started on), and the cable model's end tensions take their null-direction
+component from it, so the internal tension never drifts to a limit. Where no tensions within
+the limits give the reference's acceleration (a short edge run too fast), the last ones are
+held until the branch is feasible again.
 
 Why: Table 1's cables weigh twice the platform and their first transverse modes sit at 2-5 rad/s,
 all but undamped (the plant damps its segments along their length only); quasi-static lengths
