@@ -4,13 +4,20 @@ fmpy's Model Exchange interface, evaluated at the kernel's state and its chosen 
 
 from __future__ import annotations
 
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from cosim.engine.fmu_slave import FmuSlave
 from cosim.robot import CameraRobot
 from cosim.robot.cable_dynamics import CableDynamics, CableDynamicsError
-from fmus import plant_fmu
+from fmus import dynamics_library, plant_fmu
 
 NODES = 10
 X_DOT = np.array([0.8, -0.5, 0.3])   # m/s
@@ -120,3 +127,52 @@ def test_bad_parameters_are_refused_by_name():
     with pytest.raises(CableDynamicsError, match=r"cable\.T_min = 5000 must be below"):
         model.start()
     model.close()
+
+
+_FUZZ = textwrap.dedent("""
+    import numpy as np
+    from cosim.robot import CameraRobot
+    from cosim.robot.cable_dynamics import CableDynamics, CableDynamicsError
+    rng = np.random.default_rng(7)
+    special = [np.nan, np.inf, -np.inf, 0.0, -0.0, 1e300, -1e300, 5e-324]
+    def value(scale):
+        return rng.choice(special) if rng.random() < 0.1 else rng.normal(0, scale)
+    calls = errors = 0
+    for n, rho in ((1, 0.456), (10, 0.0456)):
+        model = CableDynamics(CameraRobot.paper().replace(cable_rho=rho), n)
+        model.start()
+        saved = model.save()
+        for _ in range(150):
+            X = [10 + value(3), 10 + value(3), 5 + value(2)]
+            try:
+                calls += 1
+                model.advance(X, [value(2)] * 3, [value(5)] * 3, [value(300)] * 4,
+                              abs(value(1e-3)))
+            except CableDynamicsError:
+                errors += 1
+                model.restore(saved)
+    print("fuzz", calls, errors)
+""")
+
+
+@pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
+def test_random_input_never_crashes_under_sanitizers():
+    """Random and non-finite references, targets and steps into the kernel built with ASan +
+    UBSan (every finding fatal): each call returns or raises CableDynamicsError."""
+    from fmus.harness import SANITIZE_FLAGS
+
+    lib = dynamics_library(extra_flags=SANITIZE_FLAGS, tag="asan")
+    asan = subprocess.run(["cc", "-print-file-name=libasan.so"], capture_output=True,
+                          text=True).stdout.strip()
+    if not os.path.isabs(asan) or not os.path.exists(asan):
+        pytest.skip("no libasan runtime")
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1]),
+           "CABLECAM_DYNAMICS_LIBRARY": str(lib), "LD_PRELOAD": asan, "PYTHONMALLOC": "malloc",
+           "ASAN_OPTIONS": "detect_leaks=0:abort_on_error=1",
+           "UBSAN_OPTIONS": "halt_on_error=1:print_stacktrace=1"}
+    run = subprocess.run([sys.executable, "-c", _FUZZ], capture_output=True, text=True,
+                         timeout=600, env=env, cwd=Path(__file__).parents[1])
+    assert run.returncode == 0, run.stderr[-3000:]
+    assert "runtime error" not in run.stderr and "AddressSanitizer" not in run.stderr
+    calls, errors = map(int, run.stdout.split()[1:3])
+    assert calls == 300 and 0 < errors < calls

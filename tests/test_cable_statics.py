@@ -449,11 +449,13 @@ _FUZZ = textwrap.dedent("""
                 lam = None if rng.random() < 0.4 else value(500)
                 calls += 1
                 try:
-                    what = rng.integers(3)
+                    what = rng.integers(4)
                     if what == 0:
                         s.solve(X, F, lam)
                     elif what == 1:
                         s.interval(X, F)
+                    elif what == 2:
+                        s.regulate(X, F, value(500), abs(value(1)), F, bool(rng.random() < 0.5))
                     else:
                         s.rates(X, [value(1)] * 3, [value(1)] * 3, F, lam, 1e-3)
                 except InfeasibleStatics:

@@ -43,6 +43,7 @@ at every sub-step; one call per controller step. Through the FMU's Model Exchang
 from __future__ import annotations
 
 import ctypes
+import os
 import weakref
 from dataclasses import dataclass
 from functools import cache
@@ -71,8 +72,9 @@ class CableDynamicsError(RuntimeError):
 
 @cache
 def _library() -> ctypes.CDLL:
-    """The built kernel with its argument types declared and its ABI checked."""
-    lib = ctypes.CDLL(str(dynamics_library()))
+    """The built kernel with its argument types declared and its ABI checked
+    (``$CABLECAM_DYNAMICS_LIBRARY`` names another build, e.g. a sanitized one)."""
+    lib = ctypes.CDLL(os.environ.get("CABLECAM_DYNAMICS_LIBRARY") or str(dynamics_library()))
     p, d, i = ctypes.c_void_p, ctypes.c_double, ctypes.c_int
     size = ctypes.c_size_t
     sigs = {"cd_abi_version": (i, []), "cd_step_size": (size, []), "cd_new": (p, []),

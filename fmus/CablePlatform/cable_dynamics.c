@@ -40,6 +40,7 @@ void cd_free(cd_model *k) { free(k); }
 
 const char *cd_message(const cd_model *k) { return k ? k->message : "no model"; }
 
+/* The message from a format with up to two %g (unused arguments are ignored). */
 static int fail(cd_model *k, int code, const char *fmt, double a, double b) {
     snprintf(k->message, sizeof k->message, fmt, a, b);
     return code;
@@ -235,7 +236,7 @@ int cd_advance(cd_model *k, const double in[13], double h, int substeps, cd_step
         }
         if (end_tensions_for(k, u, r, v, A, target, f, length, length_dot)) {
             cd_restore(k, saved, n_state);
-            return fail(k, CD_FAILED, "the cables' end segments are degenerate at t + %g s%s",
+            return fail(k, CD_FAILED, "the cables' end segments are degenerate at t + %g s",
                         t, 0);
         }
         /* each segment law inverted for l_s, implicit in its rate: a quadratic in l_s */
