@@ -196,13 +196,15 @@ def test_winch_estimate_finds_the_plant_where_it_hangs(rho):
     ctrl.terminate()
 
 
-def test_a_short_fast_edge_with_infeasible_tensions_completes():
-    """0.5 m in 0.5 s with Table 1's cables: the tensions the reference asks for are beyond
-    the limits for much of the edge, so the controller holds its last feasible tensions and
-    searches on from the last feasible interval without a cold scan (which took some 70 ms per
-    step before; the whole run now takes about 1.5 s CPU)."""
-    run = run_closed_loop(LoopOptions(cable_density=TABLE1, durations=[0.5],
-                                      waypoints=[[10.0, 10.0, 5.0], [10.5, 10.0, 5.0]]))
+def test_a_path_too_fast_for_the_cables_completes_holding_the_last_tensions():
+    """The paper's first two edges in 3 and 1.5 s with Table 1's cables: around p2 the tensions
+    the reference asks for are beyond the limits, or no taut equilibrium exists at all, for
+    hundreds of steps. The controller holds its last feasible tensions and searches on from the
+    last feasible interval on its branch (measured: about 170 us per step over the run; before,
+    the run stopped at 3.146 s where the solve at the clamped lambda found no taut cables, and a
+    cold interval scan per step in those poses took up to 0.25 s)."""
+    run = run_closed_loop(LoopOptions(cable_density=TABLE1, durations=[3.0, 1.5],
+                                      waypoints=[CORNERS[0], CORNERS[1], CORNERS[2]]))
     assert run.error is None
     assert loop_metrics(run)["completed"]
 

@@ -214,8 +214,8 @@ class HeavyCableController(LoopElement):
         Where no tensions within the limits give that acceleration, the feedback is dropped for
         this step (the cables can only pull), and where none give even the reference's, the
         last tensions are held. The search follows the branch of equilibria it started on,
-        from the last feasible interval (no cold scan for another branch: that took some
-        35 ms per infeasible step, twice, on short fast paths)."""
+        from the last feasible interval (no cold scan for another branch: on a path too fast
+        for the cables such a scan took up to 0.25 s per step)."""
         force, fallback = force_d, None
         if feedback is not None and feedback.any():  # else the fallback is the same force
             force, fallback = -self._mass * (A_d + feedback), force_d
