@@ -33,6 +33,10 @@ STATICS_HEADERS = ("statics.h",)
 KERNEL_DIR = Path(__file__).with_name("kernels")
 KERNEL_SOURCES = ("kernels.c",)
 KERNEL_HEADERS = ("kernels.h",)
+# The cables' inverse dynamics for controllers (cosim/robot/cable_dynamics.py): the FMU's own
+# model.c with the kernel around it, and the generated variable table (variables.c).
+DYNAMICS_SOURCES = ("cable_dynamics.c", "model.c", "statics.c")
+DYNAMICS_HEADERS = ("cable_dynamics.h", "model.h", "statics.h")
 # -pthread: the glue's instance registry is guarded by a mutex
 CFLAGS = ("-std=c11", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-fvisibility=hidden",
           "-fPIC", "-pthread")
@@ -463,11 +467,14 @@ def kernels_library_name() -> str:
     return "libcablekernels" + shared_library_suffix()
 
 
-def _library_digest(folder: Path, files: tuple[str, ...], extra_flags: tuple[str, ...]) -> str:
+def _library_digest(folder: Path, files: tuple[str, ...], extra_flags: tuple[str, ...],
+                    *also: Path) -> str:
+    """Hash of a library's ``files`` in ``folder``, this build script, ``also`` and the flags."""
     h = hashlib.sha256()
     for name in files:
         h.update(name.encode() + (folder / name).read_bytes())
-    h.update(Path(__file__).read_bytes())
+    for path in (Path(__file__), *also):
+        h.update(path.read_bytes())
     h.update(repr((extra_flags, CFLAGS)).encode())
     return h.hexdigest()
 
@@ -482,19 +489,31 @@ def kernels_digest(extra_flags: tuple[str, ...] = ()) -> str:
     return _library_digest(KERNEL_DIR, KERNEL_SOURCES + KERNEL_HEADERS, extra_flags)
 
 
-def _build_library(out: Path, folder: Path, sources: tuple[str, ...], define: str, what: str,
-                   cc: str | None, extra_flags: tuple[str, ...]) -> Path:
-    """Compile ``sources`` of ``folder`` into the shared library ``out`` with the FMU's flags;
-    ``define`` exports the library's functions (everything else stays hidden). Written
-    atomically: a process loading the library never sees half a file."""
+def dynamics_library_name() -> str:
+    """File name of the cable-dynamics library on this machine: ``libcabledynamics.so`` etc."""
+    return "libcabledynamics" + shared_library_suffix()
+
+
+def dynamics_digest(extra_flags: tuple[str, ...] = ()) -> str:
+    """Hash of everything that goes into the cable-dynamics library (its C sources, the
+    variable table and the code that generates from it)."""
+    return _library_digest(SOURCE_DIR, DYNAMICS_SOURCES + DYNAMICS_HEADERS + ("variables.toml",),
+                           extra_flags, Path(__file__).with_name("table.py"))
+
+
+def _compile_library(out: Path, sources: list[Path], include: Path, define: str, what: str,
+                     cc: str | None, extra_flags: tuple[str, ...]) -> Path:
+    """Compile ``sources`` into the shared library ``out`` with the FMU's flags; ``define``
+    exports the library's API (everything else stays hidden). Written atomically: a process
+    loading the library never sees half a file."""
     cc = cc or os.environ.get("CC", "cc")
     if shutil.which(cc) is None:
         raise BuildError(f"C compiler {cc!r} not found: install gcc or set CC")
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
-    cmd = [cc, *CFLAGS, *extra_flags, f"-D{define}", "-shared", f"-I{folder}",
-           "-o", str(tmp), *(str(folder / f) for f in sources), "-lm"]
+    cmd = [cc, *CFLAGS, *extra_flags, f"-D{define}", "-shared", f"-I{include}",
+           "-o", str(tmp), *map(str, sources), "-lm"]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         tmp.unlink(missing_ok=True)
@@ -504,24 +523,39 @@ def _build_library(out: Path, folder: Path, sources: tuple[str, ...], define: st
     return out
 
 
-def build_statics_library(out: Path, cc: str | None = None,
-                          extra_flags: tuple[str, ...] = ()) -> Path:
-    """Compile ``statics.c`` (the FMU's own chain statics) into the shared library ``out``.
-
-    Same flags as the FMU; ``CS_SHARED_LIBRARY`` exports the ``cs_*`` functions (everything
-    else stays hidden). Written atomically: a process loading the library never sees half a
-    file.
-    """
-    return _build_library(out, SOURCE_DIR, STATICS_SOURCES, "CS_SHARED_LIBRARY", "statics", cc,
-                          extra_flags)
-
-
 def build_kernels_library(out: Path, cc: str | None = None,
                           extra_flags: tuple[str, ...] = ()) -> Path:
     """Compile ``kernels/kernels.c`` (the loop elements' per-step arithmetic) into the shared
     library ``out``; exports the ``pk_*`` functions."""
-    return _build_library(out, KERNEL_DIR, KERNEL_SOURCES, "PK_SHARED_LIBRARY", "kernels", cc,
-                          extra_flags)
+    return _compile_library(out, [KERNEL_DIR / f for f in KERNEL_SOURCES], KERNEL_DIR,
+                            "PK_SHARED_LIBRARY", "kernels", cc, extra_flags)
+
+
+def build_statics_library(out: Path, cc: str | None = None,
+                          extra_flags: tuple[str, ...] = ()) -> Path:
+    """Compile ``statics.c`` (the FMU's own chain statics) into the shared library ``out``.
+
+    Same flags as the FMU; ``CS_SHARED_LIBRARY`` exports the ``cs_*`` functions.
+    """
+    return _compile_library(out, [SOURCE_DIR / f for f in STATICS_SOURCES], SOURCE_DIR,
+                            "CS_SHARED_LIBRARY", "statics", cc, extra_flags)
+
+
+def build_dynamics_library(out: Path, cc: str | None = None,
+                           extra_flags: tuple[str, ...] = ()) -> Path:
+    """Compile the cable-dynamics kernel (``cable_dynamics.c``) with the FMU's physics
+    (``model.c``, ``statics.c``) and the generated variable table (``variables.c``, all the
+    table's node slots) into the shared library ``out``; ``CD_SHARED_LIBRARY`` exports the
+    ``cd_*`` functions."""
+    table = load_table()
+    with tempfile.TemporaryDirectory(prefix="cablecam-dynamics-") as tmp:
+        src = Path(tmp)
+        for name in DYNAMICS_SOURCES + DYNAMICS_HEADERS:
+            shutil.copy2(SOURCE_DIR / name, src / name)
+        (src / "variables.h").write_text(render_header(table))
+        (src / "variables.c").write_text(render_tables(table))
+        return _compile_library(out, [src / f for f in (*DYNAMICS_SOURCES, "variables.c")],
+                                src, "CD_SHARED_LIBRARY", "cable-dynamics", cc, extra_flags)
 
 
 def build_fmu(out_dir: Path, max_nodes: int | None = None, source_only: bool = False,

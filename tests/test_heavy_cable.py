@@ -196,6 +196,19 @@ def test_winch_estimate_finds_the_plant_where_it_hangs(rho):
     ctrl.terminate()
 
 
+def test_a_path_too_fast_for_the_cables_completes_holding_the_last_tensions():
+    """The paper's first two edges in 3 and 1.5 s with Table 1's cables: around p2 the tensions
+    the reference asks for are beyond the limits, or no taut equilibrium exists at all, for
+    hundreds of steps. The controller holds its last feasible tensions and searches on from the
+    last feasible interval on its branch (measured: about 170 us per step over the run; before,
+    the run stopped at 3.146 s where the solve at the clamped lambda found no taut cables, and a
+    cold interval scan per step in those poses took up to 0.25 s)."""
+    run = run_closed_loop(LoopOptions(cable_density=TABLE1, durations=[3.0, 1.5],
+                                      waypoints=[CORNERS[0], CORNERS[1], CORNERS[2]]))
+    assert run.error is None
+    assert loop_metrics(run)["completed"]
+
+
 def test_platform_pd_is_refused_with_the_dynamic_feed_forward():
     with pytest.raises(ValueError, match="correction_bandwidth"):
         LoopOptions(params={"ctrl.bandwidth": 4.0})

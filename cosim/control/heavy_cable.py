@@ -2,8 +2,9 @@
 paper's eq. 10): a dynamic feed-forward from a model of the swinging cables, stiff collocated
 winch servos, and the plant's own heavy-cable statics for the internal tension.
 
-Default (``dynamics = "dynamic"``): the controller carries a model of its cables, an instance of
-the plant FMU with the nominal parameters (:class:`cosim.robot.cable_dynamics.CableDynamics`):
+Default (``dynamics = "dynamic"``): the controller carries a model of its cables, the plant
+FMU's own model code with the nominal parameters, compiled into a kernel that moves it one
+controller step per call (:class:`cosim.robot.cable_dynamics.CableDynamics`):
 its platform moves along the reference, its cables swing behind it under their own dynamics,
 and each step it says which unstretched lengths make the cables pull that platform with the
 force its motion needs, and which drive torques reel them (the cables' generalized forces on
@@ -12,9 +13,12 @@ each winch's servo reference (``servo_bandwidth``, critically damped on the driv
 with a quarter of the platform reflected, plus ``winch_damping``), those torques its
 feed-forward, and the drum load is ``T_cmd``. The heavy chains' statics
 (:class:`cosim.robot.cable_statics.CableStatics`, the plant's C code) regulate the internal
-tension: lambda follows the most robust point of the feasible interval at a limited rate, and
-the cable model's end tensions take their null-direction component from it, so the internal
-tension never drifts to a limit.
+tension: lambda follows the most robust point of the feasible interval at a limited rate (one
+library call per step, :meth:`~cosim.robot.cable_statics.CableStatics.regulate`, on the branch
+of equilibria it started on), and the cable model's end tensions take their null-direction
+component from it, so the internal tension never drifts to a limit. Where no tensions within
+the limits give the reference's acceleration (a short edge run too fast), the last ones are
+held until the branch is feasible again.
 
 Why: Table 1's cables weigh twice the platform and their first transverse modes sit at 2-5 rad/s,
 all but undamped (the plant damps its segments along their length only); quasi-static lengths
@@ -51,7 +55,7 @@ from cosim.control.element import LoopContext, LoopElement
 from cosim.control.feedforward import FeedForwardController, critical_gains
 from cosim.control.parameters import Schema, parameter
 from cosim.robot.cable_dynamics import CableDynamics
-from cosim.robot.cable_statics import CableStatics, InfeasibleStatics, StaticsSolution
+from cosim.robot.cable_statics import CableStatics, RegulatedTensions, StaticsSolution
 
 __all__ = ["HeavyCableController"]
 
@@ -129,7 +133,9 @@ class HeavyCableController(LoopElement):
         super().__init__(context, **parameters)
         p, r = self.params, self.robot
         self.statics = CableStatics(r, n_nodes=p.nodes)
-        self.reference = CableStatics(r, n_nodes=p.nodes)  # its own warm start, at X_d
+        # the quasi-static references, with their own warm start at X_d ('static' only)
+        self.reference = (CableStatics(r, n_nodes=p.nodes) if p.dynamics == "static"
+                          else None)
         reflected = r.motor_A + r.lever ** 2 * r.mass / 4
         self.Kp_w = reflected * p.servo_bandwidth ** 2
         self.Kd_w = 2.0 * reflected * p.servo_bandwidth + p.winch_damping
@@ -142,7 +148,8 @@ class HeavyCableController(LoopElement):
         start = np.asarray(self.context.r_start, dtype=float)
         _, self._lam, _ = self.statics.interval(start)
         first = self._last = self.statics.solve(start, lam=self._lam)
-        self.reference.solve(start, lam=self._lam)
+        if self.reference is not None:
+            self.reference.solve(start, lam=self._lam)
         self.L0_start = first.L0 if eq is None else eq.array("L0")
         # the filtered length reference and its rate (state of the reference filter)
         self._L0, self._L0_dot = first.L0.copy(), np.zeros(4)
@@ -200,41 +207,43 @@ class HeavyCableController(LoopElement):
         self._L0, self._L0_dot = L0, L0_dot
         return L0, L0_dot, L0_ddot
 
-    def _tensions(self, X: np.ndarray, A_d: np.ndarray, feedback: np.ndarray,
-                  h: float) -> StaticsSolution:
-        """The heavy-cable equilibrium at X for the acceleration A_d + feedback, lambda moved
-        toward the interval's most robust point at the limited rate. Where no tensions within
-        the limits give that acceleration, the feedback is dropped for this step (the cables can
-        only pull), and where none give even the reference's, the last tensions are held."""
-        p = self.params
-        for share in (1.0, 0.0):
-            force = -self._mass * (A_d + share * feedback)
-            try:
-                lo, best, hi = self.statics.interval(X, force)
-            except InfeasibleStatics:
-                continue
-            step = p.tension_rate * h  # scalar clips: np.clip costs microseconds on floats
-            self._lam = min(max(self._lam + min(max(best - self._lam, -step), step), lo), hi)
-            self._last = self.statics.solve(X, force=force, lam=self._lam)
+    def _tensions(self, X: np.ndarray, force_d: np.ndarray, A_d: np.ndarray,
+                  feedback: np.ndarray | None, h: float) -> RegulatedTensions | StaticsSolution:
+        """The heavy-cable equilibrium at X for the acceleration A_d + feedback (force_d =
+        -m A_d), lambda moved toward the interval's most robust point at the limited rate.
+        Where no tensions within the limits give that acceleration, the feedback is dropped for
+        this step (the cables can only pull), and where none give even the reference's, the
+        last tensions are held. The search follows the branch of equilibria it started on,
+        from the last feasible interval (no cold scan for another branch: on a path too fast
+        for the cables such a scan took up to 0.25 s per step)."""
+        force, fallback = force_d, None
+        if feedback is not None and feedback.any():  # else the fallback is the same force
+            force, fallback = -self._mass * (A_d + feedback), force_d
+        sol = self.statics.regulate(X, force, self._lam, self.params.tension_rate * h,
+                                    fallback, local=True)
+        if sol is None:  # nothing feasible even at the reference: hold the last tensions
             return self._last
-        return self._last  # nothing feasible even at the reference: hold the last tensions
+        self._lam, self._last = sol.lam, sol
+        return sol
 
     def step(self, t: float, h: float) -> dict[str, np.ndarray]:
         r, p = self.robot, self.params
         X_d, V_d, A_d = self.input("X_d"), self.input("V_d"), self.input("A_d")
         phi, omega = self.input("phi"), self.input("omega")
         force_d = -self._mass * A_d
+        pd = self.Kp > 0 or self.Kd > 0  # the platform PD ('static' only)
         if p.measure == "tracker":
-            X, V = self.input("X"), self.input("V")
+            X = self.input("X")
+            V = self.input("V") if pd else V_d
             if p.correction_bandwidth > 0:
                 self._correction += p.correction_bandwidth * (X_d - X) * h
         else:
             X = self._estimate(phi, force_d)
             V = V_d
-        X_ref = X_d + self._correction
-        feedback = self.Kp * (X_d - X) + self.Kd * (V_d - V)
+        X_ref = X_d + self._correction if p.correction_bandwidth > 0 else X_d
+        feedback = self.Kp * (X_d - X) + self.Kd * (V_d - V) if pd else None
         at = X if self.Kp > 0 else X_ref  # the tensions that hold the platform where it is
-        sol = self._tensions(at, A_d, feedback, h)
+        sol = self._tensions(at, force_d, A_d, feedback, h)
         if self.dynamics is not None:
             return self._dynamic_step(X, X_ref, V_d, A_d, sol, phi, omega, h)
         if p.rates == "kinematic":  # the same force and lambda a step back along the path
@@ -251,7 +260,8 @@ class HeavyCableController(LoopElement):
                 "T_model": sol.T_pulley}
 
     def _dynamic_step(self, X: np.ndarray, X_ref: np.ndarray, V_d: np.ndarray,
-                      A_d: np.ndarray, sol: StaticsSolution, phi: np.ndarray,
+                      A_d: np.ndarray, sol: RegulatedTensions | StaticsSolution,
+                      phi: np.ndarray,
                       omega: np.ndarray, h: float) -> dict[str, np.ndarray]:
         """The cable model moved along the reference over this step: its motor angles and
         speeds now are the servo's references, its torques the feed-forward and its drum load
@@ -259,14 +269,14 @@ class HeavyCableController(LoopElement):
         model = self.dynamics
         # a velocity jump asks the cables for an infinite force
         jump = V_d - self._V_prev - 0.5 * h * (A_d + self._A_prev)
-        if float(np.abs(jump).max()) > VELOCITY_JUMP:
+        if max(map(abs, jump.tolist())) > VELOCITY_JUMP:
             raise ValueError(
                 f"the reference's velocity jumps by {float(np.linalg.norm(jump)):.3g} m/s at "
                 "this step: the dynamic feed-forward needs a path planned with its acceleration "
                 "(a transition planner, e.g. quintic), or use dynamics = 'static' or the "
                 "paper's controller")
-        self._V_prev, self._A_prev = V_d.copy(), A_d.copy()
-        phi_ref, omega_ref = model.x[model._phi].copy(), model.x[model._omega].copy()
+        self._V_prev, self._A_prev = V_d, A_d  # fresh arrays from self.input, never changed
+        phi_ref, omega_ref = model.phi, model.omega  # replaced (not changed) by advance
         ff = model.advance(X_ref, V_d, A_d, sol.T_platform + self._target_offset, h)
         tau = ff.tau + self.Kp_w * (phi_ref - phi) + self.Kd_w * (omega_ref - omega)
         return {"tau": tau, "T_cmd": ff.load, "X_est": X, "T_null": sol.null_direction,

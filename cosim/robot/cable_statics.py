@@ -37,7 +37,7 @@ import math
 import os
 from dataclasses import dataclass
 from functools import cache
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -46,10 +46,11 @@ from fmus import statics_library
 if TYPE_CHECKING:
     from cosim.robot.camera_robot import CameraRobot
 
-__all__ = ["CableStatics", "InfeasibleStatics", "StaticsRates", "StaticsSolution"]
+__all__ = ["CableStatics", "InfeasibleStatics", "RegulatedTensions", "StaticsRates",
+           "StaticsSolution"]
 
 NC = 4
-ABI_VERSION = 3
+ABI_VERSION = 4
 
 _d = ctypes.c_double
 _i = ctypes.c_int
@@ -144,6 +145,8 @@ def _library() -> ctypes.CDLL:
         "cs_solve": (_i, [P(_Robot), pd, pd, _d, P(_Warm), P(_Solution)]),
         "cs_find_interval": (_i, [P(_Robot), pd, pd, P(_Warm), P(_Interval)]),
         "cs_solve_best": (_i, [P(_Robot), pd, pd, P(_Warm), P(_Interval), P(_Solution)]),
+        "cs_regulate": (_i, [P(_Robot), pd, pd, _i, pd, _d, _i, P(_Warm), P(_Interval),
+                             P(_Solution), P(_i)]),
         "cs_node_positions": (_i, [P(_Robot), P(_Solution), _i, pd]),
         "cs_rates": (_i, [P(_Robot), pd, pd, pd, pd, pd, pd, _d, _d, P(_Warm), P(_Solution),
                           pd, pd]),
@@ -251,6 +254,24 @@ class StaticsSolution:
         return (self.T_platform[:, None] * self.u_platform).sum(axis=0)
 
 
+class RegulatedTensions(NamedTuple):
+    """What one step of a regulated internal tension gives (:meth:`CableStatics.regulate`;
+    arrays per cable (4,), the same values as the full :class:`StaticsSolution` there)."""
+
+    lam: float
+    """the new null-space coordinate (N)"""
+    T_platform: np.ndarray
+    """tension magnitude at the platform end (N)"""
+    T_pulley: np.ndarray
+    """tension magnitude at the pulley end (N)"""
+    null_direction: np.ndarray
+    """d T_platform / d lam"""
+
+
+_TENSION_FIELDS = tuple(_SLICES[name][0] for name in ("T_platform", "T_pulley",
+                                                      "null_direction"))
+
+
 @dataclass(frozen=True, eq=False)
 class StaticsRates:
     """Unstretched lengths and their rates along a moving reference (finite differences)."""
@@ -317,6 +338,10 @@ class CableStatics:
         self._P, self._F = _D3(), _D3()
         self._V, self._A, self._Fdot, self._Fddot = _D3(), _D3(), _D3(), _D3()
         self._rate1, self._rate2 = _D4(), _D4()
+        # regulate(): the forces tried, lambda in and out, the force used
+        self._forces, self._lam, self._used = (_d * 6)(), _d(), _i()
+        self._forces_v = np.frombuffer(self._forces, dtype=float)
+        self._lam_ref, self._used_ref = ctypes.byref(self._lam), ctypes.byref(self._used)
         # numpy views of the buffers the library writes (copied out once per call)
         self._Pv = np.frombuffer(self._P, dtype=float)
         self._Fv = np.frombuffer(self._F, dtype=float)
@@ -398,6 +423,42 @@ class CableStatics:
             self._raise(status, None, iv)
         return float(iv.lo), float(iv.best), float(iv.hi)
 
+    def regulate(self, X, force, lam: float, step: float,
+                 fallback=None, local: bool = False) -> RegulatedTensions | None:
+        """One step of a regulated internal tension (one library call): the feasible interval
+        at ``X`` for ``force``, ``lam`` moved toward its most robust point by at most ``step``
+        (N) and clamped into it, and the tensions of the equilibrium there with the new
+        ``lam`` (:meth:`solve` at it gives the same to round-off; the interval's ends are
+        searched only when the step comes near them, see ``cs_regulate``).
+        When the interval is empty the same for ``fallback`` (another force, e.g. without a
+        feedback share); when that fails too (or the pose has no statics), None: the warm start
+        keeps the last feasible interval. ``local``: an infeasible warm search is final (the
+        branch of the warm start is followed; no cold scan for another, milliseconds per call;
+        see ``cs_find_interval_local``)."""
+        forces = self._forces_v
+        try:
+            self._Pv[:] = X
+            forces[0:3] = force
+            if fallback is not None:
+                forces[3:6] = fallback
+        except (ValueError, TypeError):
+            _vec3(X, "X")  # names the bad argument
+            _vec3(force, "force")
+            _vec3(fallback, "fallback")
+            raise
+        if np.shape(X) != (3,) or np.shape(force) != (3,):  # a scalar would broadcast
+            _vec3(X, "X")
+            _vec3(force, "force")
+        self._lam.value = lam
+        status = self._lib.cs_regulate(self._r, self._P, self._forces,
+                                       1 if fallback is None else 2, self._lam_ref, step,
+                                       local, self._w, self._i, self._s, self._used_ref)
+        if status != CS_OK:
+            return None
+        d = self._doubles.copy()  # one copy; the fields are views of it
+        platform, pulley, null = _TENSION_FIELDS
+        return RegulatedTensions(self._lam.value, d[platform], d[pulley], d[null])
+
     @property
     def last_interval(self) -> dict:
         """Details of the last interval search: ends, best point, margins there, the number of
@@ -455,7 +516,8 @@ class CableStatics:
     def _solution(self) -> StaticsSolution:
         s, d = self._sol, self._doubles.copy()  # one copy; the array fields are views of it
         out = object.__new__(StaticsSolution)  # frozen: fill its __dict__ (no __setattr__)
-        fields = {name: d[a:b].reshape(shape) for name, a, b, shape in _ARRAY_FIELDS}
+        fields = {name: d[a:b] if len(shape) == 1 else d[a:b].reshape(shape)
+                  for name, a, b, shape in _ARRAY_FIELDS}
         fields.update(lam=float(d[_LAM]), margin=float(d[_MARGIN]), feasible=bool(s.feasible),
                       limiting=s.limiting, limit=_LIMITS[s.limit])
         out.__dict__.update(fields)
