@@ -189,3 +189,39 @@ def test_its_linearized_loop_predicts_the_co_simulation():
     assert np.std(x - _damped(t, *fit)) < 0.05 * np.ptp(x)  # one mode describes it
     assert abs(fit[2]) == pytest.approx(abs(predicted_w), rel=0.05)
     assert fit[1] == pytest.approx(predicted_sigma, rel=0.25)
+
+
+class _Integrator(LoopElement):
+    """y(t + h) = y(t) + h u(t) per axis, written straight into the output array (the hot-path
+    API of compiled elements)."""
+
+    role = "sensor"
+    slot = "integrator"
+    inputs = {"u": "X_d"}
+    outputs = {"y": "X"}
+
+    def step(self, t, h):
+        out, here = self.output_values, self.output_slice("y")
+        out[here] += h * self.input_values[self.input_slice("u")]
+        return None
+
+
+def test_an_element_that_writes_its_output_array_in_place():
+    from cosim.engine.master import Master
+    from cosim.engine.slave import PySlave
+    from cosim.engine.system import System
+
+    element = _Integrator()
+    assert element.input_slice("u") == slice(0, 3) and element.output_slice("y") == slice(0, 3)
+    source = PySlave.from_function(lambda t, h: {f"u[{k}]": float(k) for k in (1, 2, 3)},
+                                   {}, {f"u[{k}]": 0.0 for k in (1, 2, 3)}, feedthrough=False)
+    system = System()
+    system.add("src", source)
+    system.add("int", element)
+    for k in (1, 2, 3):
+        system.connect(f"src.u[{k}]", f"int.u[{k}]")
+    result = Master(system, 0.01, rollback=True).run(
+        1.0, record=[f"int.y[{k}]" for k in (1, 2, 3)])
+    # the source's outputs are k from its first step on (0 at t = 0): y(1) = k (1 - h)
+    for k in (1, 2, 3):
+        assert result[f"int.y[{k}]"][-1] == pytest.approx(k * 0.99, rel=1e-12)

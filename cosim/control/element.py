@@ -186,6 +186,9 @@ class LoopElement(PySlave):
         self._in_at = {stem: self._stem_slice(names) for stem, (_, names) in self._in.items()}
         self._out_at = {stem: (sig.size, self._stem_slice(names))
                         for stem, (sig, names) in self._out.items()}
+        # inputs first, then outputs, each in declaration order (PySlave's array)
+        self._n_inputs = sum(sig.size for sig, _ in self._in.values())
+        self._n_outputs = sum(sig.size for sig, _ in self._out.values())
 
     def _stem_slice(self, names: list[str]) -> slice:
         positions = [self._real_index[n] for n in names]
@@ -245,6 +248,29 @@ class LoopElement(PySlave):
     def input(self, stem: str) -> np.ndarray:
         """The current value of the input ``stem`` as a vector."""
         return self._reals[self._in_at[stem]].copy()
+
+    @property
+    def input_values(self) -> np.ndarray:
+        """Every input, stems in declaration order (:meth:`input_slice` says where each is): a
+        live view of the element's values, for a hot path that reads them without copies. The
+        array is never replaced (a rollback restores it in place), so a compiled kernel may keep
+        its address from ``setup`` on."""
+        return self._reals[:self._n_inputs]
+
+    @property
+    def output_values(self) -> np.ndarray:
+        """Every output, stems in declaration order (:meth:`output_slice`): a live view as
+        :attr:`input_values`. A ``step`` that wrote its outputs here returns None."""
+        return self._reals[self._n_inputs:self._n_inputs + self._n_outputs]
+
+    def input_slice(self, stem: str) -> slice:
+        """Where the input ``stem`` lies in :attr:`input_values`."""
+        return self._in_at[stem]
+
+    def output_slice(self, stem: str) -> slice:
+        """Where the output ``stem`` lies in :attr:`output_values`."""
+        where = self._out_at[stem][1]
+        return slice(where.start - self._n_inputs, where.stop - self._n_inputs)
 
     def step(self, t: float, h: float) -> Mapping[str, Any] | None:
         """The outputs for ``t + h`` by stem (vectors), from ``self.input(...)``."""
