@@ -25,6 +25,7 @@ from cosim.control.element import LoopContext, LoopElement
 from cosim.control.estimation import WinchEstimator
 from cosim.control.filters import DiscreteFilter, q_filter, tustin
 from cosim.control.parameters import Schema, parameter
+from cosim.robot.kernels import doubles
 from cosim.robot.pose import FeedForwardKernel
 
 __all__ = ["FeedForwardController", "critical_gains"]
@@ -84,8 +85,20 @@ class FeedForwardController(LoopElement):
                 raise ValueError("measure='winch' needs the plant's initial lengths (the "
                                  "context's equilibrium L0)")
             self.estimator = WinchEstimator(robot, self.context.equilibrium.array("L0"))
-        self.T_prev: list[float] | None = None
+        self._state = doubles(5)  # the last chord tensions, started (0 or 1)
+        self.T_prev = None
         self.platform_psi, self.h = (p.platform_psi or None), self.context.step
+
+    @property
+    def T_prev(self) -> list[float] | None:
+        """The chord tensions of the last step (N), None before the first without an
+        equilibrium to start from."""
+        state = self._state[:]
+        return state[0:4] if state[4] else None
+
+    @T_prev.setter
+    def T_prev(self, value: list[float] | None) -> None:
+        self._state[:] = [0.0] * 5 if value is None else [*map(float, value), 1.0]
 
     def setup(self, start_time: float) -> None:
         eq = self.context.equilibrium
@@ -108,8 +121,22 @@ class FeedForwardController(LoopElement):
                                                  self.h), 3)
             self._q_force = DiscreteFilter(*tustin(num, den, self.h), 3)
             self._a_prev = None
+        # with the tracker's measurement, the whole step is one call on the element's values
+        self._compiled_step = None
+        if self.estimator is None and not self.platform_psi:
+            ins = {stem: self.input_slice(stem).start for stem in self.inputs}
+            outs = {stem: self._n_inputs + self.output_slice(stem).start
+                    for stem in self.outputs}
+            layout = [ins["X_d"], ins["V_d"], ins["A_d"], ins["X"], ins["V"], ins["omega"],
+                      outs["tau"], outs["T_cmd"], outs["X_est"], outs["T_null"],
+                      outs["T_model"]]
+            self._compiled_step = self._kernel.on_values((self.Kp, self.Kd), layout,
+                                                         self._reals, self._state)
 
-    def step(self, t: float, h: float) -> dict[str, list[float]]:
+    def step(self, t: float, h: float) -> dict[str, list[float]] | None:
+        if self._compiled_step is not None:
+            self._compiled_step()
+            return None
         # plain floats and one compiled kernel: one pose's 3x4 problems are a few dozen
         # operations, where numpy's per-call overhead would cost ten times the arithmetic
         omega = self.input("omega").tolist()

@@ -28,6 +28,7 @@ on three degrees of freedom would fight each other).
 from __future__ import annotations
 
 import math
+from functools import partial
 from typing import Any, Literal
 
 import numpy as np
@@ -41,7 +42,7 @@ from cosim.control.observer_stability import (
 )
 from cosim.control.parameters import Schema, parameter
 from cosim.control.signals import Signal
-from cosim.robot.kernels import doubles, library
+from cosim.robot.kernels import address, doubles, ints, library
 
 __all__ = ["DisturbanceObserver", "HeavyCableObserver", "default_psi"]
 
@@ -131,10 +132,51 @@ class DisturbanceObserver(LoopElement):
         self._state = doubles(9)  # the last command u, the known tension then, started
         self._kernel_in, self._kernel_out = doubles(16), doubles(12)
         self._kernel = library().pk_observer
+        # where the known_tension and null_vector hooks are this module's own, the whole step
+        # is one call on the element's value array (pk_observer_element): no copies, no dict
+        layout = self._kernel_layout()
+        self._compiled_step = None if layout is None else partial(
+            library().pk_observer_element,
+            doubles(24, [*self._drive[:], *r.pulleys.ravel().tolist()], "the drive data"),
+            ints(layout), self._q.coefficients, self._q.state, self._qgn.coefficients,
+            self._qgn.state, address(self._reals), self._state)
         if self.context.equilibrium is not None:  # at rest, before the first step
             self.write({"tau": self.context.equilibrium.array("tau_hold")})
 
-    def step(self, t: float, h: float) -> dict[str, list[float]]:
+    def _kernel_layout(self) -> list[int] | None:
+        """The ports pk_observer_element reads and writes (``PK_OBS_*`` of kernels.h), or None
+        when a subclass computes known_tension or null_vector its own way (they then run in
+        Python at every step)."""
+        cls = type(self)
+        if (_defined_by(cls, "known_tension") is not _defined_by(cls, "_kernel_known")
+                or _defined_by(cls, "null_vector") is not _defined_by(cls, "_kernel_null")):
+            return None
+        at = {stem: self.input_slice(stem).start for stem in self.inputs}
+        out = [self._n_inputs + self.output_slice(stem).start for stem in ("tau", "tau2",
+                                                                        "d_hat")]
+        if out != [out[0], out[0] + 4, out[0] + 8]:
+            return None  # the kernel writes tau, tau2 and d_hat in a row
+        known, measured, model = (*self._kernel_known(), None, None)[:3]
+        null = self._kernel_null()
+        return [self._q.order, int(self.project), int(self.enabled), at["omega"], at["tau1"],
+                at[known], -1 if measured is None else at[measured],
+                -1 if model is None else at[model], -1 if null is None else at[null], at["X"],
+                out[0]]
+
+    def _kernel_known(self) -> tuple[str, ...]:
+        """known_tension compiled: the input stems of the known tension K, or of
+        (K + measured) - model."""
+        return ("T_cmd" if self.params.load == "commanded" else "T_meas",)
+
+    def _kernel_null(self) -> str | None:
+        """null_vector compiled: the input stem of a null direction to normalize (a zero one:
+        the straight-cable null vector at X), or None for the straight-cable one."""
+        return None
+
+    def step(self, t: float, h: float) -> dict[str, list[float]] | None:
+        if self._compiled_step is not None:
+            self._compiled_step()
+            return None
         # the load is the last command as the drive applied it (saturated) less the tension
         # known then; the first call starts from rest in equilibrium (no disturbance seen yet)
         known = self.known_tension()
@@ -171,6 +213,11 @@ class DisturbanceObserver(LoopElement):
                           + [1.0 if started else 0.0])
         for f, z in zip((self._q, self._qgn), states, strict=True):
             f.z = z
+
+
+def _defined_by(cls: type, name: str) -> type:
+    """The class of ``cls``'s method resolution order that defines ``name``."""
+    return next(c for c in cls.__mro__ if name in vars(c))
 
 
 def _floats(vector: object) -> list[float]:
@@ -219,6 +266,14 @@ class HeavyCableObserver(DisturbanceObserver):
         return [(c + m) - model for c, m, model in zip(
             self.input("T_cmd").tolist(), self.input("T_meas").tolist(),
             self.input("T_model").tolist(), strict=True)]
+
+    def _kernel_known(self) -> tuple[str, ...]:
+        if self.params.load == "commanded":
+            return ("T_cmd",)
+        return ("T_cmd", "T_meas", "T_model")
+
+    def _kernel_null(self) -> str | None:
+        return "null"
 
     def null_vector(self) -> np.ndarray:
         n = self.input("null")

@@ -31,7 +31,7 @@ class TrajectorySlave(PySlave):
     trajectory : Trajectory
         The planned path.
     block : int, default 2048
-        Grid steps sampled at a time (about 1 kB each: the step's outputs as a dict).
+        Grid steps sampled at a time (96 bytes each: the step's outputs).
     """
 
     def __init__(self, trajectory: Trajectory, block: int = 2048) -> None:
@@ -43,7 +43,9 @@ class TrajectorySlave(PySlave):
         super().__init__(outputs=outs, feedthrough=False)
         self.trajectory = trajectory
         self.block = int(block)
-        self._names = list(outs)  # X_d[1..3], V_d, A_d, J_d: the order sample_at returns
+        # X_d[1..3], V_d, A_d, J_d, the order sample_at returns, are the whole value array:
+        # a step writes its row there in one copy
+        assert list(self._real_index) == list(outs)
         self._forget_grid(0.0)
 
     def _forget_grid(self, start_time: float) -> None:
@@ -54,12 +56,12 @@ class TrajectorySlave(PySlave):
     def _drop_block(self) -> None:
         self._loaded = -1  # grid block held in _times / _rows
         self._times: list[float] = []  # t_n of the block's steps
-        self._rows: list[dict[str, float]] = []  # the outputs at t_n + h
+        self._rows = np.empty((0, 12))  # the outputs at t_n + h, one row per step
         self._next = 0  # where in the block the step after the last one is
 
-    def _at(self, t: float) -> dict[str, float]:
-        values = [float(v) for vec in self.trajectory.sample_at(t) for v in vec]
-        return dict(zip(self._names, values, strict=True))
+    def _at(self, t: float) -> None:
+        """Evaluate the outputs at ``t`` directly."""
+        self._reals[:] = np.concatenate(self.trajectory.sample_at(t))
 
     def _load(self, index: int) -> None:
         """Sample grid block ``index``: steps ``index * block`` to ``(index + 1) * block - 1``.
@@ -68,23 +70,22 @@ class TrajectorySlave(PySlave):
         times = self._start + n * self._h  # the master's t = start + n h
         s = self.trajectory.sample(times + self._h)  # the same t + h a direct step evaluates
         self._times = times.tolist()
-        rows = np.hstack([s.position, s.velocity, s.acceleration, s.jerk]).tolist()
-        # the step's result, made here in one sweep (the master only reads it)
-        self._rows = [dict(zip(self._names, row, strict=True)) for row in rows]
+        self._rows = np.hstack([s.position, s.velocity, s.acceleration, s.jerk])
         self._loaded = index
 
     def setup(self, start_time: float) -> None:
         self._forget_grid(start_time)
-        self.values.update(self._at(start_time))
+        self._at(start_time)
 
-    def step(self, t: float, h: float) -> dict[str, float]:
+    def step(self, t: float, h: float) -> None:
         k = self._next
         if h == self._h and k < len(self._times) and self._times[k] == t:  # the usual case
             self._next = k + 1
-            return self._rows[k]
-        return self._seek(t, h)
+            self._reals[:] = self._rows[k]
+            return
+        self._seek(t, h)
 
-    def _seek(self, t: float, h: float) -> dict[str, float]:
+    def _seek(self, t: float, h: float) -> None:
         """Any step but the one after the last on the loaded block: find it on the grid (a
         longer step than any before starts a new grid), else evaluate it directly."""
         if h > self._h:
@@ -98,5 +99,6 @@ class TrajectorySlave(PySlave):
                     self._load(index)
                 if self._times[k] == t:  # on the grid exactly: the row is the direct value
                     self._next = k + 1
-                    return self._rows[k]
-        return self._at(t + h)
+                    self._reals[:] = self._rows[k]
+                    return
+        self._at(t + h)

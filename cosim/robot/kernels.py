@@ -15,11 +15,13 @@ import os
 from collections.abc import Sequence
 from functools import cache
 
+import numpy as np
+
 from fmus import kernels_library
 
-__all__ = ["ABI_VERSION", "doubles", "library"]
+__all__ = ["ABI_VERSION", "address", "doubles", "ints", "library"]
 
-ABI_VERSION = 1
+ABI_VERSION = 2
 """The array layouts of ``fmus/kernels/kernels.h`` this package reads (``PK_ABI_VERSION``)."""
 
 
@@ -31,7 +33,7 @@ def library() -> ctypes.CDLL:
     if lib.pk_abi_version() != ABI_VERSION:
         raise ImportError(f"libcablekernels ABI {lib.pk_abi_version()} != {ABI_VERSION} of "
                           f"{__name__}: rebuild with fmus.kernels_library(rebuild=True)")
-    for name in ("pk_geometry", "pk_filter", "pk_observer"):
+    for name in ("pk_geometry", "pk_filter", "pk_observer", "pk_observer_element"):
         getattr(lib, name).restype = None
     return lib
 
@@ -47,3 +49,17 @@ def doubles(n: int, values: Sequence[float] = (), what: str = "") -> ctypes.Arra
     if (values or what) and len(values) != n:
         raise ValueError(f"{what or 'an array'} needs {n} values, got {len(values)}")
     return _array_type(n)(*values)
+
+
+def ints(values: Sequence[int]) -> ctypes.Array:
+    """A C array of ints holding ``values`` (a kernel's layout of offsets)."""
+    return (ctypes.c_int * len(values))(*values)
+
+
+def address(values: np.ndarray) -> ctypes.c_void_p:
+    """The address of a float64 array's first element, for a kernel that reads and writes the
+    array in place at every step (it must outlive the kernel's use and never be reallocated,
+    as a loop element's value array)."""
+    if values.dtype != np.float64 or not values.flags.c_contiguous:
+        raise ValueError("a kernel reads contiguous float64 arrays only")
+    return ctypes.c_void_p(values.ctypes.data)

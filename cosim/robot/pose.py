@@ -12,10 +12,13 @@ solve and det factorize instead, so the two agree to a few ulp, not to the bit.
 from __future__ import annotations
 
 import ctypes
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from functools import partial
 from typing import TYPE_CHECKING, NamedTuple
 
-from cosim.robot.kernels import doubles, library
+import numpy as np
+
+from cosim.robot.kernels import address, doubles, ints, library
 
 if TYPE_CHECKING:
     from cosim.robot.camera_robot import CameraRobot
@@ -137,3 +140,15 @@ class FeedForwardKernel:
         feasible = self._fn(self._robot, self._in, self._out)
         v = self._out[:]
         return v[0:4], v[4:8], v[8:12], v[12:16], bool(feasible)
+
+    def on_values(self, gains: tuple[float, float], layout: Sequence[int], values: np.ndarray,
+                  state: ctypes.Array) -> Callable[[], int]:
+        """The whole step (PD law included) on a loop element's value array, as one call
+        without arguments (``pk_feedforward_element`` in kernels.h): ``gains`` (Kp, Kd),
+        ``layout`` the ports' offsets in ``values`` (``PK_FF_*``), ``state`` 5 doubles (the
+        last chord tensions, started), updated in place; the call returns the feasibility."""
+        if len(layout) != 11:
+            raise ValueError(f"the feed-forward's layout has 11 offsets, got {len(layout)}")
+        return partial(library().pk_feedforward_element, self._robot,
+                       doubles(2, [float(g) for g in gains], "the gains"), ints(layout),
+                       address(values), state)

@@ -211,3 +211,73 @@ PK_API void pk_observer(const double drive[12], int order, const double *q_coef,
         u[i] = tau[i] = tau1[i] + tau2[i];
     }
 }
+
+PK_API void pk_observer_element(const double config[24], const int layout[PK_OBS_LAYOUT],
+                                const double *q_coef, double *q_z, const double *g_coef,
+                                double *g_z, double *values, double state[9]) {
+    double in[16], *h = in + 12;
+    const double *omega = values + layout[PK_OBS_OMEGA], *tau1 = values + layout[PK_OBS_TAU1];
+    const double *known = values + layout[PK_OBS_KNOWN];
+    int project = layout[PK_OBS_PROJECT];
+    for (int i = 0; i < 4; i++) {
+        in[i] = omega[i];
+        in[8 + i] = tau1[i];
+        h[i] = 0.0;
+    }
+    if (layout[PK_OBS_MEASURED] >= 0) { /* the model's load corrected by the load cells */
+        const double *meas = values + layout[PK_OBS_MEASURED];
+        const double *model = values + layout[PK_OBS_MODEL];
+        for (int i = 0; i < 4; i++) in[4 + i] = (known[i] + meas[i]) - model[i];
+    } else {
+        for (int i = 0; i < 4; i++) in[4 + i] = known[i];
+    }
+    if (project) {
+        double norm = 0.0;
+        if (layout[PK_OBS_NULL] >= 0) {
+            const double *n = values + layout[PK_OBS_NULL];
+            norm = sqrt(fma(n[3], n[3], fma(n[2], n[2], fma(n[1], n[1], n[0] * n[0]))));
+            if (norm > 0)
+                for (int i = 0; i < 4; i++) h[i] = n[i] / norm;
+        }
+        if (!(norm > 0)) { /* no direction given (or a zero one): the straight-cable one at X */
+            double geo[PK_GEOMETRY];
+            pk_geometry(config + 12, values + layout[PK_OBS_X], geo);
+            for (int i = 0; i < 4; i++) h[i] = geo[16 + i];
+        }
+    }
+    pk_observer(config, layout[PK_OBS_ORDER], q_coef, q_z, g_coef, g_z, in, state, project,
+                layout[PK_OBS_ENABLED], values + layout[PK_OBS_OUT]);
+}
+
+PK_API int pk_feedforward_element(const double robot[PK_FF_ROBOT], const double gains[2],
+                                  const int layout[PK_FF_LAYOUT], double *values,
+                                  double state[5]) {
+    const double *X_d = values + layout[PK_FF_X_D], *V_d = values + layout[PK_FF_V_D];
+    const double *A_d = values + layout[PK_FF_A_D], *X = values + layout[PK_FF_X];
+    const double *V = values + layout[PK_FF_V], *omega = values + layout[PK_FF_OMEGA];
+    double in[PK_FF_INPUT], out[PK_FF_OUTPUT], Kp = gains[0], Kd = gains[1];
+    for (int k = 0; k < 3; k++) {
+        in[k] = X[k];
+        in[3 + k] = V[k];
+        /* evaluated as written, one rounding per operation (no contraction under -std=c11) */
+        double pd = A_d[k] + Kp * (X_d[k] - X[k]);
+        in[6 + k] = pd + Kd * (V_d[k] - V[k]);
+    }
+    for (int i = 0; i < 4; i++) {
+        in[9 + i] = omega[i];
+        in[13 + i] = state[i];
+    }
+    int feasible = pk_feedforward(robot, in, out);
+    double *tau = values + layout[PK_FF_TAU], *T_cmd = values + layout[PK_FF_T_CMD];
+    double *X_est = values + layout[PK_FF_X_EST], *T_null = values + layout[PK_FF_T_NULL];
+    double *T_model = values + layout[PK_FF_T_MODEL];
+    for (int k = 0; k < 3; k++) X_est[k] = in[k];
+    for (int i = 0; i < 4; i++) {
+        tau[i] = out[i];
+        T_cmd[i] = T_model[i] = out[4 + i];
+        T_null[i] = out[12 + i];
+        state[i] = out[8 + i];
+    }
+    state[4] = 1.0;
+    return feasible;
+}

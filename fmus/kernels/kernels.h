@@ -18,27 +18,9 @@
 #define PK_API __attribute__((visibility("default")))
 #else
 #define PK_API
-/* The disturbance observer's filters: one step of a bank of discrete filters b(q)/a(q) in
- * direct form II transposed, channels x (2 order + 1) coefficients per channel (b_0 .. b_n,
- * a_1 .. a_n; a_0 = 1) and channels x order states z, updated in place. Each channel rounds as
- * the textbook recursion does, one multiply or add at a time. */
-PK_API void pk_filter(int channels, int order, const double *coef, double *z, const double *x,
-                      double *y);
-
-/* The observer of eqs. (11)-(13) on four drives (cosim/control/observer.py):
- * d_hat = Q [sat(u) - lever T_prev] - (Q/Gn) [omega], tau2 = (I - h h^T) d_hat when project,
- * u = tau1 + tau2 (tau2 = 0 when not enabled). in: omega[4], T_known[4], tau1[4], h[4] (unit);
- * drive: tau_min[4], tau_max[4], lever[4]; state: u[4], T_prev[4], started (0 or 1: the first
- * step sees no load); Q and Q/Gn as pk_filter's banks of four channels of the same order.
- * out: tau[4] (= u), tau2[4], d_hat[4]. The projection's dot product is a chain of fused
- * multiply-adds (as numpy's OpenBLAS dot on CPUs with FMA). */
-PK_API void pk_observer(const double drive[12], int order, const double *q_coef, double *q_z,
-                        const double *g_coef, double *g_z, const double in[16], double state[9],
-                        int project, int enabled, double out[12]);
-
 #endif
 
-#define PK_ABI_VERSION 1 /* bump when an array layout below changes (the Python side checks) */
+#define PK_ABI_VERSION 2 /* bump when an array layout below changes (the Python side checks) */
 
 /* The layouts of the arrays, in doubles. */
 #define PK_GEOMETRY 20     /* L[4], U[4][3], h[4] */
@@ -89,5 +71,46 @@ PK_API void pk_filter(int channels, int order, const double *coef, double *z, co
 PK_API void pk_observer(const double drive[12], int order, const double *q_coef, double *q_z,
                         const double *g_coef, double *g_z, const double in[16], double state[9],
                         int project, int enabled, double out[12]);
+
+/* Where a loop element's kernel finds its ports: offsets (in doubles) into the element's value
+ * array (its inputs, then its outputs, each stem's scalars in a row), -1 for a port not read. */
+enum pk_observer_layout {
+    PK_OBS_ORDER,    /* the order of the Q and Q/Gn filters */
+    PK_OBS_PROJECT,  /* 1: remove the null-space component of tau2 */
+    PK_OBS_ENABLED,  /* 0: tau2 = 0 (still estimating d_hat) */
+    PK_OBS_OMEGA,    /* omega[4] */
+    PK_OBS_TAU1,     /* tau1[4] */
+    PK_OBS_KNOWN,    /* the known tension[4] (T_cmd or T_meas) */
+    PK_OBS_MEASURED, /* with PK_OBS_MODEL: known = (KNOWN + MEASURED) - MODEL, else -1 */
+    PK_OBS_MODEL,
+    PK_OBS_NULL,     /* a null direction[4], normalized here (zero: the straight-cable one), or -1 */
+    PK_OBS_X,        /* X[3]: the straight-cable null vector there (when PK_OBS_NULL is -1) */
+    PK_OBS_OUT,      /* tau[4], tau2[4], d_hat[4] in a row */
+    PK_OBS_LAYOUT
+};
+
+/* pk_observer reading its inputs from and writing its outputs into a loop element's value
+ * array (cosim/control/observer.py): one call per step. config: drive[12] as pk_observer's,
+ * then the pulleys[12] (4 rows x, y, z) for the straight-cable null vector. A given null
+ * direction n is n / sqrt(n.n) with the dot product a chain of fused multiply-adds (numpy's
+ * OpenBLAS dot on CPUs with FMA). */
+PK_API void pk_observer_element(const double config[24], const int layout[PK_OBS_LAYOUT],
+                                const double *q_coef, double *q_z, const double *g_coef,
+                                double *g_z, double *values, double state[9]);
+
+enum pk_feedforward_layout {
+    PK_FF_X_D, PK_FF_V_D, PK_FF_A_D, PK_FF_X, PK_FF_V, PK_FF_OMEGA,       /* inputs */
+    PK_FF_TAU, PK_FF_T_CMD, PK_FF_X_EST, PK_FF_T_NULL, PK_FF_T_MODEL,     /* outputs */
+    PK_FF_LAYOUT
+};
+
+/* The paper controller's whole step on a loop element's value array (cosim/control/
+ * feedforward.py, tracker measurement): the PD acceleration a = A_d + Kp (X_d - X) + Kd (V_d - V)
+ * (gains: Kp, Kd), then pk_feedforward from state[0:4] = the last chord tensions, which it
+ * replaces (state[4] = 1: started). Writes tau, T_cmd = T_model (pulley end), X_est = X and the
+ * null vector T_null; returns the feasibility. */
+PK_API int pk_feedforward_element(const double robot[PK_FF_ROBOT], const double gains[2],
+                                  const int layout[PK_FF_LAYOUT], double *values,
+                                  double state[5]);
 
 #endif
