@@ -15,7 +15,7 @@ from cosim import Plant
 from cosim.control.estimation import WinchEstimator
 from cosim.control.feedforward import FeedForwardController, critical_gains
 from cosim.control.filters import DiscreteFilter, q_filter, q_over_gn, tustin
-from cosim.control.observer import DisturbanceObserver
+from cosim.control.observer import DisturbanceObserver, HeavyCableObserver
 from cosim.control.observer_stability import sampled_observer_radius, smallest_stable_psi
 from cosim.robot import CameraRobot
 from cosim.robot.pose import FeedForwardKernel
@@ -209,6 +209,77 @@ def test_observer_estimates_a_load_deviation_and_projects_out_the_null_space():
     assert abs(h @ tau2) < 1e-9 and abs(h @ d_hat) > 0.1
 
 
+class _PythonHooks(HeavyCableObserver):
+    """The heavy-cable observer with its hooks overridden by their own code: every step runs
+    them in Python (numpy's null vector and dot product) instead of the compiled step."""
+
+    def known_tension(self):
+        return super().known_tension()
+
+    def null_vector(self):
+        return super().null_vector()
+
+
+class _OtherNull(DisturbanceObserver):
+    """An observer that projects out another direction than the null vector."""
+
+    def null_vector(self):
+        return np.array([0.5, 0.5, 0.5, 0.5])
+
+
+def _drive_observers(observers: list[DisturbanceObserver], steps: int = 300) -> list[np.ndarray]:
+    """Step each observer on the same moving inputs (a zero null direction now and then: the
+    fallback to the straight-cable one); their outputs (tau, tau2, d_hat) after every step."""
+    rng = np.random.default_rng(3)
+    outputs: list[list[np.ndarray]] = [[] for _ in observers]
+    for n in range(steps):
+        values = {stem: rng.uniform(lo, hi, size) for stem, (lo, hi, size) in {
+            "tau1": (5, 60, 4), "T_cmd": (100, 600, 4), "omega": (-30, 30, 4),
+            "T_meas": (100, 600, 4), "null": (-1, 1, 4), "T_model": (100, 600, 4)}.items()}
+        values["X"] = ROBOT.start + rng.uniform(-2, 2, 3)
+        if n % 50 == 7:
+            values["null"] = np.zeros(4)
+        for obs, out in zip(observers, outputs, strict=True):
+            obs.input_values[:] = np.concatenate([values[stem] for stem in obs.inputs])
+            obs.do_step(n * 1e-3, 1e-3)
+            out.append(obs.output_values.copy())
+    return [np.array(out) for out in outputs]
+
+
+@pytest.mark.parametrize("load", ["measured", "commanded"])
+def test_compiled_observer_step_equals_its_python_hooks(load):
+    """The one-call compiled step (HeavyCableObserver's own hooks) against the same observer
+    whose hooks are overridden and so run in Python, through numpy: the same bits, and the
+    saved and restored state continues the same way on both."""
+    compiled, hooks = (cls(psi=0.05, load=load) for cls in (HeavyCableObserver, _PythonHooks))
+    for obs in (compiled, hooks):
+        obs.initialize(0.0)
+    assert compiled._compiled_step is not None and hooks._compiled_step is None
+    a, b = _drive_observers([compiled, hooks])
+    assert np.all(np.isfinite(a)) and np.any(a[:, 4:8] != 0)
+    np.testing.assert_array_equal(a, b)
+    saved = compiled.save()
+    again = _drive_observers([compiled])[0]
+    compiled.restore(saved)
+    np.testing.assert_array_equal(_drive_observers([compiled])[0], again)
+
+
+def test_an_overridden_null_vector_is_the_one_projected_out():
+    """A subclass's null_vector hook is honoured (the Python path): tau2 is orthogonal to its
+    direction, not to the straight-cable null vector; switching the projection off later
+    passes d_hat through."""
+    obs = _OtherNull(psi=0.05)
+    obs.initialize(0.0)
+    out = _drive_observers([obs], 50)[0]
+    tau2, d_hat = out[:, 4:8], out[:, 8:12]
+    assert np.max(np.abs(tau2 @ np.full(4, 0.5))) < 1e-9 < np.max(np.abs(d_hat @ np.full(4, 0.5)))
+    plain = DisturbanceObserver(psi=0.05)
+    plain.initialize(0.0)
+    plain.project = False
+    out = _drive_observers([plain], 20)[0]
+    np.testing.assert_array_equal(out[:, 4:8], out[:, 8:12])
+
+
 def _zoh_drive(inertia: float, friction: float, h: float) -> tuple[float, float]:
     """omega+ = ad omega + bd u for 1/(J s + C) with u held over the step (analytic)."""
     return float(np.exp(-friction * h / inertia)), float(-np.expm1(-friction * h / inertia)
@@ -327,6 +398,44 @@ def test_controller_at_rest_commands_the_static_tensions():
     np.testing.assert_allclose(tau, ROBOT.lever * T, rtol=1e-12)
     Kp, Kd = critical_gains(3.0)
     assert (Kp, Kd) == (9.0, 6.0)
+
+
+def test_controller_step_is_its_pd_law_and_the_feedforward_kernel():
+    """The controller's one-call step on its value array: the PD acceleration
+    A_d + Kp (X_d - X) + Kd (V_d - V) in plain floats, then the feed-forward kernel from the
+    last chord tensions, whose result it keeps; a restored state continues the same way."""
+    ctrl = FeedForwardController(bandwidth=5.0)  # Table 1's heavy cables
+    ctrl.initialize(0.0)
+    kernel = FeedForwardKernel(ctrl.robot, ctrl.Kw, cable_weight=True)
+    rng = np.random.default_rng(11)
+    T_prev, saved, inputs, outputs = [0.0] * 4, None, [], []
+    for n in range(40):
+        values = {"X_d": ctrl.robot.start + rng.uniform(-2, 2, 3), "V_d": rng.uniform(-1, 1, 3),
+                  "A_d": rng.uniform(-2, 2, 3), "phi": rng.uniform(-9, 9, 4),
+                  "omega": rng.uniform(-20, 20, 4)}
+        values["X"] = values["X_d"] + rng.uniform(-0.1, 0.1, 3)
+        values["V"] = values["V_d"] + rng.uniform(-0.1, 0.1, 3)
+        inputs.append(np.concatenate([values[stem] for stem in ctrl.inputs]))
+        ctrl.input_values[:] = inputs[-1]
+        if n == 20:
+            saved = ctrl.save()
+        ctrl.do_step(n * 1e-3, 1e-3)
+        outputs.append(ctrl.output_values.copy())
+        X, V = values["X"].tolist(), values["V"].tolist()
+        a = [ad + ctrl.Kp * (xd - x) + ctrl.Kd * (vd - v) for ad, xd, x, vd, v in zip(
+            values["A_d"].tolist(), values["X_d"].tolist(), X, values["V_d"].tolist(), V,
+            strict=True)]
+        tau, pulley_T, T_prev, null, _ = kernel(X, V, a, values["omega"].tolist(), T_prev)
+        out = {stem: ctrl.output_values[ctrl.output_slice(stem)].tolist()
+               for stem in ctrl.outputs}
+        assert out == {"tau": tau, "T_cmd": pulley_T, "X_est": X, "T_null": null,
+                       "T_model": pulley_T}
+    assert ctrl.T_prev == T_prev
+    ctrl.restore(saved)
+    for n in range(20, 40):
+        ctrl.input_values[:] = inputs[n]
+        ctrl.do_step(n * 1e-3, 1e-3)
+        np.testing.assert_array_equal(ctrl.output_values, outputs[n])
 
 
 def test_feedforward_kernel_equals_the_numpy_composition():

@@ -46,6 +46,8 @@ from cosim.robot.kernels import address, doubles, ints, library
 
 __all__ = ["DisturbanceObserver", "HeavyCableObserver", "default_psi"]
 
+_PROJECT, _ENABLED = 1, 2  # the switches' places in the compiled step's layout (PK_OBS_*)
+
 LIGHT_CABLES_BELOW = 0.2
 """kg/m: the cable density below which the observer's derived psi is the light-cable one."""
 
@@ -114,7 +116,31 @@ class DisturbanceObserver(LoopElement):
     def __init__(self, context: LoopContext | None = None, **parameters: Any) -> None:
         super().__init__(context, **parameters)
         self.psi, self.h = float(self.params.psi), float(self.context.step)
+        self._layout = None  # the compiled step's ports and switches, from setup on
         self.enabled, self.project = self.params.enabled, self.params.project
+
+    @property
+    def enabled(self) -> bool:
+        """Whether the compensation tau_2 is added (may change between steps)."""
+        return self._enabled
+
+    @enabled.setter
+    def enabled(self, on: bool) -> None:
+        self._enabled = bool(on)
+        if self._layout is not None:
+            self._layout[_ENABLED] = int(self._enabled)
+
+    @property
+    def project(self) -> bool:
+        """Whether the null-space component is removed from tau_2 (may change between
+        steps)."""
+        return self._project
+
+    @project.setter
+    def project(self, on: bool) -> None:
+        self._project = bool(on)
+        if self._layout is not None:
+            self._layout[_PROJECT] = int(self._project)
 
     def setup(self, start_time: float) -> None:
         r = self.robot
@@ -135,10 +161,11 @@ class DisturbanceObserver(LoopElement):
         # where the known_tension and null_vector hooks are this module's own, the whole step
         # is one call on the element's value array (pk_observer_element): no copies, no dict
         layout = self._kernel_layout()
+        self._layout = None if layout is None else ints(layout)
         self._compiled_step = None if layout is None else partial(
             library().pk_observer_element,
             doubles(24, [*self._drive[:], *r.pulleys.ravel().tolist()], "the drive data"),
-            ints(layout), self._q.coefficients, self._q.state, self._qgn.coefficients,
+            self._layout, self._q.coefficients, self._q.state, self._qgn.coefficients,
             self._qgn.state, address(self._reals), self._state)
         if self.context.equilibrium is not None:  # at rest, before the first step
             self.write({"tau": self.context.equilibrium.array("tau_hold")})
