@@ -5,7 +5,9 @@ In the robot layer, the lowest of the domain layers, so that every element can u
 pose's tension distribution (:mod:`cosim.robot.pose`), the observer's filters
 (:mod:`cosim.control.filters`, :mod:`cosim.control.observer`). Arrays are passed as ctypes
 arrays without declared argument types (ctypes' conversion would cost more than the call): the
-wrappers only ever pass arrays of the sizes ``kernels.h`` declares.
+wrappers only ever pass arrays of the sizes ``kernels.h`` declares. An element's whole step
+(``pk_observer_element``, ``pk_feedforward_element``) reads and writes the element's value array
+in place at offsets fixed in ``setup`` (:func:`address`), one call without arguments per step.
 """
 
 from __future__ import annotations
