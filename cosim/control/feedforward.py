@@ -123,7 +123,9 @@ class FeedForwardController(LoopElement):
             self._a_prev = None
         # with the tracker's measurement, the whole step is one call on the element's values
         self._compiled_step = None
-        if self.estimator is None and not self.platform_psi:
+        ports = set(FeedForwardController.inputs) | set(FeedForwardController.outputs)
+        if (self.estimator is None and not self.platform_psi
+                and ports <= set(self.inputs) | set(self.outputs)):
             ins = {stem: self.input_slice(stem).start for stem in self.inputs}
             outs = {stem: self._n_inputs + self.output_slice(stem).start
                     for stem in self.outputs}

@@ -178,13 +178,16 @@ class DisturbanceObserver(LoopElement):
         if (_defined_by(cls, "known_tension") is not _defined_by(cls, "_kernel_known")
                 or _defined_by(cls, "null_vector") is not _defined_by(cls, "_kernel_null")):
             return None
+        known, measured, model = (*self._kernel_known(), None, None)[:3]
+        null = self._kernel_null()
+        reads = {"omega", "tau1", "X", known, measured, model, null} - {None}
+        if not (reads <= set(self.inputs) and {"tau", "tau2", "d_hat"} <= set(self.outputs)):
+            return None  # a subclass with other ports
         at = {stem: self.input_slice(stem).start for stem in self.inputs}
         out = [self._n_inputs + self.output_slice(stem).start for stem in ("tau", "tau2",
                                                                         "d_hat")]
         if out != [out[0], out[0] + 4, out[0] + 8]:
             return None  # the kernel writes tau, tau2 and d_hat in a row
-        known, measured, model = (*self._kernel_known(), None, None)[:3]
-        null = self._kernel_null()
         return [self._q.order, int(self.project), int(self.enabled), at["omega"], at["tau1"],
                 at[known], -1 if measured is None else at[measured],
                 -1 if model is None else at[model], -1 if null is None else at[null], at["X"],
