@@ -54,7 +54,7 @@ import numpy as np
 from cosim.control.element import LoopContext, LoopElement
 from cosim.control.feedforward import FeedForwardController, critical_gains
 from cosim.control.parameters import Schema, parameter
-from cosim.robot.cable_dynamics import CableDynamics
+from cosim.robot.cable_dynamics import CableDynamics, ControlStep
 from cosim.robot.cable_statics import CableStatics, RegulatedTensions, StaticsSolution
 
 __all__ = ["HeavyCableController"]
@@ -142,9 +142,10 @@ class HeavyCableController(LoopElement):
         self.Kp, self.Kd = critical_gains(p.bandwidth) if p.bandwidth > 0 else (0.0, 0.0)
         self.h = self.context.step
         self.dynamics: CableDynamics | None = None
+        self._kernel: ControlStep | None = None
 
     def setup(self, start_time: float) -> None:
-        r, eq = self.robot, self.context.equilibrium
+        r, eq, p = self.robot, self.context.equilibrium, self.params
         start = np.asarray(self.context.r_start, dtype=float)
         _, self._lam, _ = self.statics.interval(start)
         first = self._last = self.statics.solve(start, lam=self._lam)
@@ -156,16 +157,26 @@ class HeavyCableController(LoopElement):
         self._X_ref_prev = start.copy()
         self._mass = r.mass + self.params.cable_inertia * r.cable_rho * first.L0.sum()
         self._correction = np.zeros(3)
-        # the reference's last velocity and acceleration: the plant starts at rest
-        self._V_prev, self._A_prev = np.zeros(3), np.zeros(3)
         self._X = start.copy()
         if self.params.dynamics == "dynamic":
             self.terminate()  # a model of an earlier run
             self.dynamics = CableDynamics(r, max(self.params.nodes, 1),
                                           self.params.substeps or None)
             self.dynamics.start(start_time)
-            # the model's internal tension is measured against its own start
-            self._target_offset = self.dynamics.end_tensions() - first.T_platform
+            ins, outs = self.input_values, self.output_values
+            self._kernel = ControlStep(
+                self.dynamics, self.statics, ins, outs,
+                {stem: self.input_slice(stem).start for stem in self.inputs},
+                {stem: self.output_slice(stem).start for stem in self.outputs},
+                mass=self._mass, tension_rate=p.tension_rate, Kp_w=self.Kp_w,
+                Kd_w=self.Kd_w, velocity_jump=VELOCITY_JUMP,
+                # the winch estimate has no correction (it is no measurement of X_d's error)
+                correction_bandwidth=(p.correction_bandwidth if p.measure == "tracker"
+                                      else 0.0),
+                # the model's internal tension is measured against its own start
+                target_offset=self.dynamics.end_tensions() - first.T_platform,
+                lam=self._lam, T_platform=first.T_platform,
+                null_direction=first.null_direction)
         # at rest before the first step: the plant's own holding torques (any other torque
         # at t = 0 would start the all but undamped cables swinging)
         hold = r.lever * first.T_pulley if eq is None else eq.array("tau_hold")
@@ -226,7 +237,9 @@ class HeavyCableController(LoopElement):
         self._lam, self._last = sol.lam, sol
         return sol
 
-    def step(self, t: float, h: float) -> dict[str, np.ndarray]:
+    def step(self, t: float, h: float) -> dict[str, np.ndarray] | None:
+        if self._kernel is not None:
+            return self._dynamic_step(h)
         r, p = self.robot, self.params
         X_d, V_d, A_d = self.input("X_d"), self.input("V_d"), self.input("A_d")
         phi, omega = self.input("phi"), self.input("omega")
@@ -244,8 +257,6 @@ class HeavyCableController(LoopElement):
         feedback = self.Kp * (X_d - X) + self.Kd * (V_d - V) if pd else None
         at = X if self.Kp > 0 else X_ref  # the tensions that hold the platform where it is
         sol = self._tensions(at, force_d, A_d, feedback, h)
-        if self.dynamics is not None:
-            return self._dynamic_step(X, X_ref, V_d, A_d, sol, phi, omega, h)
         if p.rates == "kinematic":  # the same force and lambda a step back along the path
             back = self.reference.solve(self._X_ref_prev, force=force_d, lam=self._lam).L0
         ref = self.reference.solve(X_ref, force=force_d, lam=self._lam)
@@ -259,45 +270,41 @@ class HeavyCableController(LoopElement):
         return {"tau": tau, "T_cmd": sol.T_pulley, "X_est": X, "T_null": sol.null_direction,
                 "T_model": sol.T_pulley}
 
-    def _dynamic_step(self, X: np.ndarray, X_ref: np.ndarray, V_d: np.ndarray,
-                      A_d: np.ndarray, sol: RegulatedTensions | StaticsSolution,
-                      phi: np.ndarray,
-                      omega: np.ndarray, h: float) -> dict[str, np.ndarray]:
-        """The cable model moved along the reference over this step: its motor angles and
-        speeds now are the servo's references, its torques the feed-forward and its drum load
-        the commanded tension."""
-        model = self.dynamics
-        # a velocity jump asks the cables for an infinite force
-        jump = V_d - self._V_prev - 0.5 * h * (A_d + self._A_prev)
-        if max(map(abs, jump.tolist())) > VELOCITY_JUMP:
+    def _dynamic_step(self, h: float) -> None:
+        """The whole dynamic step in one kernel call (:class:`ControlStep`): the regulated
+        tensions at the reference, the cable model moved along it over this step, its motor
+        angles and speeds the servo's references, its torques the feed-forward and its drum
+        load the commanded tension; the outputs written in place."""
+        kernel = self._kernel
+        X = None
+        if self.params.measure == "winch":  # the estimate is warm-started at lambda now
+            self._lam = kernel.lam
+            X = self._estimate(self.input("phi"), -self._mass * self.input("A_d"))
+        if not kernel.step(h):  # a velocity jump asks the cables for an infinite force
             raise ValueError(
-                f"the reference's velocity jumps by {float(np.linalg.norm(jump)):.3g} m/s at "
-                "this step: the dynamic feed-forward needs a path planned with its acceleration "
-                "(a transition planner, e.g. quintic), or use dynamics = 'static' or the "
-                "paper's controller")
-        self._V_prev, self._A_prev = V_d, A_d  # fresh arrays from self.input, never changed
-        phi_ref, omega_ref = model.phi, model.omega  # replaced (not changed) by advance
-        ff = model.advance(X_ref, V_d, A_d, sol.T_platform + self._target_offset, h)
-        tau = ff.tau + self.Kp_w * (phi_ref - phi) + self.Kd_w * (omega_ref - omega)
-        return {"tau": tau, "T_cmd": ff.load, "X_est": X, "T_null": sol.null_direction,
-                "T_model": ff.T_pulley}
+                f"the reference's velocity jumps by {float(np.linalg.norm(kernel.jump)):.3g} "
+                "m/s at this step: the dynamic feed-forward needs a path planned with its "
+                "acceleration (a transition planner, e.g. quintic), or use dynamics = "
+                "'static' or the paper's controller")
+        if X is not None:
+            self.output_values[self.output_slice("X_est")] = X
+        return None
 
     def terminate(self) -> None:
         if self.dynamics is not None:
+            self._kernel = None
             self.dynamics.close()
             self.dynamics = None
 
     def save(self) -> object:
         return (np.array([self._lam]), self._L0.copy(), self._L0_dot.copy(),
                 self._correction.copy(), self._X.copy(), self._X_ref_prev.copy(),
-                None if self.dynamics is None else self.dynamics.save(),
-                self._V_prev.copy(), self._A_prev.copy())
+                None if self._kernel is None else self._kernel.save())
 
     def restore(self, state: object) -> None:
-        lam, L0, L0_dot, correction, X, X_ref_prev, model, V, A = state  # type: ignore[misc]
-        self._V_prev, self._A_prev = np.array(V), np.array(A)
-        if self.dynamics is not None:
-            self.dynamics.restore(model)
+        lam, L0, L0_dot, correction, X, X_ref_prev, kernel = state  # type: ignore[misc]
+        if self._kernel is not None:
+            self._kernel.restore(kernel)
         self._lam = float(np.asarray(lam).ravel()[0])
         self._L0, self._L0_dot = np.array(L0), np.array(L0_dot)
         self._correction, self._X = np.array(correction), np.array(X)

@@ -45,24 +45,54 @@ from __future__ import annotations
 import ctypes
 import os
 import weakref
+from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cache
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from cosim.robot.cable_statics import statics_struct_sizes
 from fmus import dynamics_library
 from fmus.table import load_table
 
 if TYPE_CHECKING:
+    from cosim.robot.cable_statics import CableStatics
     from cosim.robot.camera_robot import CameraRobot
 
-__all__ = ["CableDynamics", "CableDynamicsError", "DynamicsStep"]
+__all__ = ["CableDynamics", "CableDynamicsError", "ControlStep", "DynamicsStep"]
 
 NC = 4
-ABI_VERSION = 1
+ABI_VERSION = 2
+CD_VELOCITY_JUMP = 4
 _FIELDS = ("phi", "omega", "phi_ddot", "tau", "load", "T_pulley")
 _STEP_DOUBLES = 4 * len(_FIELDS) + 2  # cd_step: the per-cable fields, residual, substeps
+
+
+_D3, _D4 = ctypes.c_double * 3, ctypes.c_double * NC
+_INPUTS = ("X_d", "V_d", "A_d", "X", "phi", "omega")
+_OUTPUTS = ("tau", "T_cmd", "X_est", "T_null", "T_model")
+# cd_control's state, from lam to null_direction (a rollback saves and restores it)
+_STATE = (("lam", 1), ("V_prev", 3), ("A_prev", 3), ("correction", 3), ("T_platform", NC),
+          ("null_direction", NC))
+
+
+class _Control(ctypes.Structure):
+    """cd_control of cable_dynamics.h."""
+
+    _fields_ = [*((name, ctypes.c_void_p) for name in ("robot", "warm", "interval",
+                                                         "solution", "inputs", "outputs")),
+                *((f"at_{name}", ctypes.c_int) for name in _INPUTS + _OUTPUTS),
+                ("substeps", ctypes.c_int),
+                *((name, ctypes.c_double) for name in ("mass", "tension_rate", "velocity_jump",
+                                                       "correction_bandwidth")),
+                ("Kp_w", _D4), ("Kd_w", _D4), ("target_offset", _D4),
+                *((name, ctypes.c_double if n == 1 else (_D3 if n == 3 else _D4))
+                  for name, n in _STATE),
+                ("jump", _D3)]
+
+
+_N_STATE = sum(n for _, n in _STATE)
 
 
 class CableDynamicsError(RuntimeError):
@@ -83,13 +113,20 @@ def _library() -> ctypes.CDLL:
             "cd_set_integer": (i, [p, ctypes.c_uint, i]), "cd_start": (i, [p, d, p]),
             "cd_end_tensions": (i, [p, p]), "cd_motors": (i, [p, p, p]),
             "cd_advance": (i, [p, p, d, i, p]), "cd_state_size": (size, [p]),
-            "cd_save": (i, [p, p, size]), "cd_restore": (i, [p, p, size])}
+            "cd_save": (i, [p, p, size]), "cd_restore": (i, [p, p, size]),
+            "cd_control_size": (size, []), "cd_statics_sizeof": (size, [i]),
+            "cd_control_step": (i, [p, p, d])}
     for name, (res, args) in sigs.items():
         fn = getattr(lib, name)
         fn.restype, fn.argtypes = res, args
-    if lib.cd_abi_version() != ABI_VERSION or lib.cd_step_size() != 8 * _STEP_DOUBLES:
+    # the controller step hands the kernel libcablestatics' structs: the layouts must agree
+    statics = tuple(lib.cd_statics_sizeof(k) for k in range(4))
+    if (lib.cd_abi_version() != ABI_VERSION or lib.cd_step_size() != 8 * _STEP_DOUBLES
+            or lib.cd_control_size() != ctypes.sizeof(_Control)
+            or statics != statics_struct_sizes()):
         raise ImportError(f"libcabledynamics ABI {lib.cd_abi_version()} != {ABI_VERSION} of "
-                          f"{__name__}: rebuild with fmus.dynamics_library(rebuild=True)")
+                          f"{__name__} (or its structs' sizes differ): rebuild with "
+                          "fmus.dynamics_library(rebuild=True)")
     return lib
 
 
@@ -165,8 +202,6 @@ class CableDynamics:
         self._advance = lib.cd_advance
         self._steps = substeps or 0
         self.L0_start = np.zeros(NC)
-        # the model's motor angles (rad) and speeds (rad/s) now
-        self.phi, self.omega = np.zeros(NC), np.zeros(NC)
 
     def _message(self) -> str:
         return self._lib.cd_message(self._k).decode()
@@ -179,12 +214,22 @@ class CableDynamics:
         """Initialize the model at the robot's start (the FMU's own equilibrium, at its
         ``tension_split``); returns the unstretched lengths at motor angle 0 (m)."""
         self._check(self._lib.cd_start(self._k, float(time), self.L0_start.ctypes.data))
-        self._read_motors()
         return self.L0_start.copy()
 
-    def _read_motors(self) -> None:
-        self.phi, self.omega = np.zeros(NC), np.zeros(NC)
-        self._lib.cd_motors(self._k, self.phi.ctypes.data, self.omega.ctypes.data)
+    def _motors(self) -> tuple[np.ndarray, np.ndarray]:
+        phi, omega = np.zeros(NC), np.zeros(NC)
+        self._lib.cd_motors(self._k, phi.ctypes.data, omega.ctypes.data)
+        return phi, omega
+
+    @property
+    def phi(self) -> np.ndarray:
+        """The model's motor angles now (rad)."""
+        return self._motors()[0]
+
+    @property
+    def omega(self) -> np.ndarray:
+        """The model's motor speeds now (rad/s)."""
+        return self._motors()[1]
 
     def end_tensions(self) -> np.ndarray:
         """The platform-end segments' tensions of the model now (N): what :meth:`advance`'s
@@ -213,7 +258,6 @@ class CableDynamics:
         step = object.__new__(DynamicsStep)  # frozen: fill its __dict__ (no __setattr__)
         step.__dict__.update(phi=d[0:4], omega=d[4:8], phi_ddot=d[8:12], tau=d[12:16],
                              load=d[16:20], T_pulley=d[20:24], residual=float(d[24]))
-        self.phi, self.omega = step.phi, step.omega
         return step
 
     def save(self) -> np.ndarray:
@@ -229,8 +273,114 @@ class CableDynamics:
             raise ValueError(f"a cable-model state has {self._lib.cd_state_size(self._k)} "
                              f"values, got shape {x.shape}")
         self._check(self._lib.cd_restore(self._k, x.ctypes.data, x.size))
-        self._read_motors()
 
     def close(self) -> None:
         """Free the model (idempotent)."""
         self._finalizer()
+
+
+class ControlStep:
+    """The heavy-cable controller's whole dynamic step in one library call
+    (``cd_control_step``): the reference's velocity-jump check, the regulated internal tension
+    (the statics' :meth:`~cosim.robot.cable_statics.CableStatics.regulate` path, on the branch
+    it follows; where nothing is feasible the last tensions are held), the model's
+    :meth:`CableDynamics.advance` along the reference (corrected by the tracker at
+    ``correction_bandwidth``) with the end tensions' null component from those statics plus
+    ``target_offset``, and the winch servos toward the model's motor angles and speeds:
+    ``tau = model torque + Kp_w (phi_model - phi) + Kd_w (omega_model - omega)``. It reads the
+    element's ``inputs`` and writes its ``outputs`` (tau, T_cmd = the model's drum load, X_est
+    = X, T_null, T_model = the model's pulley tensions) in place.
+
+    Parameters
+    ----------
+    model : CableDynamics
+        The started cable model.
+    statics : CableStatics
+        The controller's statics, warm at the start pose (their structs go to the kernel).
+    inputs, outputs : numpy.ndarray
+        The element's live input and output arrays (float64, contiguous, never reallocated:
+        the kernel keeps their addresses).
+    inputs_at, outputs_at : Mapping[str, int]
+        Where each signal starts in them (X_d, V_d, A_d, X, phi, omega; tau, T_cmd, X_est,
+        T_null, T_model).
+    settings : float
+        ``mass`` (kg, of the d'Alembert force -m A_d), ``tension_rate`` (N/s), ``Kp_w``,
+        ``Kd_w`` (per winch or one for all), ``velocity_jump`` (m/s),
+        ``correction_bandwidth`` (rad/s) and ``target_offset`` (4,) (N).
+    lam, T_platform, null_direction
+        The start's internal tension and its tensions (held until the first feasible step).
+    """
+
+    def __init__(self, model: CableDynamics, statics: CableStatics, inputs: np.ndarray,
+                 outputs: np.ndarray, inputs_at: Mapping[str, int],
+                 outputs_at: Mapping[str, int], *, mass: float, tension_rate: float,
+                 Kp_w: float | np.ndarray, Kd_w: float | np.ndarray, velocity_jump: float,
+                 correction_bandwidth: float,
+                 target_offset: np.ndarray, lam: float, T_platform: np.ndarray,
+                 null_direction: np.ndarray) -> None:
+        for name, values in (("inputs", inputs), ("outputs", outputs)):
+            if (values.dtype != np.float64 or values.ndim != 1
+                    or not values.flags.c_contiguous):
+                raise ValueError(f"{name} must be a contiguous float64 vector")
+        for names, at, values, what in ((_INPUTS, inputs_at, inputs, "input"),
+                                        (_OUTPUTS, outputs_at, outputs, "output")):
+            for name in names:
+                size = 3 if name in ("X_d", "V_d", "A_d", "X", "X_est") else NC
+                if not 0 <= at[name] <= values.size - size:
+                    raise ValueError(f"{what} {name} at {at[name]} lies outside the "
+                                     f"{values.size} values")
+        self.model, self.statics = model, statics
+        self._inputs, self._outputs = inputs, outputs  # kept alive: the kernel has them
+        c = self._c = _Control()
+        c.robot, c.warm, c.interval, c.solution = statics.struct_addresses()
+        c.inputs, c.outputs = inputs.ctypes.data, outputs.ctypes.data
+        for name in _INPUTS:
+            setattr(c, f"at_{name}", int(inputs_at[name]))
+        for name in _OUTPUTS:
+            setattr(c, f"at_{name}", int(outputs_at[name]))
+        c.substeps = model.substeps or 0
+        c.mass, c.tension_rate = float(mass), float(tension_rate)
+        c.velocity_jump, c.correction_bandwidth = velocity_jump, correction_bandwidth
+        for name, value in (("Kp_w", Kp_w), ("Kd_w", Kd_w), ("target_offset", target_offset)):
+            getattr(c, name)[:] = np.broadcast_to(np.asarray(value, dtype=float), (NC,)).tolist()
+        c.lam = lam
+        c.T_platform[:] = np.asarray(T_platform, dtype=float).tolist()
+        c.null_direction[:] = np.asarray(null_direction, dtype=float).tolist()
+        # the state's doubles, contiguous in the struct from lam on
+        self._state = np.frombuffer(c, dtype=float, count=_N_STATE,
+                                    offset=_Control.lam.offset)
+        self._step, self._args = model._lib.cd_control_step, (model._k, ctypes.byref(c))
+
+    @property
+    def lam(self) -> float:
+        """The internal tension now (N)."""
+        return self._c.lam
+
+    @property
+    def jump(self) -> np.ndarray:
+        """The velocity jump of the last refused step (m/s)."""
+        return np.array(self._c.jump)
+
+    def step(self, h: float) -> bool:
+        """One controller step of length ``h`` (s); False (nothing changed, :attr:`jump`
+        says by how much) when the reference's velocity jumps. A failing cable model raises
+        :class:`CableDynamicsError` (its state and this one stay as they were)."""
+        status = self._step(*self._args, h)
+        if status == CD_VELOCITY_JUMP:
+            return False
+        if status:
+            raise CableDynamicsError(f"cable model: {self.model._message()}")
+        return True
+
+    def save(self) -> np.ndarray:
+        """This step's state and the model's (for a rollback)."""
+        return np.concatenate([self._state, self.model.save()])
+
+    def restore(self, state: np.ndarray) -> None:
+        """Back to a state from :meth:`save`."""
+        x = np.asarray(state, dtype=float).ravel()
+        if x.size <= _N_STATE:
+            raise ValueError(f"a controller-step state has more than {_N_STATE} values, got "
+                             f"{x.size}")
+        self.model.restore(x[_N_STATE:])
+        self._state[:] = x[:_N_STATE]

@@ -47,7 +47,7 @@ if TYPE_CHECKING:
     from cosim.robot.camera_robot import CameraRobot
 
 __all__ = ["CableStatics", "InfeasibleStatics", "RegulatedTensions", "StaticsRates",
-           "StaticsSolution"]
+           "StaticsSolution", "statics_struct_sizes"]
 
 NC = 4
 ABI_VERSION = 4
@@ -97,6 +97,12 @@ class _Interval(ctypes.Structure):
 
 
 _STRUCTS = (_Robot, _Warm, _Solution, _Interval)
+
+
+def statics_struct_sizes() -> tuple[int, ...]:
+    """Sizes of cs_robot, cs_warm, cs_solution and cs_interval as this module lays them out
+    (cs_sizeof's order), for another library built with statics.c to check against."""
+    return tuple(ctypes.sizeof(s) for s in _STRUCTS)
 
 
 def _double_slices() -> dict[str, tuple[slice, tuple[int, ...]]]:
@@ -353,6 +359,13 @@ class CableStatics:
     def __repr__(self) -> str:
         return (f"CableStatics(n_nodes={self.n_nodes}, rho={self.robot.cable_rho} kg/m, "
                 f"m={self.robot.mass} kg)")
+
+    def struct_addresses(self) -> tuple[int, int, int, int]:
+        """Addresses of this instance's robot, warm start, interval and solution structs
+        (``statics.h``), for a compiled caller that runs :meth:`regulate`'s path itself
+        (``cd_control_step``); they live as long as this instance."""
+        return tuple(ctypes.addressof(s) for s in (self._robot, self._warm, self._iv,
+                                                   self._sol))
 
     # ------------------------------------------------------------------ warm start
     def reset(self) -> None:

@@ -345,3 +345,68 @@ int cd_restore(cd_model *k, const double *x, size_t n) {
     }
     return CD_OK;
 }
+
+size_t cd_control_size(void) { return sizeof(cd_control); }
+
+size_t cd_statics_sizeof(int which) { return cs_sizeof(which); }
+
+int cd_control_step(cd_model *k, cd_control *c, double h) {
+    if (!k || !c || !c->in || !c->out || !c->robot || !c->warm || !c->interval || !c->solution)
+        return CD_BAD_INPUT;
+    const double *in = c->in, *X_d = in + c->at_X_d, *V_d = in + c->at_V_d;
+    const double *A_d = in + c->at_A_d, *X = in + c->at_X, *phi = in + c->at_phi;
+    const double *omega = in + c->at_omega;
+    /* a velocity jump asks the cables for an infinite force */
+    int jumps = 0;
+    for (int a = 0; a < 3; a++) {
+        c->jump[a] = V_d[a] - c->V_prev[a] - 0.5 * h * (A_d[a] + c->A_prev[a]);
+        jumps |= fabs(c->jump[a]) > c->velocity_jump;
+    }
+    if (jumps) return CD_VELOCITY_JUMP;
+    const cd_control before = *c; /* a failing model puts the state back */
+    double X_ref[3], force[3];
+    for (int a = 0; a < 3; a++) {
+        if (c->correction_bandwidth > 0.0)
+            c->correction[a] += c->correction_bandwidth * (X_d[a] - X[a]) * h;
+        X_ref[a] = c->correction_bandwidth > 0.0 ? X_d[a] + c->correction[a] : X_d[a];
+        force[a] = -c->mass * A_d[a];
+    }
+    /* lambda toward the most robust point; nothing feasible: hold the last tensions */
+    int used;
+    double lam = c->lam;
+    if (cs_regulate(c->robot, X_ref, force, 1, &lam, c->tension_rate * h, 1, c->warm,
+                    c->interval, c->solution, &used) == CS_OK) {
+        c->lam = lam;
+        memcpy(c->T_platform, c->solution->T_platform, sizeof c->T_platform);
+        memcpy(c->null_direction, c->solution->null_direction, sizeof c->null_direction);
+    }
+    double model_in[13], phi_ref[NC], omega_ref[NC];
+    for (int a = 0; a < 3; a++) {
+        model_in[a] = X_ref[a];
+        model_in[3 + a] = V_d[a];
+        model_in[6 + a] = A_d[a];
+    }
+    for (int i = 0; i < NC; i++) {
+        model_in[9 + i] = c->T_platform[i] + c->target_offset[i];
+        phi_ref[i] = R(VR_MOTOR_PHI(i)); /* the servo's references: the model now */
+        omega_ref[i] = R(VR_MOTOR_OMEGA(i));
+    }
+    cd_step ff;
+    const int status = cd_advance(k, model_in, h, c->substeps, &ff);
+    if (status) {
+        *c = before;
+        return status;
+    }
+    memcpy(c->V_prev, V_d, sizeof c->V_prev);
+    memcpy(c->A_prev, A_d, sizeof c->A_prev);
+    double *out = c->out;
+    for (int i = 0; i < NC; i++) {
+        out[c->at_tau + i] = ff.tau[i] + c->Kp_w[i] * (phi_ref[i] - phi[i]) +
+                             c->Kd_w[i] * (omega_ref[i] - omega[i]);
+        out[c->at_T_cmd + i] = ff.load[i];
+        out[c->at_T_null + i] = c->null_direction[i];
+        out[c->at_T_model + i] = ff.T_pulley[i];
+    }
+    for (int a = 0; a < 3; a++) out[c->at_X_est + a] = X[a];
+    return CD_OK;
+}

@@ -14,16 +14,18 @@
 
 #include <stddef.h>
 
+#include "statics.h"
+
 #if defined(CD_SHARED_LIBRARY) && defined(__GNUC__)
 #define CD_API __attribute__((visibility("default")))
 #else
 #define CD_API
 #endif
 
-#define CD_ABI_VERSION 1 /* bump when cd_step or a signature below changes */
+#define CD_ABI_VERSION 2 /* bump when cd_step, cd_control or a signature below changes */
 
 /* Return codes. */
-enum { CD_OK = 0, CD_BAD_INPUT = 1, CD_NOT_STARTED = 2, CD_FAILED = 3 };
+enum { CD_OK = 0, CD_BAD_INPUT = 1, CD_NOT_STARTED = 2, CD_FAILED = 3, CD_VELOCITY_JUMP = 4 };
 
 typedef struct cd_model cd_model;
 
@@ -66,5 +68,45 @@ CD_API int cd_advance(cd_model *k, const double in[13], double h, int substeps, 
 CD_API size_t cd_state_size(const cd_model *k);
 CD_API int cd_save(const cd_model *k, double *state, size_t n);
 CD_API int cd_restore(cd_model *k, const double *state, size_t n);
+
+/* The heavy-cable controller's dynamic step (cosim/control/heavy_cable.py), all of it in one
+ * call: the reference's velocity-jump check, the regulated internal tension (cs_regulate on the
+ * caller's statics, following its branch), the cable model's advance along the reference with
+ * the end tensions' null component from those statics, and the winch servos toward the model's
+ * motor angles and speeds. Reads the element's inputs and writes its outputs in place. */
+typedef struct {
+    /* the caller's statics, libcablestatics structs of the same layout (cd_statics_sizeof) */
+    const cs_robot *robot;
+    cs_warm *warm;
+    cs_interval *interval;
+    cs_solution *solution;
+    const double *in; /* the element's inputs and outputs, never reallocated */
+    double *out;
+    /* where each signal starts in in[] and out[] */
+    int at_X_d, at_V_d, at_A_d, at_X, at_phi, at_omega;
+    int at_tau, at_T_cmd, at_X_est, at_T_null, at_T_model;
+    int substeps;                /* of the cable model per step (0: as it needs) */
+    double mass;                 /* platform plus the share of cable mass moving with it (kg) */
+    double tension_rate;         /* largest rate of lambda (N/s) */
+    double velocity_jump;        /* largest velocity change not explained by A (m/s) */
+    double correction_bandwidth; /* of the slow correction of the reference by X (rad/s) */
+    double Kp_w[4], Kd_w[4];     /* winch servo gains (N m/rad, N m s/rad) */
+    double target_offset[4];     /* model's end tensions less the statics' at the start (N) */
+    /* state (a rollback saves and restores these, from lam to null_direction) */
+    double lam, V_prev[3], A_prev[3], correction[3], T_platform[4], null_direction[4];
+    double jump[3]; /* the velocity jump of a step refused with CD_VELOCITY_JUMP (m/s) */
+} cd_control;
+
+#define CD_CONTROL_STATE 18 /* doubles from lam to null_direction */
+
+CD_API size_t cd_control_size(void);
+/* cs_sizeof of the statics compiled into this library (which as cs_sizeof's). */
+CD_API size_t cd_statics_sizeof(int which);
+/* One controller step of length h. CD_VELOCITY_JUMP (c->jump says how large; nothing changed)
+ * when the reference's velocity changes by more than velocity_jump beyond what its
+ * acceleration explains; CD_FAILED when the cable model fails (cd_message; the model and c's
+ * state are left as they were; the statics' warm start has moved). Where no tensions within
+ * the limits give the reference's acceleration the last ones are held. */
+CD_API int cd_control_step(cd_model *k, cd_control *c, double h);
 
 #endif
