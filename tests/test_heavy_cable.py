@@ -212,3 +212,38 @@ def test_a_path_too_fast_for_the_cables_completes_holding_the_last_tensions():
 def test_platform_pd_is_refused_with_the_dynamic_feed_forward():
     with pytest.raises(ValueError, match="correction_bandwidth"):
         LoopOptions(params={"ctrl.bandwidth": 4.0})
+
+
+def test_the_dynamic_step_rolls_back_and_refuses_a_jump_without_moving():
+    """The controller alone on a constant-acceleration reference from rest (light cables): a
+    rollback to a saved step repeats the same outputs bit for bit, and a step whose velocity
+    jumps is refused with its message and leaves the state as it was (the next good step gives
+    what it gives without the refused one)."""
+    opts = LoopOptions(observer=None, cable_density=LIGHT)
+    ctrl = HeavyCableController(opts.context(None), **opts.element("ctrl").params.model_dump())
+    ctrl.initialize(0.0)
+    ins, h, a = ctrl.input_values, 1e-3, np.array([0.5, -0.3, 0.2])
+    start = np.asarray(opts.context(None).r_start, dtype=float)
+
+    def step(n: int, jump: float = 0.0) -> np.ndarray:
+        t = (n + 1) * h
+        for stem, value in (("X_d", start + 0.5 * a * t * t), ("V_d", a * t + [jump, 0.0, 0.0]),
+                            ("A_d", a), ("X", start + 0.5 * a * t * t), ("V", a * t)):
+            ins[ctrl.input_slice(stem)] = value
+        ctrl.do_step(n * h, h)
+        return ctrl.output_values.copy()
+
+    try:
+        for n in range(20):
+            step(n)
+        saved = ctrl.save()
+        first = [step(n) for n in range(20, 40)]
+        ctrl.restore(saved)
+        again = [step(n) for n in range(20, 40)]
+        np.testing.assert_array_equal(np.array(again), np.array(first))
+        ctrl.restore(saved)
+        with pytest.raises(Exception, match=r"velocity jumps by 0\.1 m/s"):
+            step(20, jump=0.1)
+        np.testing.assert_array_equal(step(20), first[0])
+    finally:
+        ctrl.terminate()

@@ -368,6 +368,17 @@ class CableStatics:
                                                    self._sol))
 
     # ------------------------------------------------------------------ warm start
+    def warm_state(self) -> bytes:
+        """The warm start as it is (for a rollback: the next solves then take the same
+        iterations, bit for bit)."""
+        return ctypes.string_at(ctypes.addressof(self._warm), ctypes.sizeof(self._warm))
+
+    def set_warm_state(self, state: bytes) -> None:
+        """Back to a warm start from :meth:`warm_state`."""
+        if not isinstance(state, bytes) or len(state) != ctypes.sizeof(self._warm):
+            raise ValueError(f"a warm start has {ctypes.sizeof(self._warm)} bytes")
+        ctypes.memmove(ctypes.addressof(self._warm), state, len(state))
+
     def reset(self) -> None:
         """Forget the warm start: the next call solves from scratch."""
         self._lib.cs_warm_reset(ctypes.byref(self._warm))
