@@ -13,12 +13,15 @@ each winch's servo reference (``servo_bandwidth``, critically damped on the driv
 with a quarter of the platform reflected, plus ``winch_damping``), those torques its
 feed-forward, and the drum load is ``T_cmd``. The heavy chains' statics
 (:class:`cosim.robot.cable_statics.CableStatics`, the plant's C code) regulate the internal
-tension: lambda follows the most robust point of the feasible interval at a limited rate (one
-library call per step, :meth:`~cosim.robot.cable_statics.CableStatics.regulate`, on the branch
-of equilibria it started on), and the cable model's end tensions take their null-direction
-component from it, so the internal tension never drifts to a limit. Where no tensions within
-the limits give the reference's acceleration (a short edge run too fast), the last ones are
-held until the branch is feasible again.
+tension: lambda follows the most robust point of the feasible interval at a limited rate (the
+path of :meth:`~cosim.robot.cable_statics.CableStatics.regulate`, on the branch of equilibria
+it started on), and the cable model's end tensions take their null-direction component from it,
+so the internal tension never drifts to a limit. Where no tensions within the limits give the
+reference's acceleration (a short edge run too fast), the last ones are held until the branch
+is feasible again. The whole step (velocity-jump check, statics, cable model, servos) is one C
+call that reads the element's inputs and writes its outputs in place
+(:class:`~cosim.robot.cable_dynamics.ControlStep`, ``cd_control_step``): about 13 us per 1 ms
+step, where the same in Python around the two kernels took 33.
 
 Why: Table 1's cables weigh twice the platform and their first transverse modes sit at 2-5 rad/s,
 all but undamped (the plant damps its segments along their length only); quasi-static lengths
