@@ -50,7 +50,7 @@ __all__ = ["CableStatics", "InfeasibleStatics", "RegulatedTensions", "StaticsRat
            "StaticsSolution", "statics_struct_sizes"]
 
 NC = 4
-ABI_VERSION = 4
+ABI_VERSION = 5
 
 _d = ctypes.c_double
 _i = ctypes.c_int
@@ -76,7 +76,7 @@ class _State(ctypes.Structure):
 
 class _Warm(ctypes.Structure):
     _fields_ = [("cur", _State), ("lo_state", _State), ("best_state", _State),
-                ("hi_state", _State), ("lo", _d), ("best", _d), ("hi", _d),
+                ("hi_state", _State), ("prev_best", _State), ("lo", _d), ("best", _d), ("hi", _d),
                 ("has_interval", _i), ("n_nodes", _i), ("evaluations", ctypes.c_long)]
 
 
@@ -368,17 +368,6 @@ class CableStatics:
                                                    self._sol))
 
     # ------------------------------------------------------------------ warm start
-    def warm_state(self) -> bytes:
-        """The warm start as it is (for a rollback: the next solves then take the same
-        iterations, bit for bit)."""
-        return ctypes.string_at(ctypes.addressof(self._warm), ctypes.sizeof(self._warm))
-
-    def set_warm_state(self, state: bytes) -> None:
-        """Back to a warm start from :meth:`warm_state`."""
-        if not isinstance(state, bytes) or len(state) != ctypes.sizeof(self._warm):
-            raise ValueError(f"a warm start has {ctypes.sizeof(self._warm)} bytes")
-        ctypes.memmove(ctypes.addressof(self._warm), state, len(state))
-
     def reset(self) -> None:
         """Forget the warm start: the next call solves from scratch."""
         self._lib.cs_warm_reset(ctypes.byref(self._warm))

@@ -1082,6 +1082,7 @@ static int find_interval(Work *W, cs_warm *w, cs_interval *out) {
         store_state(W, &w->hi_state);
         restore(W, &best);
         store_state(W, &w->best_state);
+        w->prev_best.valid = 0; /* no trend across a search */
     }
     restore(W, &best); /* leave the state at the best point */
     return CS_OK;
@@ -1095,6 +1096,7 @@ static void keep_warm(const Work *W, cs_warm *w) {
     if (!W->solved) return;
     if (w->n_nodes != W->r->n_nodes) {
         w->lo_state.valid = w->best_state.valid = w->hi_state.valid = w->has_interval = 0;
+        w->prev_best.valid = 0;
         w->n_nodes = W->r->n_nodes;
     }
     store_state(W, &w->cur);
@@ -1454,10 +1456,25 @@ static int regulate_fast(Work *W, cs_warm *w, double lam, double step, cs_interv
     memset(iv, 0, sizeof *iv);
     iv->lo = iv->hi = NAN;
     W->local = 1; /* an infeasible best point goes to the full path, which scans */
+    /* the search starts from the best point's state extrapolated along the path from the last
+     * two steps (off by O(h^2) instead of O(h): fewer Newton iterations) */
+    cs_warm from = *w;
+    const cs_state *a = &w->prev_best, *b = &w->best_state;
+    if (state_usable(a, W->r->n_nodes, w) && state_usable(b, W->r->n_nodes, w)) {
+        cs_state *x = &from.best_state;
+        for (int i = 0; i < NC; i++) {
+            x->V0[i] = 2.0 * b->V0[i] - a->V0[i];
+            x->l[i] = 2.0 * b->l[i] - a->l[i];
+        }
+        x->mu = 2.0 * b->mu - a->mu;
+        x->lam = 2.0 * b->lam - a->lam;
+        if (state_usable(x, W->r->n_nodes, w)) from.best = x->lam;
+        else from.best_state = *b;
+    }
     Eval e;
     Snapshot best;
     int cold = 0;
-    if (search_best(W, w, &e, &best, &cold) || cold || !(e.margin >= 0.0)) return 0;
+    if (search_best(W, &from, &e, &best, &cold) || cold || !(e.margin >= 0.0)) return 0;
     const double at_best = W->lam + 0.0, eps = 1e-9 * W->scale;
     const double to = lam + fmin(fmax(at_best - lam, -step), step);
     if (to != at_best) {
@@ -1474,6 +1491,7 @@ static int regulate_fast(Work *W, cs_warm *w, double lam, double step, cs_interv
     Snapshot here;
     save(W, &here);
     restore(W, &best);
+    w->prev_best = w->best_state;
     store_state(W, &w->best_state);
     w->best = at_best;
     restore(W, &here);

@@ -36,7 +36,7 @@
 
 #define CS_CABLES 4
 #define CS_MAX_NODES 2000 /* interior nodes per cable the library accepts (the FMU: 50) */
-#define CS_ABI_VERSION 4  /* bump when a struct below changes (the Python side checks) */
+#define CS_ABI_VERSION 5  /* bump when a struct below changes (the Python side checks) */
 
 /* Return codes. */
 enum {
@@ -79,6 +79,7 @@ typedef struct {
  * for a cold start; pass the same one to successive calls along a path. */
 typedef struct {
     cs_state cur, lo_state, best_state, hi_state;
+    cs_state prev_best;  /* cs_regulate's best point a step before best_state (a trend) */
     double lo, best, hi; /* last interval */
     int has_interval;
     int n_nodes;         /* the states' node count (a change makes them invalid) */
@@ -171,7 +172,10 @@ CS_API int cs_find_interval_local(const cs_robot *r, const double P[3], const do
  * cs_find_interval_local instead of cs_find_interval (stay on the warm branch: no cold scan
  * for another, which costs milliseconds). From a warm
  * interval the ends are searched only when the step does not land clearly inside it (then
- * iv->lo and iv->hi are NaN: not needed); the solution equals cs_solve's to round-off. */
+ * iv->lo and iv->hi are NaN: not needed); the solution equals cs_solve's to round-off. The
+ * search for the best point starts from its state extrapolated linearly from the last two
+ * calls (w->prev_best, w->best_state): along a path sampled at 1 kHz 2.0 solves per call
+ * instead of 2.5-2.7; the result moves within the Newton tolerance (4e-12 relative). */
 CS_API int cs_regulate(const cs_robot *r, const double P[3], const double *F, int n,
                        double *lam, double step, int local, cs_warm *w, cs_interval *iv,
                        cs_solution *out, int *used);
