@@ -151,14 +151,41 @@ _FUZZ = textwrap.dedent("""
             except CableDynamicsError:
                 errors += 1
                 model.restore(saved)
-    print("fuzz", calls, errors)
+    # the controller's whole step on random element inputs (cd_control_step)
+    from cosim.robot import CableStatics
+    from cosim.robot.cable_dynamics import ControlStep
+    robot = CameraRobot.paper().replace(cable_rho=0.0456)
+    model, statics = CableDynamics(robot, 3), CableStatics(robot, 3)
+    model.start()
+    start = np.asarray(robot.start, dtype=float)
+    sol = statics.solve(start)
+    ins, outs = np.zeros(23), np.zeros(19)
+    at_in = dict(X_d=0, V_d=3, A_d=6, X=9, V=12, phi=15, omega=19)
+    at_out = dict(tau=0, T_cmd=4, X_est=8, T_null=11, T_model=15)
+    kernel = ControlStep(model, statics, ins, outs, at_in, at_out, mass=30.0,
+                         tension_rate=500.0, Kp_w=[1.0, 2.0, 3.0, 4.0], Kd_w=0.1,
+                         velocity_jump=0.05, correction_bandwidth=0.5,
+                         target_offset=np.zeros(4), lam=sol.lam, T_platform=sol.T_platform,
+                         null_direction=sol.null_direction)
+    saved = kernel.save()
+    steps = refused = 0
+    for _ in range(150):
+        ins[:] = [value(1) for _ in range(23)]
+        ins[0:3] += start
+        try:
+            steps += 1
+            refused += not kernel.step(abs(value(1e-3)))
+        except CableDynamicsError:
+            kernel.restore(saved)
+    print("fuzz", calls, errors, steps, refused)
 """)
 
 
 @pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
 def test_random_input_never_crashes_under_sanitizers():
     """Random and non-finite references, targets and steps into the kernel built with ASan +
-    UBSan (every finding fatal): each call returns or raises CableDynamicsError."""
+    UBSan (every finding fatal): each call returns or raises CableDynamicsError; the same for
+    the controller's whole step (ControlStep) on random element inputs."""
     from fmus.harness import SANITIZE_FLAGS
 
     lib = dynamics_library(extra_flags=SANITIZE_FLAGS, tag="asan")
@@ -174,5 +201,5 @@ def test_random_input_never_crashes_under_sanitizers():
                          timeout=600, env=env, cwd=Path(__file__).parents[1])
     assert run.returncode == 0, run.stderr[-3000:]
     assert "runtime error" not in run.stderr and "AddressSanitizer" not in run.stderr
-    calls, errors = map(int, run.stdout.split()[1:3])
-    assert calls == 300 and 0 < errors < calls
+    calls, errors, steps, refused = map(int, run.stdout.split()[1:5])
+    assert calls == 300 and 0 < errors < calls and steps == 150 and 0 < refused < steps
