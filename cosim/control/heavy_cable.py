@@ -20,8 +20,9 @@ so the internal tension never drifts to a limit. Where no tensions within the li
 reference's acceleration (a short edge run too fast), the last ones are held until the branch
 is feasible again. The whole step (velocity-jump check, statics, cable model, servos) is one C
 call that reads the element's inputs and writes its outputs in place
-(:class:`~cosim.robot.cable_dynamics.ControlStep`, ``cd_control_step``): about 13 us per 1 ms
-step, where the same in Python around the two kernels took 33.
+(:class:`~cosim.robot.cable_dynamics.ControlStep`, ``cd_control_step``): 7.5 us CPU per 1 ms
+step with Table 1's cables, 9 us with the light rope, where the same in Python around the two
+kernels took 33.
 
 Why: Table 1's cables weigh twice the platform and their first transverse modes sit at 2-5 rad/s,
 all but undamped (the plant damps its segments along their length only); quasi-static lengths
