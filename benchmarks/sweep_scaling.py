@@ -1,15 +1,21 @@
 """Wall time of a 64-case sweep: serial in one process against a Dask LocalCluster.
 
-The cases are a 4 x 4 x 4 grid (observer psi, platform loop bandwidth, speed factor) of a short
-light-cable loop (one 1.5 m edge in 1.5 s, 2 nodes per cable), each a full closed-loop run on
-the plant FMU. Both sweeps write their tables; the metrics must agree exactly.
+The cases are a 4 x 4 x 4 grid, each a full closed-loop run on the plant FMU:
+- ``--case paper`` (default): the paper's triangle (20 s) with the default loop (heavy-cable
+  controller and observer, Table 1's cables, 10 nodes) over observer psi, winch servo bandwidth
+  and speed factor: the sweep a researcher runs;
+- ``--case edge``: the short case of issue 14's first measurement, the paper's controller on a
+  light-cable edge (1.5 m in 1.5 s, ``--nodes`` per cable, default 2) over psi, platform loop
+  bandwidth and speed factor. Its cases now take about 0.05 s, so Dask's fixed cost (about 1.4 s
+  for the cluster) bounds its speed-up.
+Both sweeps write their tables; the metrics must agree exactly.
 
 Where a case's time goes is printed too: its loop (``wall_time_s`` of its metrics) and the rest
 (path check, loop build, metrics), and what the Dask run spends beyond its cases' share (cluster
 start and stop, scheduling). Target: >= 1.8x with 2 workers (issue 14).
 
-Run: ``python benchmarks/sweep_scaling.py [--workers 2] [--nodes 2]``. The machine load is
-printed too: on a shared machine other processes take cores from both.
+Run: ``python benchmarks/sweep_scaling.py [--case paper|edge] [--workers 2] [--nodes 2]``. The
+machine load is printed too: on a shared machine other processes take cores from both.
 """
 
 from __future__ import annotations
@@ -25,7 +31,12 @@ from analysis.study.sweep import read_results, run_sweep
 from analysis.study.sweep_config import parse_config
 
 
-def config(nodes: int):
+def config(case: str, nodes: int):
+    if case == "paper":
+        return parse_config({
+            "metrics": ["mean_error_m", "max_error_m", "tension_min_N"],
+            "grid": {"psi": [0.2, 0.3, 0.4, 0.5], "servo_bandwidth": [15.0, 20.0, 25.0, 30.0],
+                     "speed": [0.85, 0.9, 0.95, 1.0]}})
     return parse_config({
         "metrics": ["mean_error_m", "max_error_m", "tension_min_N"],
         "base": {"controller": "paper", "observer": "dob",
@@ -44,9 +55,10 @@ def _loop_time(out: Path, case: str) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--nodes", type=int, default=2)
+    parser.add_argument("--case", choices=("paper", "edge"), default="paper")
+    parser.add_argument("--nodes", type=int, default=2, help="nodes per cable of the edge case")
     args = parser.parse_args()
-    cfg = config(args.nodes)
+    cfg = config(args.case, args.nodes)
     n = len(cfg.cases())
     load = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as tmp:
@@ -64,7 +76,9 @@ def main() -> None:
                  for name, rows in (("serial", a), ("dask", b))}
     keys = ("status", "mean_error_m", "max_error_m", "tension_min_N")
     same = a.keys() == b.keys() and all(a[c][k] == b[c][k] for c in a for k in keys)
-    print(f"{n} cases ({args.nodes} nodes per cable, 1.5 s simulated each), {os.cpu_count()} "
+    what = ("the paper's triangle, default loop, 10 nodes, 20 s simulated each"
+            if args.case == "paper" else f"{args.nodes} nodes per cable, 1.5 s simulated each")
+    print(f"{n} cases ({what}), {os.cpu_count()} "
           f"CPUs, load average {load:.2f} before, {os.getloadavg()[0]:.2f} after")
     print(f"  serial          : {t_serial:6.1f} s wall ({t_serial / n:.2f} s per case), "
           f"{serial.ok} ok, {serial.failed} failed; a case takes {case_wall['serial'] / n:.2f} s")
