@@ -125,6 +125,23 @@ def test_a_run_that_fails_part_way_keeps_what_it_recorded(tmp_path):
     assert metrics["mean_error_m"] < 0.05  # the metrics of what was recorded
 
 
+
+def test_a_run_that_fails_before_its_first_sample_says_why(tmp_path, capsys):
+    """A controller that fails in its setup: exit code 1, the error on stderr and in
+    metrics.json (nothing was measured, so no error metrics), no traceback."""
+    plugin = tmp_path / "broken.py"
+    plugin.write_text("from cosim.control.heavy_cable import HeavyCableController\n\n\n"
+                      "class Broken(HeavyCableController):\n"
+                      "    def setup(self, start_time):\n"
+                      "        raise RuntimeError('broken on purpose')\n")
+    out = tmp_path / "run"
+    assert main(["run", "--controller", f"{plugin}:Broken", "--out", str(out)]) == 1
+    assert "broken on purpose" in capsys.readouterr().err
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["status"] == "failed" and metrics["failed_at_s"] is None
+    assert "initialization failed in slave 'ctrl': broken on purpose" in metrics["error"]
+    assert "mean_error_m" not in metrics and not (out / "timeseries.csv").exists()
+
 @pytest.mark.parametrize(("args", "text"), [
     (["run", "--waypoints", "10,10;20,20,5", "--durations", "5"],
      "point 1 '10,10' is not x,y,z"),

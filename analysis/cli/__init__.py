@@ -118,6 +118,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise
     run, m = run_and_write(loop, out, record=args.record, real_time_factor=args.real_time,
                            progress=sys.stderr.isatty())
+    if "mean_error_m" not in m:  # failed before its first sample: nothing was measured
+        print(f"cablecam run: the run failed before it started: {run.error}; "
+              f"{out / 'metrics.json'} says so", file=sys.stderr)
+        return 1
     tp = ", ".join("n/a" if x is None else f"{x:.4f}" for x in m["turning_point_errors_m"])
     print(f"{_describe(opts)}: mean error {m['mean_error_m']:.4f} m, max "
           f"{m['max_error_m']:.4f} m, turning points {f'{tp} m' if tp else 'none'}; wall "

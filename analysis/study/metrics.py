@@ -28,6 +28,20 @@ def loop_metrics(run: LoopRun) -> dict:
     either side of the time the platform should be there (the overshoot of the paper's Fig. 7).
     """
     r, opts = run.result, run.options
+    what = {
+        "planner": opts.planner, "controller": opts.controller, "observer": opts.observer,
+        "dob": bool(opts.param("obs.enabled", False)), "psi_s": opts.param("obs.psi"),
+        "cable_density_kg_m": opts.cable_density, "measure": opts.param("ctrl.measure"),
+        "nodes": opts.nodes, "step_s": opts.step, "gust_N": opts.gust, "noise_rad_s": opts.noise,
+        "torque_disturbance_Nm": opts.torque_disturbance,
+    }
+    outcome = {
+        "wall_time_s": float(run.wall_time_s),
+        "completed": run.error is None,
+        "status": "completed" if run.error is None else "failed",
+    }
+    if len(r) == 0:  # failed before its first sample (in initialization): nothing measured
+        return {**what, **outcome, "failed_at_s": None, "error": run.error}
     t = r["time"]
     e = tracking_error(r)
     corners = np.cumsum(opts.durations)[:-1]
@@ -42,11 +56,7 @@ def loop_metrics(run: LoopRun) -> dict:
     slack = _stack(r, "plant.cable[{}].slack", 4).astype(bool)
     sat = _stack(r, "plant.motor[{}].saturated", 4).astype(bool)
     return {
-        "planner": opts.planner, "controller": opts.controller, "observer": opts.observer,
-        "dob": bool(opts.param("obs.enabled", False)), "psi_s": opts.param("obs.psi"),
-        "cable_density_kg_m": opts.cable_density, "measure": opts.param("ctrl.measure"),
-        "nodes": opts.nodes, "step_s": opts.step, "gust_N": opts.gust, "noise_rad_s": opts.noise,
-        "torque_disturbance_Nm": opts.torque_disturbance,
+        **what,
         "turning_point_times_s": corners.tolist(),
         "turning_point_errors_m": turning,
         "final_error_m": float(e[-1]),
@@ -63,9 +73,7 @@ def loop_metrics(run: LoopRun) -> dict:
         "slack_fraction": float(slack.any(axis=1).mean()),
         "saturation_fraction": float(sat.any(axis=1).mean()),
         "sim_time_s": float(t[-1] - t[0]),
-        "wall_time_s": float(run.wall_time_s),
-        "completed": run.error is None,
-        "status": "completed" if run.error is None else "failed",
+        **outcome,
         "failed_at_s": None if run.error is None else float(t[-1]),
         "error": run.error,
     }
