@@ -127,7 +127,8 @@ static void read_inputs(const ModelData *m, const Params *p, double tau[N_CABLES
 }
 
 /* The right-hand side dx = f(x). Returns 0, or the 1-based index of a cable whose unstretched
- * length fell below L0_MIN. aux (optional) receives tensions and the mechanical energy. */
+ * length fell below L0_MIN. aux (optional) receives tensions and the mechanical energy; the
+ * energy sums are only made then (the solver's stages need none of it). */
 static int rhs(const Params *p, const double *x, const double tau[N_CABLES], const double F[3],
                double *dx, Aux *aux) {
     const int N = p->N;
@@ -185,7 +186,7 @@ static int rhs(const Params *p, const double *x, const double tau[N_CABLES], con
                     f = 0.0;
                     fd = -Tel;
                 }
-                energy += 0.5 * p->EA * e * e / ls;
+                if (aux) energy += 0.5 * p->EA * e * e / ls;
             }
             if (f <= 0.0) slack = 1;
             if (f < Tlow) Tlow = f;
@@ -218,12 +219,12 @@ static int rhs(const Params *p, const double *x, const double tau[N_CABLES], con
                 for (int k = 0; k < 3; k++) a[k] = (a[k] - mn_dot * xv[k]) / mn;
                 sum_depth += xr[2] - A[2];
                 sum_v2 += v2;
-                energy += 0.5 * mn * v2 + mn * p->g * (xr[2] - A[2]);
+                if (aux) energy += 0.5 * mn * v2 + mn * p->g * (xr[2] - A[2]);
             }
             const double vp2 = vp[0] * vp[0] + vp[1] * vp[1] + vp[2] * vp[2];
             sum_depth += 0.5 * (rp[2] - A[2]);
             sum_v2 += 0.5 * vp2;
-            energy += 0.25 * mn * vp2 + 0.5 * mn * p->g * (rp[2] - A[2]);
+            if (aux) energy += 0.25 * mn * vp2 + 0.5 * mn * p->g * (rp[2] - A[2]);
             mass += 0.5 * mn;
             mass_dot += 0.5 * mn_dot;
             /* gravity and kinetic terms of the reeled mass (d m_j / d phi = -rho beta) */
@@ -240,8 +241,8 @@ static int rhs(const Params *p, const double *x, const double tau[N_CABLES], con
         dx[X_PHI + i] = omega;
         dx[X_OMEGA + i] = (tau[i] - p->C[i] * omega - tf + Qphi) / p->A[i];
         power_diss += p->C[i] * omega * omega;
-        energy += 0.5 * p->A[i] * omega * omega;
         if (aux) {
+            energy += 0.5 * p->A[i] * omega * omega;
             const double mh = 0.5 * mn;
             double up[3], dn[3];
             for (int k = 0; k < 3; k++) {
