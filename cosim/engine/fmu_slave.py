@@ -271,9 +271,13 @@ class FmuSlave(Slave):
                 raise FmuError(f"{self.name}: fmi3Instantiate{kind} failed: "
                                f"{self._log_text()}") from exc
             if not me:
-                self._do_step_raw = self.raw("fmi3DoStep")
                 self._flags = [ctypes.c_bool() for _ in range(3)]
                 self._last = ctypes.c_double()
+                self._step_args = (ctypes.c_void_p(self.component), ctypes.c_double(),
+                                   ctypes.c_double(), ctypes.c_bool(True),
+                                   *(ctypes.pointer(flag) for flag in self._flags),
+                                   ctypes.pointer(self._last))
+                self._do_step_bare = _bare(self, "fmi3DoStep")
             return
         self._fmu = (FMU2Model if me else FMU2Slave)(
             guid=md.guid, unzipDirectory=self._unzipped, modelIdentifier=ident,
@@ -287,7 +291,11 @@ class FmuSlave(Slave):
             self._unzipped.release()
             raise FmuError(f"{self.name}: fmi2Instantiate failed: {self._log_text()}") from exc
         if not me:
-            self._do_step_raw = self.raw("fmi2DoStep")
+            # the per-step call untyped, with its arguments made once (only t and h change):
+            # ctypes then converts nothing, ~0.3 us less per step than the typed call
+            self._step_args = (ctypes.c_void_p(self.component), ctypes.c_double(),
+                               ctypes.c_double(), ctypes.c_int(1))
+            self._do_step_bare = _bare(self, "fmi2DoStep")
 
     def _log(self, status: int, category: bytes | None, message: bytes | None) -> None:
         self.log.append((fmu_log.STATUS[status] if 0 <= status < 6 else str(status),
@@ -487,10 +495,9 @@ class FmuSlave(Slave):
         if self._me is not None:
             self._me_step(t, h)
         elif self.fmi_version == 3:
-            f = self._flags
-            status = self._do_step_raw(self.component, t, h, True, ctypes.byref(f[0]),
-                                       ctypes.byref(f[1]), ctypes.byref(f[2]),
-                                       ctypes.byref(self._last))
+            f, args = self._flags, self._step_args
+            args[1].value, args[2].value = t, h
+            status = self._do_step_bare(*args)
             if status > 1:
                 self._raise("DoStep", status)
             if f[1].value:  # terminateSimulation
@@ -499,7 +506,9 @@ class FmuSlave(Slave):
                                       f"{self.time:.6g} s", self.time)
         else:
             mark = len(self.log)
-            status = self._do_step_raw(self.component, t, h, 1)
+            args = self._step_args
+            args[1].value, args[2].value = t, h
+            status = self._do_step_bare(*args)
             if status == fmi2Discard and self._fmi2_terminated() and not self._errors_logged():
                 self.time = self._fmi2_last_time(t + h)
                 raise SlaveTerminated(f"{self.name} asked to terminate at t = "
