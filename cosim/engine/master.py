@@ -219,7 +219,11 @@ def _real_move(source: Slave, target: Slave, source_vars: list[str], target_vars
             def move() -> None:
                 dst[dst_at] = src[src_at]
             return move
-        read = source.real_reader(source_vars)
+        write = target.real_writer(target_vars)
+
+        def move() -> None:  # a writer takes the values at the call: a view will do
+            write(src[src_at])
+        return move
     elif cached is not None:
         at, get = cached.index(source_vars), cached.get
 
@@ -300,10 +304,46 @@ class _Transfer:
             self._changed.fresh = False
 
     def fastest(self) -> Callable[[], None] | None:
-        """What the schedule calls: None when there is nothing to copy, the one move when
-        there is one and no outputs to mark, else the transfer itself."""
-        if self._changed is None and len(self.moves) <= 1:
-            return self.moves[0] if self.moves else None
+        """What the schedule calls: None when there is nothing to copy, else the moves (and
+        the mark of the target's outputs) in one function without a loop for up to three
+        moves (a loop over a tuple and a call per move cost more than the moves' numpy copies
+        save), else the transfer itself."""
+        moves, changed = self.moves, self._changed
+        if changed is None:
+            if not moves:
+                return None
+            if len(moves) == 1:
+                return moves[0]
+            if len(moves) == 2:
+                first, second = moves
+
+                def two() -> None:
+                    first()
+                    second()
+                return two
+            if len(moves) == 3:
+                first, second, third = moves
+
+                def three() -> None:
+                    first()
+                    second()
+                    third()
+                return three
+        elif len(moves) == 1:
+            (first,) = moves
+
+            def one_marked() -> None:
+                first()
+                changed.fresh = False
+            return one_marked
+        elif len(moves) == 2:
+            first, second = moves
+
+            def two_marked() -> None:
+                first()
+                second()
+                changed.fresh = False
+            return two_marked
         return self
 
 
@@ -355,17 +395,16 @@ class _Recorder:
                 picked = np.arange(len(array))[where]
                 self._sources.append((block, array, None))
             else:
-                if real and name in outputs:
+                if real and name in outputs:  # its one read whole: no gather per sample
                     cached = outputs[name]
-                    at, get = cached.index(variables), cached.get
-
-                    def read(get: Callable = get, at: slice | np.ndarray = at) -> np.ndarray:
-                        return get()[at]
+                    read = cached.get
+                    block = np.zeros((rows, len(cached.names)))
+                    picked = np.array([cached.at[v] for v in variables])
                 else:
                     read = (slave.real_reader(variables) if real
                             else slave.discrete_reader(variables))
-                block = np.zeros((rows, len(cols)))
-                picked = np.arange(len(cols))
+                    block = np.zeros((rows, len(cols)))
+                    picked = np.arange(len(cols))
                 self._sources.append((block, None, read))
             self._columns += [(block, int(j), col) for j, (col, _) in zip(picked, cols,
                                                                           strict=True)]
@@ -441,6 +480,7 @@ class Master:
                              f"max_init_sweeps {max_init_sweeps!r} >= 2 (the second sweep "
                              "confirms the first)")
         self.system, self.step, self.algorithm = system, float(step), algorithm
+        self._gauss_seidel = algorithm == "gauss-seidel"
         self.rates = dict.fromkeys(system.slaves, 1)
         for name, rate in (rates or {}).items():
             if name not in system.slaves:
@@ -717,17 +757,26 @@ class Master:
         period = len(phases)
         saved = {s: slaves[s].get_state() for s in self.order} if self.rollback else {}
         mark = self._recorder.count
+        one_step, sample = self._one_step, self._recorder.sample
+        # at the base step with no pacing, bar or callback a point is only recorded: at
+        # depth 0 each is reached once, at start + n * step as _communication_point has it
+        quiet = (depth == 0 and self.real_time_factor is None and self._bar is None
+                 and self._callback is None)
         try:
             for k in range(m):
                 t = self._t = start + (pos + k) * h
                 try:
-                    self._one_step(phases[k % period], t, h, m - k)
+                    one_step(phases[k % period], t, h, m - k)
                 except SlaveTerminated as end:  # a normal early end: keep this step's row
                     self.terminated, self._failing = (self._failing, end.time), ""
-                    self._recorder.sample(t + h)
+                    sample(t + h)
                     raise _Stop from None
-                if (pos + k + 1) % scale == 0:
-                    self._communication_point((pos + k + 1) // scale)
+                n = pos + k + 1
+                if quiet:
+                    sample(start + n * h)
+                    self._reported = n
+                elif n % scale == 0:
+                    self._communication_point(n // scale)
         except SlaveError:
             if not self.rollback or depth >= self.max_halvings:
                 raise
@@ -746,7 +795,7 @@ class Master:
     def _one_step(self, due: list[tuple], t: float, h: float, left: int) -> None:
         """Step the ``due`` slaves from ``t``, each by ``min(rate, left)`` steps of ``h``,
         their inputs set first (Jacobi: all before the first step)."""
-        gauss_seidel = self.algorithm == "gauss-seidel"
+        gauss_seidel = self._gauss_seidel
         name = ""
         try:
             if not gauss_seidel:
