@@ -77,6 +77,8 @@ class RealAccess:
             self._groups.append((None if single else as_index(idx), buf, args,
                                  _bare(slave, f"fmi{slave.fmi_version}Get{call}"),
                                  _bare(slave, f"fmi{slave.fmi_version}Set{call}")))
+        only = self._groups[0] if len(self._groups) == 1 else None
+        self._single = (only[2], only[4]) if only and only[0] is None and not self._me else None
 
     def get(self) -> np.ndarray:
         """Current values (a view on the internal buffer)."""
@@ -91,6 +93,13 @@ class RealAccess:
     def set(self, values: Iterable[float]) -> None:
         """Set the variables to ``values``."""
         s = self._slave
+        if self._single is not None:  # Co-Simulation, one float64 call: no checks, no loop
+            self.values[:] = values
+            args, put = self._single
+            status = put(*args)
+            if status > 1:
+                s._raise("SetReal", status)
+            return
         if self._me:
             new = np.asarray(values, dtype=float)
             if not np.array_equal(new, self.values):

@@ -368,7 +368,8 @@ class _Recorder:
             groups.setdefault((slave, port.type == "Real"), []).append((col, port.name))
         self._groups = groups
         self._rows = rows
-        self._sources: list[tuple] = []  # (block, array or None, reader or None)
+        self._arrays: list[tuple] = []  # (block, array): the array copied whole
+        self._reads: list[tuple] = []  # (block, reader)
         self._columns: list[tuple] = []  # (block, column of the block, record column)
         self.time = np.zeros(rows)
         self.count = 0
@@ -393,7 +394,7 @@ class _Recorder:
                 array, where = found  # the whole array: one contiguous copy per sample
                 block = np.zeros((rows, len(array)))
                 picked = np.arange(len(array))[where]
-                self._sources.append((block, array, None))
+                self._arrays.append((block, array))
             else:
                 if real and name in outputs:  # its one read whole: no gather per sample
                     cached = outputs[name]
@@ -405,14 +406,16 @@ class _Recorder:
                             else slave.discrete_reader(variables))
                     block = np.zeros((rows, len(cols)))
                     picked = np.arange(len(cols))
-                self._sources.append((block, None, read))
+                self._reads.append((block, read))
             self._columns += [(block, int(j), col) for j, (col, _) in zip(picked, cols,
                                                                           strict=True)]
 
     def sample(self, t: float) -> None:
         n = self.count
-        for block, array, read in self._sources:
-            block[n] = array if read is None else read()
+        for block, array in self._arrays:
+            block[n] = array
+        for block, read in self._reads:
+            block[n] = read()
         self.time[n] = t
         self.count = n + 1
 
