@@ -226,6 +226,12 @@ def _real_move(source: Slave, target: Slave, source_vars: list[str], target_vars
         return move
     elif cached is not None:
         at, get = cached.index(source_vars), cached.get
+        if into is not None:  # the common case in one function: one call less per step
+            dst, dst_at = into
+
+            def move() -> None:
+                dst[dst_at] = get()[at]
+            return move
 
         def read() -> np.ndarray:
             return get()[at]
