@@ -4,7 +4,9 @@ recording and schedule.
 
 Runs of the same loop: one untouched, whose wall and CPU time are the headline; one with every
 slave's step timed, for the slaves' shares (the timers' own cost, measured on an empty
-function, taken out) and the master's share in the loop (that run's total less the slaves');
+function, taken out), the plant's outputs apart (``plant out``: the FMU computes them at the
+first read after a step, about 1 us at N_nodes 10, with the read's own call) and the master's
+share in the loop (that run's total less all of these);
 then three runs with every slave's step a no-op, which leave the master's work alone: all of
 it, without transfers and without recording, whose differences split it (no timers in them).
 In the full loop the slaves' code evicts the master's data from the caches, so its share there
@@ -70,9 +72,18 @@ def _timer_cost(n: int = 200_000) -> tuple[float, float]:
 
 
 class _Bare(Master):
-    """The master without some of its work: its transfers (``moves=False``) or recording."""
+    """The master without some of its work: its transfers (``moves=False``) or recording;
+    with a ``clock``, the reads of an FMU's outputs timed as ``"<slave> out"``."""
 
     moves = True
+    clock: _Clock | None = None
+
+    def _read_once(self, recorder: object) -> dict:
+        outputs = super()._read_once(recorder)
+        if self.clock is not None:  # the FMU computes its outputs at the first read after a
+            for name, cached in outputs.items():  # step: its work, not the master's
+                cached._read = self.clock.wrap(f"{name} out", cached._read)
+        return outputs
 
     def _phases(self, transfers: dict) -> list[list[tuple]]:
         phases = super()._phases(transfers)
@@ -93,7 +104,7 @@ def _run(opts: LoopOptions, clock: _Clock | None = None, idle: bool = False,
         elif clock is not None:
             slave.do_step = clock.wrap(name, slave.do_step)
     master = _Bare(loop.system, opts.step)
-    master.moves = moves
+    master.moves, master.clock = moves, clock
     start, cpu = time.perf_counter(), time.thread_time()
     master.run(opts.stop_time, record=loop.record if record else [], progress=False)
     wall, cpu = time.perf_counter() - start, time.thread_time() - cpu

@@ -37,9 +37,12 @@ KERNEL_HEADERS = ("kernels.h",)
 # model.c with the kernel around it, and the generated variable table (variables.c).
 DYNAMICS_SOURCES = ("cable_dynamics.c", "model.c", "statics.c")
 DYNAMICS_HEADERS = ("cable_dynamics.h", "model.h", "statics.h")
-# -pthread: the glue's instance registry is guarded by a mutex
-CFLAGS = ("-std=c11", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-fvisibility=hidden",
-          "-fPIC", "-pthread")
+# -pthread: the glue's instance registry is guarded by a mutex. -O3 -fno-math-errno: sqrt
+# inline (no errno path) and more inlining, ~18 % off the plant's step in the closed loop with
+# the same bits (IEEE operations unchanged: never -ffast-math, nor -march=native, which would
+# bring FMA contraction and a machine-bound binary)
+CFLAGS = ("-std=c11", "-O3", "-fno-math-errno", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
+          "-fvisibility=hidden", "-fPIC", "-pthread")
 
 # SI base-unit exponents of every unit the table uses (for <UnitDefinitions>).
 UNITS: dict[str, dict[str, int]] = {
