@@ -204,6 +204,20 @@ class _Outputs:
         return as_index([self.at[n] for n in names])
 
 
+def _contiguous_views(dst: np.ndarray, dst_at: object, src: np.ndarray,
+                      src_at: object) -> tuple[memoryview, memoryview] | None:
+    """``dst[dst_at]`` and ``src[src_at]`` as memoryviews made once, when both are
+    contiguous slices of one-dimensional arrays of one dtype (else None): copying between
+    them skips numpy's indexing at every call. Valid as long as the arrays are (a slave keeps
+    its value array for its life, as the numpy moves assume too)."""
+    if not (isinstance(dst_at, slice) and isinstance(src_at, slice)
+            and dst_at.step in (None, 1) and src_at.step in (None, 1)
+            and dst.ndim == src.ndim == 1 and dst.dtype == src.dtype
+            and dst.flags.c_contiguous and src.flags.c_contiguous):
+        return None
+    return memoryview(dst)[dst_at], memoryview(src)[src_at]
+
+
 def _real_move(source: Slave, target: Slave, source_vars: list[str], target_vars: list[str],
                cached: _Outputs | None = None) -> Callable[[], None]:
     """Copies Reals of one source into the target: one numpy copy between the slaves' value
@@ -215,6 +229,13 @@ def _real_move(source: Slave, target: Slave, source_vars: list[str], target_vars
         src, src_at = fro
         if into is not None:
             dst, dst_at = into
+            views = _contiguous_views(dst, dst_at, src, src_at)
+            if views is not None:  # a third of numpy's cost for a slice into a slice
+                dst_view, src_view = views
+
+                def move() -> None:
+                    dst_view[:] = src_view
+                return move
 
             def move() -> None:
                 dst[dst_at] = src[src_at]
