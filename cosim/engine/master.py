@@ -378,8 +378,9 @@ class _Recorder:
     """Preallocated recording of chosen variables; a numpy structured array at the end.
 
     Per slave and sample one copy: a slave that keeps its Reals in an array copies that array
-    whole (the chosen columns are taken out at the end), an FMU is read by one preallocated
-    reader per type (Real; Integer and Boolean)."""
+    whole, an FMU read once per change (:class:`_Outputs`) that one read whole (the chosen
+    columns of both are taken out at the end); other Reals, Integers and Booleans by one
+    preallocated reader per slave and kind."""
 
     def __init__(self, system: System, names: Sequence[str], rows: int) -> None:
         self.names = list(names)
