@@ -396,7 +396,10 @@ class _Recorder:
             groups.setdefault((slave, port.type == "Real"), []).append((col, port.name))
         self._groups = groups
         self._rows = rows
-        self._arrays: list[tuple] = []  # (block, array): the array copied whole
+        # (block's flat memoryview, the array's memoryview, its length): a stable array (a
+        # slave's own) copied whole into row n at [n * width, (n + 1) * width), half the cost
+        # of numpy's block[n] = array
+        self._arrays: list[tuple] = []
         self._reads: list[tuple] = []  # (block, reader)
         self._columns: list[tuple] = []  # (block, column of the block, record column)
         self.time = np.zeros(rows)
@@ -422,7 +425,11 @@ class _Recorder:
                 array, where = found  # the whole array: one contiguous copy per sample
                 block = np.zeros((rows, len(array)))
                 picked = np.arange(len(array))[where]
-                self._arrays.append((block, array))
+                if array.ndim == 1 and array.dtype == block.dtype and array.flags.c_contiguous:
+                    self._arrays.append((memoryview(block.reshape(-1)), memoryview(array),
+                                         len(array)))
+                else:
+                    self._reads.append((block, lambda array=array: array))
             else:
                 if real and name in outputs:  # its one read whole: no gather per sample
                     cached = outputs[name]
@@ -440,8 +447,8 @@ class _Recorder:
 
     def sample(self, t: float) -> None:
         n = self.count
-        for block, array in self._arrays:
-            block[n] = array
+        for flat, array, width in self._arrays:
+            flat[n * width:(n + 1) * width] = array
         for block, read in self._reads:
             block[n] = read()
         self.time[n] = t
