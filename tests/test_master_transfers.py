@@ -2,8 +2,8 @@
 array-backed values (the mapping view, bad values, rollback in place), a third-party slave that
 implements only the abstract protocol (the reader/writer fallback, Integers by ``get``), an
 FMU's outputs read once per change yet fresh after a callback changed its input (the
-Modelica Reference FMU Feedthrough, which no one here wrote), and a progress bar that ends at
-the step count."""
+Modelica Reference FMU Feedthrough, which no one here wrote), a Python slave's outputs into
+that FMU's inputs, and a progress bar that ends at the step count."""
 
 from __future__ import annotations
 
@@ -119,6 +119,30 @@ def test_fmu_outputs_read_again_after_a_callback_sets_an_input():
     np.testing.assert_array_equal(result["sink.y"][1:], [0.0, *(np.arange(1, 10) + 0.5)])
     np.testing.assert_array_equal(result["ft.Float64_continuous_output"][1:],
                                   result["sink.y"][1:])  # read after its step, before the set
+
+
+@pytest.mark.parametrize("crossed", [False, True])
+def test_python_outputs_into_fmu_inputs(crossed):
+    """A Python slave's outputs into Feedthrough's two Float64 inputs, from a contiguous
+    slice of its array (``crossed`` False) or a gather (True): each output of the FMU equals
+    the input it was given at the same communication point."""
+    system = System()
+    src = system.add("src", PySlave(outputs={"a": 0.0, "b": 0.0}))
+    src.step = lambda t, dt: {"a": np.sin(t + dt), "b": (t + dt) ** 2}
+    system.add("ft", FmuSlave(fmu_path(2, "Feedthrough")))
+    first, second = ("b", "a") if crossed else ("a", "b")
+    system.connect(f"src.{first}", "ft.Float64_continuous_input")
+    system.connect(f"src.{second}", "ft.Float64_discrete_input")
+    try:
+        result = Master(system, 0.1, order=["src", "ft"]).run(
+            1.0, record=["src.a", "src.b", "ft.Float64_continuous_output",
+                         "ft.Float64_discrete_output"])
+    finally:
+        system.close()
+    t = result["time"][1:]
+    np.testing.assert_array_equal(result[f"src.{first}"], result["ft.Float64_continuous_output"])
+    np.testing.assert_array_equal(result[f"src.{second}"], result["ft.Float64_discrete_output"])
+    np.testing.assert_allclose(result["src.a"][1:], np.sin(t), rtol=1e-12)
 
 
 def test_progress_bar_ends_at_the_step_count(capsys):

@@ -114,6 +114,34 @@ class RealAccess:
                 s._raise("SetReal", status)
 
 
+    def writer_from(self, array: np.ndarray,
+                    index: slice | np.ndarray) -> Callable[[], None] | None:
+        """A function that sets the variables to ``array[index]`` as it is at each call, for
+        one float64 Co-Simulation call (else None): a contiguous slice is copied through
+        memoryviews made once, without numpy's indexing."""
+        if self._single is None:
+            return None
+        args, put = self._single
+        slave, values = self._slave, self.values
+        if (isinstance(index, slice) and index.step in (None, 1) and array.ndim == 1
+                and array.dtype == values.dtype and array.flags.c_contiguous):
+            dst, src = memoryview(values), memoryview(array)[index]
+
+            def write() -> None:
+                dst[:] = src
+                status = put(*args)
+                if status > 1:
+                    slave._raise("SetReal", status)
+            return write
+
+        def gather() -> None:
+            values[:] = array[index]
+            status = put(*args)
+            if status > 1:
+                slave._raise("SetReal", status)
+        return gather
+
+
 def _raw_args(slave: FmuSlave, names: Sequence[str], buffer: np.ndarray) -> tuple:
     """The arguments of a raw get/set call of ``names`` (all of one FMI type) with
     ``buffer`` as the value array: ``(instance, value references, count, values[, count])``,
@@ -409,6 +437,12 @@ class FmuSlave(Slave):
                                           for n in names if n in self._vars):
             return super().real_writer(names)  # through set(): discrete values wait for events
         return self.real_access(names).set
+
+    def real_writer_from(self, names: Sequence[str], array: np.ndarray,
+                         index: slice | np.ndarray) -> Callable[[], None]:
+        write = (self.real_access(names).writer_from(array, index)
+                 if type(self).real_writer is FmuSlave.real_writer else None)
+        return write or super().real_writer_from(names, array, index)
 
     def set(self, values: Mapping[str, object]) -> None:
         """Set variables by name (any type); before initialization they are stored and

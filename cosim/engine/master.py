@@ -240,11 +240,7 @@ def _real_move(source: Slave, target: Slave, source_vars: list[str], target_vars
             def move() -> None:
                 dst[dst_at] = src[src_at]
             return move
-        write = target.real_writer(target_vars)
-
-        def move() -> None:  # a writer takes the values at the call: a view will do
-            write(src[src_at])
-        return move
+        return target.real_writer_from(target_vars, src, src_at)
     elif cached is not None:
         at, get = cached.index(source_vars), cached.get
         if into is not None:  # the common case in one function: one call less per step

@@ -135,6 +135,13 @@ class Slave(ABC):
         names = list(names)
         return lambda values: self.set(dict(zip(names, values, strict=True)))
 
+    def real_writer_from(self, names: Sequence[str], array: np.ndarray,
+                         index: slice | np.ndarray) -> Callable[[], None]:
+        """A function that sets the Real inputs ``names`` to ``array[index]`` as it is at each
+        call (a master's move out of another slave's value array; override for speed)."""
+        write = self.real_writer(names)
+        return lambda: write(array[index])
+
     def real_array(self, names: Sequence[str],
                    inputs: bool = False) -> tuple[np.ndarray, slice | np.ndarray] | None:
         """Where the Real variables ``names`` live, if the slave keeps them in a numpy array:
