@@ -183,19 +183,28 @@ class _Outputs:
     """The Real outputs of a slave read through a reader (an FMU), read once per change: the
     union of what the transfers and the record take from it, read again only after the master
     set its inputs or stepped it, or a callback ran (as libcosim reads a slave's outputs once
-    per step)."""
+    per step).
+
+    ``values`` is one array for the run (a reader that returns a new array each time is copied
+    into it), so that a consumer may keep views of it; it is read once when made (after
+    initialization), to take a reader's own buffer (an FMU's) as that array."""
 
     def __init__(self, slave: Slave, names: Sequence[str]) -> None:
         self.names = list(dict.fromkeys(names))
         self.at = {n: i for i, n in enumerate(self.names)}
         self._read = slave.real_reader(self.names)
         self.fresh = False
-        self.values = np.zeros(len(self.names))
+        first = self._read()
+        self.values = (first if isinstance(first, np.ndarray) and first.dtype == np.float64
+                       and first.shape == (len(self.names),) else
+                       np.array(first, dtype=float))
 
     def get(self) -> np.ndarray:
         """The current values (read if they may have changed)."""
         if not self.fresh:
-            self.values = self._read()
+            new = self._read()
+            if new is not self.values:
+                self.values[:] = new
             self.fresh = True
         return self.values
 
@@ -245,6 +254,14 @@ def _real_move(source: Slave, target: Slave, source_vars: list[str], target_vars
         at, get = cached.index(source_vars), cached.get
         if into is not None:  # the common case in one function: one call less per step
             dst, dst_at = into
+            views = _contiguous_views(dst, dst_at, cached.values, at)
+            if views is not None:
+                dst_view, src_view = views
+
+                def move() -> None:
+                    get()  # read if stale, into the array the view looks at
+                    dst_view[:] = src_view
+                return move
 
             def move() -> None:
                 dst[dst_at] = get()[at]
@@ -396,6 +413,8 @@ class _Recorder:
         # slave's own) copied whole into row n at [n * width, (n + 1) * width), half the cost
         # of numpy's block[n] = array
         self._arrays: list[tuple] = []
+        # (refresh, flat block, the array's view, its length): an FMU's one read (_Outputs)
+        self._cached: list[tuple] = []
         self._reads: list[tuple] = []  # (block, reader)
         self._columns: list[tuple] = []  # (block, column of the block, record column)
         self.time = np.zeros(rows)
@@ -429,21 +448,25 @@ class _Recorder:
             else:
                 if real and name in outputs:  # its one read whole: no gather per sample
                     cached = outputs[name]
-                    read = cached.get
                     block = np.zeros((rows, len(cached.names)))
                     picked = np.array([cached.at[v] for v in variables])
+                    self._cached.append((cached.get, memoryview(block.reshape(-1)),
+                                         memoryview(cached.values), len(cached.names)))
                 else:
                     read = (slave.real_reader(variables) if real
                             else slave.discrete_reader(variables))
                     block = np.zeros((rows, len(cols)))
                     picked = np.arange(len(cols))
-                self._reads.append((block, read))
+                    self._reads.append((block, read))
             self._columns += [(block, int(j), col) for j, (col, _) in zip(picked, cols,
                                                                           strict=True)]
 
     def sample(self, t: float) -> None:
         n = self.count
         for flat, array, width in self._arrays:
+            flat[n * width:(n + 1) * width] = array
+        for refresh, flat, array, width in self._cached:
+            refresh()  # read if stale, into the array the view looks at
             flat[n * width:(n + 1) * width] = array
         for block, read in self._reads:
             block[n] = read()
