@@ -867,7 +867,7 @@ class Master:
                 if outputs is not None:  # stepped: read its outputs again
                     outputs.fresh = False
                 try:
-                    step(t, h * (rate if rate <= left else left))
+                    step(t, h if rate == 1 else h * (rate if rate <= left else left))
                 except SlaveTerminated as end:  # the others still finish this step
                     ended = ended or (name, end)
         except BaseException:
