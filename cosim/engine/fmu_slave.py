@@ -77,6 +77,8 @@ class RealAccess:
             self._groups.append((None if single else as_index(idx), buf, args,
                                  _bare(slave, f"fmi{slave.fmi_version}Get{call}"),
                                  _bare(slave, f"fmi{slave.fmi_version}Set{call}")))
+        only = self._groups[0] if len(self._groups) == 1 else None
+        self._single = (only[2], only[4]) if only and only[0] is None and not self._me else None
 
     def get(self) -> np.ndarray:
         """Current values (a view on the internal buffer)."""
@@ -91,6 +93,13 @@ class RealAccess:
     def set(self, values: Iterable[float]) -> None:
         """Set the variables to ``values``."""
         s = self._slave
+        if self._single is not None:  # Co-Simulation, one float64 call: no checks, no loop
+            self.values[:] = values
+            args, put = self._single
+            status = put(*args)
+            if status > 1:
+                s._raise("SetReal", status)
+            return
         if self._me:
             new = np.asarray(values, dtype=float)
             if not np.array_equal(new, self.values):
@@ -103,6 +112,34 @@ class RealAccess:
             status = put(*args)
             if status > 1:
                 s._raise("SetReal", status)
+
+
+    def writer_from(self, array: np.ndarray,
+                    index: slice | np.ndarray) -> Callable[[], None] | None:
+        """A function that sets the variables to ``array[index]`` as it is at each call, for
+        one float64 Co-Simulation call (else None): a contiguous slice is copied through
+        memoryviews made once, without numpy's indexing."""
+        if self._single is None:
+            return None
+        args, put = self._single
+        slave, values = self._slave, self.values
+        if (isinstance(index, slice) and index.step in (None, 1) and array.ndim == 1
+                and array.dtype == values.dtype and array.flags.c_contiguous):
+            dst, src = memoryview(values), memoryview(array)[index]
+
+            def write() -> None:
+                dst[:] = src
+                status = put(*args)
+                if status > 1:
+                    slave._raise("SetReal", status)
+            return write
+
+        def gather() -> None:
+            values[:] = array[index]
+            status = put(*args)
+            if status > 1:
+                slave._raise("SetReal", status)
+        return gather
 
 
 def _raw_args(slave: FmuSlave, names: Sequence[str], buffer: np.ndarray) -> tuple:
@@ -271,9 +308,13 @@ class FmuSlave(Slave):
                 raise FmuError(f"{self.name}: fmi3Instantiate{kind} failed: "
                                f"{self._log_text()}") from exc
             if not me:
-                self._do_step_raw = self.raw("fmi3DoStep")
                 self._flags = [ctypes.c_bool() for _ in range(3)]
                 self._last = ctypes.c_double()
+                self._step_args = (ctypes.c_void_p(self.component), ctypes.c_double(),
+                                   ctypes.c_double(), ctypes.c_bool(True),
+                                   *(ctypes.pointer(flag) for flag in self._flags),
+                                   ctypes.pointer(self._last))
+                self._do_step_bare = _bare(self, "fmi3DoStep")
             return
         self._fmu = (FMU2Model if me else FMU2Slave)(
             guid=md.guid, unzipDirectory=self._unzipped, modelIdentifier=ident,
@@ -287,7 +328,11 @@ class FmuSlave(Slave):
             self._unzipped.release()
             raise FmuError(f"{self.name}: fmi2Instantiate failed: {self._log_text()}") from exc
         if not me:
-            self._do_step_raw = self.raw("fmi2DoStep")
+            # the per-step call untyped, with its arguments made once (only t and h change):
+            # ctypes then converts nothing, ~0.3 us less per step than the typed call
+            self._step_args = (ctypes.c_void_p(self.component), ctypes.c_double(),
+                               ctypes.c_double(), ctypes.c_int(1))
+            self._do_step_bare = _bare(self, "fmi2DoStep")
 
     def _log(self, status: int, category: bytes | None, message: bytes | None) -> None:
         self.log.append((fmu_log.STATUS[status] if 0 <= status < 6 else str(status),
@@ -393,6 +438,12 @@ class FmuSlave(Slave):
             return super().real_writer(names)  # through set(): discrete values wait for events
         return self.real_access(names).set
 
+    def real_writer_from(self, names: Sequence[str], array: np.ndarray,
+                         index: slice | np.ndarray) -> Callable[[], None]:
+        write = (self.real_access(names).writer_from(array, index)
+                 if type(self).real_writer is FmuSlave.real_writer else None)
+        return write or super().real_writer_from(names, array, index)
+
     def set(self, values: Mapping[str, object]) -> None:
         """Set variables by name (any type); before initialization they are stored and
         applied in initialization mode. With Model Exchange, values other than continuous
@@ -487,10 +538,9 @@ class FmuSlave(Slave):
         if self._me is not None:
             self._me_step(t, h)
         elif self.fmi_version == 3:
-            f = self._flags
-            status = self._do_step_raw(self.component, t, h, True, ctypes.byref(f[0]),
-                                       ctypes.byref(f[1]), ctypes.byref(f[2]),
-                                       ctypes.byref(self._last))
+            f, args = self._flags, self._step_args
+            args[1].value, args[2].value = t, h
+            status = self._do_step_bare(*args)
             if status > 1:
                 self._raise("DoStep", status)
             if f[1].value:  # terminateSimulation
@@ -499,7 +549,9 @@ class FmuSlave(Slave):
                                       f"{self.time:.6g} s", self.time)
         else:
             mark = len(self.log)
-            status = self._do_step_raw(self.component, t, h, 1)
+            args = self._step_args
+            args[1].value, args[2].value = t, h
+            status = self._do_step_bare(*args)
             if status == fmi2Discard and self._fmi2_terminated() and not self._errors_logged():
                 self.time = self._fmi2_last_time(t + h)
                 raise SlaveTerminated(f"{self.name} asked to terminate at t = "

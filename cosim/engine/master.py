@@ -183,25 +183,48 @@ class _Outputs:
     """The Real outputs of a slave read through a reader (an FMU), read once per change: the
     union of what the transfers and the record take from it, read again only after the master
     set its inputs or stepped it, or a callback ran (as libcosim reads a slave's outputs once
-    per step)."""
+    per step).
+
+    ``values`` is one array for the run (a reader that returns a new array each time is copied
+    into it), so that a consumer may keep views of it; it is read once when made (after
+    initialization), to take a reader's own buffer (an FMU's) as that array."""
 
     def __init__(self, slave: Slave, names: Sequence[str]) -> None:
         self.names = list(dict.fromkeys(names))
         self.at = {n: i for i, n in enumerate(self.names)}
         self._read = slave.real_reader(self.names)
         self.fresh = False
-        self.values = np.zeros(len(self.names))
+        first = self._read()
+        self.values = (first if isinstance(first, np.ndarray) and first.dtype == np.float64
+                       and first.shape == (len(self.names),) else
+                       np.array(first, dtype=float))
 
     def get(self) -> np.ndarray:
         """The current values (read if they may have changed)."""
         if not self.fresh:
-            self.values = self._read()
+            new = self._read()
+            if new is not self.values:
+                self.values[:] = new
             self.fresh = True
         return self.values
 
     def index(self, names: Sequence[str]) -> slice | np.ndarray:
         """Where ``names`` are in :meth:`get`'s array."""
         return as_index([self.at[n] for n in names])
+
+
+def _contiguous_views(dst: np.ndarray, dst_at: object, src: np.ndarray,
+                      src_at: object) -> tuple[memoryview, memoryview] | None:
+    """``dst[dst_at]`` and ``src[src_at]`` as memoryviews made once, when both are
+    contiguous slices of one-dimensional arrays of one dtype (else None): copying between
+    them skips numpy's indexing at every call. Valid as long as the arrays are (a slave keeps
+    its value array for its life, as the numpy moves assume too)."""
+    if not (isinstance(dst_at, slice) and isinstance(src_at, slice)
+            and dst_at.step in (None, 1) and src_at.step in (None, 1)
+            and dst.ndim == src.ndim == 1 and dst.dtype == src.dtype
+            and dst.flags.c_contiguous and src.flags.c_contiguous):
+        return None
+    return memoryview(dst)[dst_at], memoryview(src)[src_at]
 
 
 def _real_move(source: Slave, target: Slave, source_vars: list[str], target_vars: list[str],
@@ -215,13 +238,34 @@ def _real_move(source: Slave, target: Slave, source_vars: list[str], target_vars
         src, src_at = fro
         if into is not None:
             dst, dst_at = into
+            views = _contiguous_views(dst, dst_at, src, src_at)
+            if views is not None:  # a third of numpy's cost for a slice into a slice
+                dst_view, src_view = views
+
+                def move() -> None:
+                    dst_view[:] = src_view
+                return move
 
             def move() -> None:
                 dst[dst_at] = src[src_at]
             return move
-        read = source.real_reader(source_vars)
+        return target.real_writer_from(target_vars, src, src_at)
     elif cached is not None:
         at, get = cached.index(source_vars), cached.get
+        if into is not None:  # the common case in one function: one call less per step
+            dst, dst_at = into
+            views = _contiguous_views(dst, dst_at, cached.values, at)
+            if views is not None:
+                dst_view, src_view = views
+
+                def move() -> None:
+                    get()  # read if stale, into the array the view looks at
+                    dst_view[:] = src_view
+                return move
+
+            def move() -> None:
+                dst[dst_at] = get()[at]
+            return move
 
         def read() -> np.ndarray:
             return get()[at]
@@ -300,10 +344,46 @@ class _Transfer:
             self._changed.fresh = False
 
     def fastest(self) -> Callable[[], None] | None:
-        """What the schedule calls: None when there is nothing to copy, the one move when
-        there is one and no outputs to mark, else the transfer itself."""
-        if self._changed is None and len(self.moves) <= 1:
-            return self.moves[0] if self.moves else None
+        """What the schedule calls: None when there is nothing to copy, else the moves (and
+        the mark of the target's outputs) in one function without a loop for up to three
+        moves (a loop over a tuple and a call per move cost more than the moves' numpy copies
+        save), else the transfer itself."""
+        moves, changed = self.moves, self._changed
+        if changed is None:
+            if not moves:
+                return None
+            if len(moves) == 1:
+                return moves[0]
+            if len(moves) == 2:
+                first, second = moves
+
+                def two() -> None:
+                    first()
+                    second()
+                return two
+            if len(moves) == 3:
+                first, second, third = moves
+
+                def three() -> None:
+                    first()
+                    second()
+                    third()
+                return three
+        elif len(moves) == 1:
+            (first,) = moves
+
+            def one_marked() -> None:
+                first()
+                changed.fresh = False
+            return one_marked
+        elif len(moves) == 2:
+            first, second = moves
+
+            def two_marked() -> None:
+                first()
+                second()
+                changed.fresh = False
+            return two_marked
         return self
 
 
@@ -311,8 +391,9 @@ class _Recorder:
     """Preallocated recording of chosen variables; a numpy structured array at the end.
 
     Per slave and sample one copy: a slave that keeps its Reals in an array copies that array
-    whole (the chosen columns are taken out at the end), an FMU is read by one preallocated
-    reader per type (Real; Integer and Boolean)."""
+    whole, an FMU read once per change (:class:`_Outputs`) that one read whole (the chosen
+    columns of both are taken out at the end); other Reals, Integers and Booleans by one
+    preallocated reader per slave and kind."""
 
     def __init__(self, system: System, names: Sequence[str], rows: int) -> None:
         self.names = list(names)
@@ -328,7 +409,13 @@ class _Recorder:
             groups.setdefault((slave, port.type == "Real"), []).append((col, port.name))
         self._groups = groups
         self._rows = rows
-        self._sources: list[tuple] = []  # (block, array or None, reader or None)
+        # (block's flat memoryview, the array's memoryview, its length): a stable array (a
+        # slave's own) copied whole into row n at [n * width, (n + 1) * width), half the cost
+        # of numpy's block[n] = array
+        self._arrays: list[tuple] = []
+        # (refresh, flat block, the array's view, its length): an FMU's one read (_Outputs)
+        self._cached: list[tuple] = []
+        self._reads: list[tuple] = []  # (block, reader)
         self._columns: list[tuple] = []  # (block, column of the block, record column)
         self.time = np.zeros(rows)
         self.count = 0
@@ -353,27 +440,36 @@ class _Recorder:
                 array, where = found  # the whole array: one contiguous copy per sample
                 block = np.zeros((rows, len(array)))
                 picked = np.arange(len(array))[where]
-                self._sources.append((block, array, None))
+                if array.ndim == 1 and array.dtype == block.dtype and array.flags.c_contiguous:
+                    self._arrays.append((memoryview(block.reshape(-1)), memoryview(array),
+                                         len(array)))
+                else:
+                    self._reads.append((block, lambda array=array: array))
             else:
-                if real and name in outputs:
+                if real and name in outputs:  # its one read whole: no gather per sample
                     cached = outputs[name]
-                    at, get = cached.index(variables), cached.get
-
-                    def read(get: Callable = get, at: slice | np.ndarray = at) -> np.ndarray:
-                        return get()[at]
+                    block = np.zeros((rows, len(cached.names)))
+                    picked = np.array([cached.at[v] for v in variables])
+                    self._cached.append((cached.get, memoryview(block.reshape(-1)),
+                                         memoryview(cached.values), len(cached.names)))
                 else:
                     read = (slave.real_reader(variables) if real
                             else slave.discrete_reader(variables))
-                block = np.zeros((rows, len(cols)))
-                picked = np.arange(len(cols))
-                self._sources.append((block, None, read))
+                    block = np.zeros((rows, len(cols)))
+                    picked = np.arange(len(cols))
+                    self._reads.append((block, read))
             self._columns += [(block, int(j), col) for j, (col, _) in zip(picked, cols,
                                                                           strict=True)]
 
     def sample(self, t: float) -> None:
         n = self.count
-        for block, array, read in self._sources:
-            block[n] = array if read is None else read()
+        for flat, array, width in self._arrays:
+            flat[n * width:(n + 1) * width] = array
+        for refresh, flat, array, width in self._cached:
+            refresh()  # read if stale, into the array the view looks at
+            flat[n * width:(n + 1) * width] = array
+        for block, read in self._reads:
+            block[n] = read()
         self.time[n] = t
         self.count = n + 1
 
@@ -441,6 +537,7 @@ class Master:
                              f"max_init_sweeps {max_init_sweeps!r} >= 2 (the second sweep "
                              "confirms the first)")
         self.system, self.step, self.algorithm = system, float(step), algorithm
+        self._gauss_seidel = algorithm == "gauss-seidel"
         self.rates = dict.fromkeys(system.slaves, 1)
         for name, rate in (rates or {}).items():
             if name not in system.slaves:
@@ -717,17 +814,26 @@ class Master:
         period = len(phases)
         saved = {s: slaves[s].get_state() for s in self.order} if self.rollback else {}
         mark = self._recorder.count
+        one_step, sample = self._one_step, self._recorder.sample
+        # at the base step with no pacing, bar or callback a point is only recorded: at
+        # depth 0 each is reached once, at start + n * step as _communication_point has it
+        quiet = (depth == 0 and self.real_time_factor is None and self._bar is None
+                 and self._callback is None)
         try:
             for k in range(m):
                 t = self._t = start + (pos + k) * h
                 try:
-                    self._one_step(phases[k % period], t, h, m - k)
+                    one_step(phases[k % period], t, h, m - k)
                 except SlaveTerminated as end:  # a normal early end: keep this step's row
                     self.terminated, self._failing = (self._failing, end.time), ""
-                    self._recorder.sample(t + h)
+                    sample(t + h)
                     raise _Stop from None
-                if (pos + k + 1) % scale == 0:
-                    self._communication_point((pos + k + 1) // scale)
+                n = pos + k + 1
+                if quiet:
+                    sample(start + n * h)
+                    self._reported = n
+                elif n % scale == 0:
+                    self._communication_point(n // scale)
         except SlaveError:
             if not self.rollback or depth >= self.max_halvings:
                 raise
@@ -746,7 +852,7 @@ class Master:
     def _one_step(self, due: list[tuple], t: float, h: float, left: int) -> None:
         """Step the ``due`` slaves from ``t``, each by ``min(rate, left)`` steps of ``h``,
         their inputs set first (Jacobi: all before the first step)."""
-        gauss_seidel = self.algorithm == "gauss-seidel"
+        gauss_seidel = self._gauss_seidel
         name = ""
         try:
             if not gauss_seidel:
@@ -761,7 +867,7 @@ class Master:
                 if outputs is not None:  # stepped: read its outputs again
                     outputs.fresh = False
                 try:
-                    step(t, h * (rate if rate <= left else left))
+                    step(t, h if rate == 1 else h * (rate if rate <= left else left))
                 except SlaveTerminated as end:  # the others still finish this step
                     ended = ended or (name, end)
         except BaseException:
