@@ -4,7 +4,6 @@ fmpy's Model Exchange interface, evaluated at the kernel's state and its chosen 
 
 from __future__ import annotations
 
-import os
 import shutil
 import subprocess
 import sys
@@ -186,17 +185,12 @@ def test_random_input_never_crashes_under_sanitizers():
     """Random and non-finite references, targets and steps into the kernel built with ASan +
     UBSan (every finding fatal): each call returns or raises CableDynamicsError; the same for
     the controller's whole step (ControlStep) on random element inputs."""
-    from fmus.harness import SANITIZE_FLAGS
+    from fmus.harness import SANITIZE_FLAGS, sanitized_python_env
 
     lib = dynamics_library(extra_flags=SANITIZE_FLAGS, tag="asan")
-    asan = subprocess.run(["cc", "-print-file-name=libasan.so"], capture_output=True,
-                          text=True).stdout.strip()
-    if not os.path.isabs(asan) or not os.path.exists(asan):
+    env = sanitized_python_env("CABLECAM_DYNAMICS_LIBRARY", lib)
+    if env is None:
         pytest.skip("no libasan runtime")
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1]),
-           "CABLECAM_DYNAMICS_LIBRARY": str(lib), "LD_PRELOAD": asan, "PYTHONMALLOC": "malloc",
-           "ASAN_OPTIONS": "detect_leaks=0:abort_on_error=1",
-           "UBSAN_OPTIONS": "halt_on_error=1:print_stacktrace=1"}
     run = subprocess.run([sys.executable, "-c", _FUZZ], capture_output=True, text=True,
                          timeout=600, env=env, cwd=Path(__file__).parents[1])
     assert run.returncode == 0, run.stderr[-3000:]

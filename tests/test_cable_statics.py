@@ -480,17 +480,12 @@ def test_random_input_never_crashes():
 def test_random_input_under_sanitizers():
     """The same fuzz with the library built with ASan + UBSan (every finding fatal), loaded
     into a Python whose process has the ASan runtime preloaded."""
-    from fmus.harness import SANITIZE_FLAGS
+    from fmus.harness import SANITIZE_FLAGS, sanitized_python_env
 
     lib = statics_library(extra_flags=SANITIZE_FLAGS, tag="asan")
-    asan = subprocess.run(["cc", "-print-file-name=libasan.so"], capture_output=True,
-                          text=True).stdout.strip()
-    if not os.path.isabs(asan) or not os.path.exists(asan):
+    env = sanitized_python_env("CABLECAM_STATICS_LIBRARY", lib)
+    if env is None:
         pytest.skip("no libasan runtime")
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1]),
-           "CABLECAM_STATICS_LIBRARY": str(lib), "LD_PRELOAD": asan, "PYTHONMALLOC": "malloc",
-           "ASAN_OPTIONS": "detect_leaks=0:abort_on_error=1",
-           "UBSAN_OPTIONS": "halt_on_error=1:print_stacktrace=1"}
     run = _run_fuzz(env)
     assert run.returncode == 0, run.stderr[-3000:]
     assert "runtime error" not in run.stderr and "AddressSanitizer" not in run.stderr

@@ -45,6 +45,7 @@ __all__ = [
     "fuzz",
     "run_host",
     "sanitized_fmu",
+    "sanitized_python_env",
     "sanitizer_env",
     "valgrind",
     "valgrind_available",
@@ -233,6 +234,20 @@ def sanitizer_env(base: dict[str, str] | None = None) -> dict[str, str]:
     env["TSAN_OPTIONS"] = f"halt_on_error=1:exitcode={TSAN_EXIT}"
     env.pop("LD_PRELOAD", None)
     return env
+
+
+def sanitized_python_env(variable: str, library: Path) -> dict[str, str] | None:
+    """Environment of a Python child that loads the sanitized ``library`` (named to its loader
+    by the environment ``variable``, e.g. ``CABLECAM_STATICS_LIBRARY``) with the ASan runtime
+    preloaded, every finding fatal; None when the compiler has no ASan runtime."""
+    asan = subprocess.run(["cc", "-print-file-name=libasan.so"], capture_output=True,
+                          text=True).stdout.strip()
+    if not os.path.isabs(asan) or not os.path.exists(asan):
+        return None
+    return {**os.environ, "PYTHONPATH": str(HERE.parents[1]), variable: str(library),
+            "LD_PRELOAD": asan, "PYTHONMALLOC": "malloc",
+            "ASAN_OPTIONS": "detect_leaks=0:abort_on_error=1",
+            "UBSAN_OPTIONS": "halt_on_error=1:print_stacktrace=1"}
 
 
 def _summary(stdout: str) -> dict | None:
