@@ -294,7 +294,10 @@ def _dask(cases: list[Case], runner: Runner, check: bool, scheduler: str | None,
         import dask
 
         _warm_up()
-        with dask.config.set({"distributed.worker.multiprocessing-method": _start_method()}):
+        # the workers' statistical profiler samples every thread's stack each 10 ms: a few
+        # per cent of a core taken from the cases, for a dashboard no sweep opens
+        with dask.config.set({"distributed.worker.multiprocessing-method": _start_method(),
+                              "distributed.worker.profile.enabled": False}):
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                    dashboard_address=None)
         client = Client(cluster)
