@@ -40,9 +40,11 @@ DYNAMICS_HEADERS = ("cable_dynamics.h", "model.h", "statics.h")
 # -pthread: the glue's instance registry is guarded by a mutex. -O3 -fno-math-errno: sqrt
 # inline (no errno path) and more inlining, ~18 % off the plant's step in the closed loop with
 # the same bits (IEEE operations unchanged: never -ffast-math, nor -march=native, which would
-# bring FMA contraction and a machine-bound binary)
-CFLAGS = ("-std=c11", "-O3", "-fno-math-errno", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
-          "-fvisibility=hidden", "-fPIC", "-pthread")
+# bring FMA contraction and a machine-bound binary). -ffp-contract=off: no a*b+c fused into one
+# rounding, as GCC does in ISO C mode anyway; clang fuses by default, so without it the same
+# sources would give other bits with CC=clang
+CFLAGS = ("-std=c11", "-O3", "-fno-math-errno", "-ffp-contract=off", "-Wall", "-Wextra",
+          "-Wpedantic", "-Werror", "-fvisibility=hidden", "-fPIC", "-pthread")
 
 # SI base-unit exponents of every unit the table uses (for <UnitDefinitions>).
 UNITS: dict[str, dict[str, int]] = {

@@ -44,8 +44,14 @@ def check_path(opts: LoopOptions, samples_per_second: int = 50) -> None:
 
 def prepare(opts: LoopOptions) -> Loop:
     """Everything that can be refused before a run, refused: the path checked, the loop built
-    (the plant's equilibrium solved, the elements made and wired)."""
+    (the plant's equilibrium solved, the elements made and wired), the compiled kernels the
+    elements load when they start built (so a first run's ``wall_time_s`` is its loop's, not a
+    compiler's)."""
+    from fmus import dynamics_library, kernels_library, statics_library
+
     check_path(opts)
+    for build in (statics_library, dynamics_library, kernels_library):
+        build()
     return build_closed_loop(opts)
 
 
