@@ -148,15 +148,19 @@ def test_registry_is_thread_safe():
 @pytest.mark.skipif(not harness.valgrind_available(),
                     reason="valgrind is not installed (.ci/run installs it)")
 def test_valgrind_memcheck_two_runs_of_1000_steps(plain_host):
-    run = harness.valgrind(1000, 2, host=plain_host, timeout=600)
+    _memcheck_clean(harness.valgrind(1000, 2, host=plain_host, timeout=600), 2 * 100)
+
+
+def _memcheck_clean(run: harness.HostRun, finite_checks: int) -> None:
+    """A valgrind run of 1000 steps, twice: no memory error, nothing lost, every check passed,
+    and the platform hovered near its start (p1) under torques close to the hold."""
     assert run.returncode == 0, _tail(run)
     assert "ERROR SUMMARY: 0 errors" in run.stderr, _tail(run)
     assert ("definitely lost: 0 bytes" in run.stderr
             or "All heap blocks were freed" in run.stderr), _tail(run)
     s = run.summary
     assert s["failures"] == 0 and s["steps"] == 1000 and s["repeat"] == 2
-    assert s["finite_checks"] == 2 * 100
-    # the platform hovered near its start (p1) under torques close to the hold
+    assert s["finite_checks"] == finite_checks
     start = default_array("platform.r_start[{k}]")
     assert all(math.isfinite(v) for v in s["platform_r"])
     assert max(abs(a - b) for a, b in zip(s["platform_r"], start, strict=True)) < 0.5
@@ -247,15 +251,7 @@ def test_fmi3_registry_freed_foreign_and_null_handles(asan_host3):
                     reason="valgrind is not installed (.ci/run installs it)")
 def test_fmi3_valgrind_memcheck_cosimulation_and_model_exchange():
     run = harness.valgrind(1000, 2, host=harness.build_host("plain", fmi_version=3), timeout=600)
-    assert run.returncode == 0, _tail(run)
-    assert "ERROR SUMMARY: 0 errors" in run.stderr, _tail(run)
-    assert ("definitely lost: 0 bytes" in run.stderr
-            or "All heap blocks were freed" in run.stderr), _tail(run)
-    s = run.summary
-    assert s["failures"] == 0 and s["steps"] == 1000 and s["repeat"] == 2
-    assert s["finite_checks"] == 2 * (100 + 1)  # 100 Co-Simulation reads, 1 Model Exchange run
-    start = default_array("platform.r_start[{k}]")
-    assert max(abs(a - b) for a, b in zip(s["platform_r"], start, strict=True)) < 0.5
+    _memcheck_clean(run, 2 * (100 + 1))  # 100 Co-Simulation reads, 1 Model Exchange run
 
 
 def test_fmi3_host_refuses_what_it_cannot_do():
