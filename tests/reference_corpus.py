@@ -1,6 +1,7 @@
 """The third-party corpus: the Modelica Association's Reference FMUs in
 ``../shared/third_party_fmus`` beside the project root (``$CABLECAM_THIRD_PARTY_FMUS`` points
-elsewhere), with fmpy's reference results. Tests that need it skip when it is absent."""
+elsewhere), with fmpy's reference results; and OSP's co-simulation cases in
+``../shared/osp_cases`` (``$CABLECAM_OSP_CASES``). Tests that need them skip when absent."""
 
 from __future__ import annotations
 
@@ -46,3 +47,13 @@ def reference(version: int, model: str, interface: str) -> dict[str, np.ndarray]
         rows = list(csv.reader(f))
     data = np.array([[float(x) for x in row] for row in rows[1:]])
     return {name: data[:, k] for k, name in enumerate(rows[0])}
+
+
+def osp_cases_dir() -> Path:
+    """The OSP co-simulation cases (``../shared/osp_cases`` beside the project root;
+    ``$CABLECAM_OSP_CASES`` points elsewhere); skips the calling test when absent."""
+    path = Path(os.environ.get("CABLECAM_OSP_CASES", ROOT.parent / "shared" / "osp_cases"))
+    if not (path / "crane" / "OspSystemStructure.xml").is_file():
+        pytest.skip(f"the OSP cases are not at {path} (crane/OspSystemStructure.xml and its "
+                    "FMUs; set CABLECAM_OSP_CASES to their location)")
+    return path

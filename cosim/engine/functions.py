@@ -43,6 +43,7 @@ class FunctionSlave(Slave):
     """
 
     can_get_state = True
+    instantaneous = True
 
     def __init__(self, inputs: Sequence[str], outputs: Sequence[str]) -> None:
         self._ports = {n: Port(n, "Real", "input", "discrete", start=0.0) for n in inputs}

@@ -9,7 +9,12 @@ state at the start of the step (a sampled-data loop without a spurious delay). A
 feed-through connections is an algebraic loop and is reported with its variables. Where the
 second rule cannot hold for every pair (e.g. two state-output slaves feeding each other), the
 classic Gauss-Seidel sequence results: the later slave sees the earlier one's new outputs.
-Jacobi: every slave takes its inputs from the outputs at the start of the step.
+Jacobi: every slave takes its inputs from the outputs at the start of the step, also where
+an output depends directly on the slave's own inputs, which are set in the same transfer (as
+libcosim reads a slave's outputs once per step); only an instantaneous slave (a function of
+:mod:`cosim.engine.functions`) passes new inputs on at once, so that a consumer after it in
+the order gets them in the same transfer. (Integer, Boolean and String values are read when
+moved: from such a slave earlier in the order they carry its new inputs' effect.)
 
 Initialization (as the FMI standard means it, and as libcosim and Ecos do): every slave enters
 initialization mode; then sweeps copy every connection's value into its input, slave by slave
@@ -308,10 +313,11 @@ class _Transfer:
     """Copies every connected value into one slave's inputs: per source and type, one move
     built once (a numpy copy, or a preallocated reader and writer). With ``outputs`` (slave
     name -> :class:`_Outputs`), Reals of those sources come from their one read, and the
-    target's own outputs are marked as changed."""
+    target's own outputs are marked as changed (unless ``mark`` is False: under Jacobi a
+    slave's new inputs must not reach the others before it steps)."""
 
     def __init__(self, system: System, target: str,
-                 outputs: Mapping[str, _Outputs] | None = None) -> None:
+                 outputs: Mapping[str, _Outputs] | None = None, mark: bool = True) -> None:
         outputs = outputs or {}
         groups: dict[tuple[str, Callable], tuple[list[str], list[str]]] = {}
         for c in system.connections_into(target):
@@ -335,7 +341,7 @@ class _Transfer:
             except TypeError:  # e.g. an FMI 3.0 array variable: through get and set
                 moves.append(_value_move(source, tgt, source_vars, target_vars))
         self.moves = tuple(moves)
-        self._changed = outputs.get(target)
+        self._changed = outputs.get(target) if mark else None
 
     def __call__(self) -> None:
         for move in self.moves:
@@ -572,6 +578,7 @@ class Master:
         #: (slave, time) when a slave ended the last run early, else None
         self.terminated: tuple[str, float] | None = None
         self._outputs: dict[str, _Outputs] = {}  # per run: the slaves read once per change
+        self._start_values: tuple = ()  # per run, Jacobi: their reads at a step's start
 
     def run(self, stop_time: float, record: Sequence[str] = (), start_time: float = 0.0,
             csv_path: str | Path | None = None,
@@ -619,8 +626,16 @@ class Master:
         try:
             self._initialize(start_time, stop_time)
             self._outputs = self._read_once(recorder)
-            transfers = {name: _Transfer(self.system, name, self._outputs)
+            # Jacobi: a slave's outputs stay those of the step's start while the others'
+            # inputs are set, even where they depend on its own new inputs (as libcosim
+            # reads them once per step); only an instantaneous slave (a function) passes its
+            # new inputs on at once, so its consumers see them in the same transfer
+            slaves = self.system.slaves
+            transfers = {name: _Transfer(self.system, name, self._outputs,
+                                         mark=self._gauss_seidel or slaves[name].instantaneous)
                          for name in self.order}
+            self._start_values = tuple(o.get for n, o in self._outputs.items()
+                                       if not slaves[n].instantaneous)
             recorder.attach(self.system, self._outputs)
         except InitializationError as exc:
             exc.result = recorder.result()  # no row, but the recorded columns
@@ -856,6 +871,8 @@ class Master:
         name = ""
         try:
             if not gauss_seidel:
+                for read in self._start_values:  # every output as at the step's start
+                    read()
                 for entry in due:
                     name = entry[0]  # named in the error if its transfer fails
                     if entry[2] is not None:

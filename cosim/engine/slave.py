@@ -82,6 +82,10 @@ class Slave(ABC):
     name: str = "slave"
     #: whether get_state/set_state work (for step rollback)
     can_get_state: bool = False
+    #: outputs computed from the current inputs at once, with no state and no time (a
+    #: function, :mod:`cosim.engine.functions`): a Jacobi master lets new inputs through it
+    #: within one transfer, where a slave's outputs otherwise change only when it steps
+    instantaneous: bool = False
 
     @property
     @abstractmethod
