@@ -263,14 +263,28 @@ def test_crane_with_its_fmi1_simulators_agrees_with_libcosim():
         assert ours[name][-1] == pytest.approx(value, rel=RTOL)
 
 
-def test_reference_fmu_case_agrees_with_libcosim(tmp_path):
+# the case's step sizes (vdp, ft, ft2) and the rates they give, functions included
+RATES = {"slower consumers": (("0.01", "0.02", "0.04"),
+                              {"scale": 2, "total": 4, "vdp": 1, "ft": 2, "ft2": 4}),
+         "a fast consumer of a slow source": (("0.02", "0.01", "0.04"),
+                                              {"scale": 1, "total": 4, "vdp": 2, "ft": 1,
+                                               "ft2": 4})}
+
+
+@pytest.mark.parametrize("rates", list(RATES))
+def test_reference_fmu_case_agrees_with_libcosim(tmp_path, rates):
     """Both functions, initial values of every type, Real, Integer, Boolean and String
     connections, three rates, a start time, and a direct feed-through FMU feeding another
-    (under Jacobi its outputs must stay those of the step's start)."""
-    path = _reference_case(tmp_path / "ref")
+    (under Jacobi its outputs must stay those of the step's start); with a fast slave fed by a
+    slower one, a connection carries values only where both ends are due."""
+    (vdp, ft, ft2), expected = RATES[rates]
+    text = (REFERENCE_CASE.replace('"{vdp}" stepSize="0.01"', f'"{{vdp}}" stepSize="{vdp}"')
+            .replace('"{ft}" stepSize="0.02"', f'"{{ft}}" stepSize="{ft}"')
+            .replace('"{ft}" stepSize="0.04"', f'"{{ft}}" stepSize="{ft2}"'))
+    path = _reference_case(tmp_path / "ref", text)
     strings = ("ft2.String_output",)
     osp, record, n, ours, last = _run_ours(path, 2.5, strings)
-    assert osp.rates == {"scale": 2, "total": 4, "vdp": 1, "ft": 2, "ft2": 4}
+    assert osp.rates == expected
     theirs, their_last = _libcosim(path, record, n, strings)
     _assert_agree(ours, theirs, 4)
     assert last == their_last == {"ft2.String_output": "hello OSP"}

@@ -14,7 +14,10 @@ an output depends directly on the slave's own inputs, which are set in the same 
 libcosim reads a slave's outputs once per step); only an instantaneous slave (a function of
 :mod:`cosim.engine.functions`) passes new inputs on at once, so that a consumer after it in
 the order gets them in the same transfer. (Integer, Boolean and String values are read when
-moved: from such a slave earlier in the order they carry its new inputs' effect.)
+moved: from such a slave earlier in the order they carry its new inputs' effect.) With rates,
+a connection carries a value only at the points where both its ends are due (multiples of the
+lcm of their rates, libcosim's rule): a fast slave fed by a slower one holds the value of
+their last common point, not the slower one's output already computed past its own time.
 
 Initialization (as the FMI standard means it, and as libcosim and Ecos do): every slave enters
 initialization mode; then sweeps copy every connection's value into its input, slave by slave
@@ -310,17 +313,18 @@ def _value_move(source: Slave, target: Slave, source_vars: list[str],
 
 
 class _Transfer:
-    """Copies every connected value into one slave's inputs: per source and type, one move
-    built once (a numpy copy, or a preallocated reader and writer). With ``outputs`` (slave
-    name -> :class:`_Outputs`), Reals of those sources come from their one read, and the
-    target's own outputs are marked as changed (unless ``mark`` is False: under Jacobi a
-    slave's new inputs must not reach the others before it steps)."""
+    """Copies every connected value into one slave's inputs (or those of ``connections``):
+    per source and type, one move built once (a numpy copy, or a preallocated reader and
+    writer). With ``outputs`` (slave name -> :class:`_Outputs`), Reals of those sources come
+    from their one read, and the target's own outputs are marked as changed (unless ``mark``
+    is False: under Jacobi a slave's new inputs must not reach the others before it steps)."""
 
     def __init__(self, system: System, target: str,
-                 outputs: Mapping[str, _Outputs] | None = None, mark: bool = True) -> None:
+                 outputs: Mapping[str, _Outputs] | None = None, mark: bool = True,
+                 connections: Sequence[Connection] | None = None) -> None:
         outputs = outputs or {}
         groups: dict[tuple[str, Callable], tuple[list[str], list[str]]] = {}
-        for c in system.connections_into(target):
+        for c in system.connections_into(target) if connections is None else connections:
             kind = system.slaves[c.source].port(c.source_var).type
             make = (_real_move if kind == "Real" else
                     _discrete_move if kind in ("Integer", "Boolean") else _value_move)
@@ -579,6 +583,7 @@ class Master:
         self.terminated: tuple[str, float] | None = None
         self._outputs: dict[str, _Outputs] = {}  # per run: the slaves read once per change
         self._start_values: tuple = ()  # per run, Jacobi: their reads at a step's start
+        self._marks: dict[str, bool] = {}  # per run: whose transfer marks its outputs changed
 
     def run(self, stop_time: float, record: Sequence[str] = (), start_time: float = 0.0,
             csv_path: str | Path | None = None,
@@ -631,8 +636,10 @@ class Master:
             # reads them once per step); only an instantaneous slave (a function) passes its
             # new inputs on at once, so its consumers see them in the same transfer
             slaves = self.system.slaves
+            self._marks = {name: self._gauss_seidel or slaves[name].instantaneous
+                           for name in self.order}
             transfers = {name: _Transfer(self.system, name, self._outputs,
-                                         mark=self._gauss_seidel or slaves[name].instantaneous)
+                                         mark=self._marks[name])
                          for name in self.order}
             self._start_values = tuple(o.get for n, o in self._outputs.items()
                                        if not slaves[n].instantaneous)
@@ -811,10 +818,21 @@ class Master:
         """The schedule, computed once: for each step ``k`` of a frame (``k % lcm(rates)``)
         the due slaves in stepping order as ``(name, rate, transfer, do_step, outputs)``
         (transfer None when nothing flows in; outputs its :class:`_Outputs` or None)."""
-        slaves = self.system.slaves
-        return [[(s, self.rates[s], transfers[s].fastest(), slaves[s].do_step,
-                  self._outputs.get(s)) for s in self.order if k % self.rates[s] == 0]
-                for k in range(self.frame)]
+        slaves, rates = self.system.slaves, self.rates
+        plan = []
+        for k in range(self.frame):
+            due = []
+            for s in (s for s in self.order if k % rates[s] == 0):
+                transfer = transfers[s]
+                if not self._gauss_seidel:  # Jacobi: only where both ends are due (libcosim)
+                    into = self.system.connections_into(s)
+                    now = [c for c in into if k % math.lcm(rates[c.source], rates[s]) == 0]
+                    if len(now) < len(into):
+                        transfer = _Transfer(self.system, s, self._outputs, self._marks[s], now)
+                due.append((s, rates[s], transfer.fastest(), slaves[s].do_step,
+                            self._outputs.get(s)))
+            plan.append(due)
+        return plan
 
     def _frame(self, pos: int, m: int, depth: int, transfers: dict) -> None:
         """Run ``m`` steps of ``step / 2**depth`` from step position ``pos`` (in those units
