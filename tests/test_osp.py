@@ -374,10 +374,10 @@ def test_a_system_built_in_python_runs_the_same_in_libcosim(tmp_path):
     """A System that never was an OSP file: FMU slaves, values of every type, both function
     slaves, rates; written, then run in libcosim and in our master (Jacobi) from the System."""
     system = System()
-    system.add("gain", LinearTransformation(2.0, -1.0))
-    system.add("sum", Sum(2))
     system.add("osc", FmuSlave(fmu_path(2, "VanDerPol"), name="osc"))
     system.add("pass", FmuSlave(fmu_path(2, "Feedthrough"), name="pass"))
+    system.add("gain", LinearTransformation(2.0, -1.0))  # after their consumer: Jacobi
+    system.add("sum", Sum(2))                            # still transfers them first
     system.set("osc.mu", 0.7)
     system.set("pass.Int32_input", -4)
     system.set("pass.Boolean_input", True)
@@ -388,6 +388,7 @@ def test_a_system_built_in_python_runs_the_same_in_libcosim(tmp_path):
     system.connect("pass.Float64_continuous_output", "sum.in[1]")
     system.connect("sum.out", "pass.Float64_discrete_input")
     rates = {"osc": 1, "pass": 3, "gain": 3, "sum": 3}
+    assert Master(system, 0.005, algorithm="jacobi").order == ["gain", "sum", "osc", "pass"]
     path = write_osp_system_structure(system, tmp_path / "py" / "OspSystemStructure.xml",
                                       step=0.005, rates=rates, start=0.25, stop=1.0)
     schema = _schema()

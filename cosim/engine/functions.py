@@ -15,10 +15,11 @@ again after it set the inputs (as it does for an FMU). What that gives in each s
 * Gauss-Seidel: a function declares every output fed through from every input, so it is
   ordered after its sources and before its consumers: no delay of its own.
 * Jacobi: the master sets every due slave's inputs, in its stepping order, before any slave
-  steps. A function placed before its consumers in that order gets its inputs from the outputs
-  at the start of the step, and its consumers read the result in the same transfer, as in
-  libcosim; placed after them it would add one step of delay. Systems read from OSP files
-  therefore hold their functions first (:func:`cosim.engine.osp.read_osp_system_structure`).
+  steps, from the outputs of the step's start; a function (``instantaneous``) passes its new
+  inputs on at once. Placed before its consumers in that order, it gets its inputs from the
+  outputs at the start of the step, and its consumers read the result in the same transfer,
+  as in libcosim; placed after them it would add one step of delay. The master's Jacobi order
+  therefore puts functions first (:func:`cosim.engine.master.jacobi_order`).
 """
 
 from __future__ import annotations

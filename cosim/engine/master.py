@@ -13,7 +13,8 @@ Jacobi: every slave takes its inputs from the outputs at the start of the step, 
 an output depends directly on the slave's own inputs, which are set in the same transfer (as
 libcosim reads a slave's outputs once per step); only an instantaneous slave (a function of
 :mod:`cosim.engine.functions`) passes new inputs on at once, so that a consumer after it in
-the order gets them in the same transfer. (Integer, Boolean and String values are read when
+the order gets them in the same transfer (the default Jacobi order puts functions first).
+(Integer, Boolean and String values are read when
 moved: from such a slave earlier in the order they carry its new inputs' effect.) With rates,
 a connection carries a value only at the points where both its ends are due (multiples of the
 lcm of their rates, libcosim's rule): a fast slave fed by a slower one holds the value of
@@ -175,6 +176,21 @@ def gauss_seidel_order(system: System) -> list[str]:
     order = _topological(names, edges)
     assert order is not None
     return order
+
+
+def jacobi_order(system: System) -> list[str]:
+    """The Jacobi order: the slaves as added, but the instantaneous ones (functions) first,
+    each after the functions that feed it, so that their transfers come before those of their
+    consumers (module docstring)."""
+    names = list(system.slaves)
+    functions = [n for n in names if system.slaves[n].instantaneous]
+    edges = {(c.source, c.target) for c in system.connections
+             if c.source in functions and c.target in functions and c.source != c.target}
+    first = _topological(functions, edges)
+    if first is None:
+        loop = _feedthrough_loop(system, {n: system.slaves[n].feedthrough() for n in functions})
+        raise AlgebraicLoopError("functions feed each other in a loop: " + " -> ".join(loop))
+    return first + [n for n in names if n not in functions]
 
 
 def initialization_order(system: System, order: Sequence[str]) -> list[str]:
@@ -562,7 +578,7 @@ class Master:
             self.order = list(order)
         else:
             self.order = (gauss_seidel_order(system) if algorithm == "gauss-seidel"
-                          else list(system.slaves))
+                          else jacobi_order(system))
         self.init_order = initialization_order(system, self.order)
         if rollback:
             cannot = [n for n, s in system.slaves.items() if not s.can_get_state]

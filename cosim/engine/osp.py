@@ -19,8 +19,8 @@ and fixed-step algorithm, so that the same file runs the same here):
 * ``Functions``: ``LinearTransformation`` (factor, offset; libcosim's defaults 1 and 0) and
   ``Sum`` (``inputCount``), as the function slaves of :mod:`cosim.engine.functions`: no delay
   of their own, every input and the output must be connected (libcosim refuses otherwise).
-  They come first in the System so that Jacobi transfers them before their consumers; their
-  rate is the least common multiple of their targets' rates (libcosim's decimation factor).
+  They come first in the System (as the master's Jacobi order puts them); their rate is the
+  least common multiple of their targets' rates (libcosim's decimation factor).
 * ``BaseStepSize`` (libcosim's default 0.1 s), ``StartTime`` (0), ``EndTime`` (none),
   ``Algorithm``: ``fixedStep`` only; ``ecco`` (libcosim's adaptive energy-based step) is
   refused by name.
@@ -381,7 +381,7 @@ def read_osp_system_structure(path: str | Path, strict: bool = False,
 
     system, notes = System(), []
     functions = _functions(reader, top.get("Functions"))
-    for name, (function, _) in functions.items():  # first: Jacobi transfers them first
+    for name, (function, _) in functions.items():  # first, as Jacobi transfers them
         system.add(name, function)
     rates: dict[str, int] = {}
     sources: dict[str, Path] = {}
