@@ -479,6 +479,17 @@ def test_a_step_size_libcosim_rounds_down_only_warns_by_default(tmp_path):
     assert osp.rates["ft2"] == 3 and osp.rates["total"] == 3 and len(osp.notes) == 1
 
 
+def test_the_end_time_is_the_default_stop(tmp_path):
+    osp = read_osp_system_structure(_reference_case(tmp_path))
+    try:
+        assert (osp.start, osp.stop, osp.step) == (0.5, 3.0, 0.01)
+        result = osp.run(record=["vdp.x0"])  # StartTime to EndTime
+        assert result["time"][0] == 0.5 and result["time"][-1] == pytest.approx(3.0)
+        assert len(result) == 251
+    finally:
+        osp.close()
+
+
 def test_a_missing_file_and_a_folder(tmp_path):
     with pytest.raises(OspSourceNotFound, match="no OSP system structure"):
         read_osp_system_structure(tmp_path / "none.xml")
