@@ -157,7 +157,7 @@ def test_a_run_that_fails_before_its_first_sample_says_why(tmp_path, capsys):
     (["run", "--param", "psi"], "--param 'psi': write NAME=VALUE"),
     (["run", "--set", "platform.mm=30"], "unknown plant parameter 'platform.mm'; did you mean "
      "platform.m"),
-    (["run", "--set", "cable.rho=0.1"], "set by the loop option 'cable_density'"),
+    (["run", "--set", "platform.r_start[1]=12"], "set by the loop option 'waypoints'"),
     (["run", "--set", "motor[*].A=fast"], "plant parameter motor[*].A = 'fast' is not valid"),
     (["run", "--controller", "cosim.control.observer:DisturbanceObserver"],
      "is an element of role observer; controller takes a controller"),

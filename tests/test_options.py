@@ -68,13 +68,9 @@ def test_defaults_are_the_papers_scenario_and_declared_once():
      "gust.amplitude is set by the loop option 'gust'"),
     ({"plant_parameters": {"platform.mass": 30.0}}, "unknown plant parameter 'platform.mass'; "
                                                     "did you mean platform.m"),
-    ({"plant_parameters": {"cable.rho": 0.1}}, "set by the loop option 'cable_density'"),
-    ({"plant_parameters": {"N_nodes": 60}}, "set by the loop option 'nodes'"),
+    ({"plant_parameters": {"N_nodes": 60}}, "plant parameter N_nodes = 60 is outside its "
+                                            "range"),
     ({"drive_friction": -0.1}, "drive_friction = -0.1 is outside its range (>= 0 N.m)"),
-    ({"plant_parameters": {"motor[2].tau_coulomb": 0.1}},
-     "plant parameter motor[2].tau_coulomb is set by the loop option 'drive_friction'"),
-    ({"plant_parameters": {"motor[*].tau_coulomb": 0.1}},
-     "plant parameter motor[*].tau_coulomb is set by the loop option 'drive_friction'"),
     ({"plant_parameters": {"platform.r_start[2]": 10.0}}, "set by the loop option 'waypoints'"),
     ({"plant_parameters": {"tension_split": 2.0}}, "plant parameter tension_split = 2.0 is "
                                                   "outside its range"),
@@ -121,6 +117,21 @@ def test_plant_parameters_against_the_fmus_table():
     # the options the loop owns come first, from their own options
     assert values["cable.rho"] == opts.cable_density and values["N_nodes"] == opts.nodes
     assert values["platform.r_start[2]"] == opts.waypoints[0][1]
+
+
+def test_plant_parameters_set_the_plant_alone_over_the_loop_options_they_share():
+    """cable_density sets the plant and the nominal model; cable.rho (and N_nodes, cable.c,
+    the drive friction) in plant_parameters the plant alone: a model mismatch."""
+    opts = LoopOptions(cable_density=0.0456, nodes=10, drive_friction=0.1,
+                       plant_parameters={"cable.rho": 0.05, "N_nodes": 30,
+                                         "motor[2].tau_coulomb": 0.3})
+    values = opts.plant_values()
+    assert values["cable.rho"] == 0.05 and values["N_nodes"] == 30
+    assert [values[f"motor[{i}].tau_coulomb"] for i in range(1, 5)] == [0.1, 0.3, 0.1, 0.1]
+    assert opts.context().robot.cable_rho == 0.0456  # the model keeps the loop's density
+    with Plant(values) as plant:
+        plant.initialize()
+        assert plant.get(["cable.rho", "N_nodes"]) == [0.05, 30]
 
 
 def test_drive_friction_sets_the_coulomb_torque_of_all_four_motors_and_nothing_else():

@@ -66,7 +66,7 @@ def case_metrics(out, case_id: str) -> dict:
     ("[grid]\nplanner = [\"quintic\", \"fifth\"]", ["grid.planner[2] = 'fifth'", "'septic'"]),
     ("[grid]\ndob = [1, 0]", ["grid.dob[1] = 1", "true or false"]),
     ("[grid]\npsi = 0.3", ["a grid parameter takes a list", "[base]"]),
-    ("[grid]\n\"cable.rho\" = [0.1]", ["set by the loop option 'cable_density'"]),
+    ("[grid]\n\"platform.r_start[1]\" = [12.0]", ["set by the loop option 'waypoints'"]),
     ("[grid]\npsi = [0.3, 0.3]", ["lists 0.3 twice"]),
     ("[grid]\nspeed = [1, -2]", ["grid.speed[2] = -2", "a positive number"]),
     ("[random]\nsamples = 4\nseed = 1\nnodes = {uniform = [0, 3]}", ["uniform draws real",

@@ -59,6 +59,7 @@ import numpy as np
 from cosim.control.parameters import ParameterError, ParameterInfo, check_value, parameter_infos
 from cosim.engine.suggest import did_you_mean
 from cosim.loop.options import (
+    PLANT_PINNED,
     LoopOptions,
     check_plant_parameters,
     element_plan,
@@ -159,9 +160,9 @@ def _plain(value: Any) -> Any:
 
 @lru_cache(maxsize=1)
 def _plant_scalars() -> dict[str, Any]:
-    """Plant parameter name -> table variable, without the ones a loop option owns."""
+    """Plant parameter name -> table variable, without the ones a loop option pins."""
     return {v.name: v for v in load_table().variables
-            if v.causality == "parameter" and plant_owner(v.name) is None}
+            if v.causality == "parameter" and plant_owner(v.name) not in PLANT_PINNED}
 
 
 @lru_cache(maxsize=1)
@@ -217,7 +218,7 @@ def parameter(name: str, where: str, base: dict[str, Any] | None = None) -> Para
     if name in known:
         return known[name]
     owner = plant_owner(name)
-    if owner is not None:
+    if owner in PLANT_PINNED:
         raise ConfigError(f"{where}: {name} is set by the loop option {owner!r} (one value for "
                           "the loop); use that instead")
     scalars = _plant_scalars()

@@ -60,6 +60,7 @@ from cosim.control.feedforward import FeedForwardController, critical_gains
 from cosim.control.parameters import Schema, parameter
 from cosim.robot.cable_dynamics import CableDynamics, ControlStep
 from cosim.robot.cable_statics import CableStatics, RegulatedTensions, StaticsSolution
+from cosim.robot.identification import RestEstimate, identify_at_rest
 
 __all__ = ["HeavyCableController"]
 
@@ -80,9 +81,11 @@ class HeavyCableController(LoopElement):
     """
 
     role = "controller"
-    # the same signals as the paper's controller: either observer works with either controller
-    inputs = dict(FeedForwardController.inputs)
-    outputs = dict(FeedForwardController.outputs)
+    # the paper's controller's signals (either observer works with either controller), the
+    # load cells, and the payload and cable density the model works with
+    inputs = {**FeedForwardController.inputs, "T_meas": "cable.T_pulley"}
+    outputs = {**FeedForwardController.outputs, "m_hat": "model.mass",
+               "rho_hat": "model.cable_rho"}
 
     class Parameters(Schema):
         bandwidth: float = parameter(
@@ -118,6 +121,10 @@ class HeavyCableController(LoopElement):
             "dynamic", "length references, their rates and the drum loads from the cables' "
             "inverse dynamics ('dynamic': a model of the cables, the plant FMU's own equations, "
             "swinging behind the reference) or from the quasi-static chains ('static')")
+        identify: Literal["rest", "off"] = parameter(
+            "rest", "estimate the payload (platform mass) and the cable density at the start, "
+            "at rest, from the load cells and the tracker through the heavy-cable statics "
+            "('rest'), or keep the nominal ones ('off')")
         substeps: int = parameter(
             0, "sub-steps of the cable model per step ('dynamic'; 0: as many as its stiffest "
             "segment needs)", ge=0, le=1000)
@@ -135,38 +142,77 @@ class HeavyCableController(LoopElement):
 
     def __init__(self, context: LoopContext | None = None, **parameters: Any) -> None:
         super().__init__(context, **parameters)
-        p, r = self.params, self.robot
-        self.statics = CableStatics(r, n_nodes=p.nodes)
-        # the quasi-static references, with their own warm start at X_d ('static' only)
-        self.reference = (CableStatics(r, n_nodes=p.nodes) if p.dynamics == "static"
-                          else None)
-        reflected = r.motor_A + r.lever ** 2 * r.mass / 4
-        self.Kp_w = reflected * p.servo_bandwidth ** 2
-        self.Kd_w = 2.0 * reflected * p.servo_bandwidth + p.winch_damping
+        p = self.params
+        self.model = self.robot  # the nominal model until the start's estimate
+        self.estimate: RestEstimate | None = None
+        self._start_time = 0.0
+        # the measurements the model was started from (None: the nominal start)
+        self._started_from: tuple[np.ndarray, np.ndarray] | None = None
         self.Kp, self.Kd = critical_gains(p.bandwidth) if p.bandwidth > 0 else (0.0, 0.0)
         self.h = self.context.step
         self.dynamics: CableDynamics | None = None
         self._kernel: ControlStep | None = None
 
     def setup(self, start_time: float) -> None:
-        r, eq, p = self.robot, self.context.equilibrium, self.params
-        start = np.asarray(self.context.r_start, dtype=float)
+        self.terminate()  # a model of an earlier run
+        self._start_time = start_time
+        # the outputs at rest until the measurements at the start arrive: the nominal model's
+        self._start(np.asarray(self.context.r_start, dtype=float), None)
+
+    def initial_outputs(self, t: float) -> None:
+        """At the start, at rest: the models started from the measurements (tracker, load
+        cells) once they have arrived, the outputs at rest written."""
+        measured = self._measured_start()
+        if measured is not None and not (self._started_from is not None and all(
+                np.array_equal(a, b) for a, b in zip(measured, self._started_from))):
+            self._start(*measured)
+        return None
+
+    def _measured_start(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The start pose (the tracker's, or the surveyed start without it) and the load
+        cells' tensions; None before the plant's outputs have reached the inputs."""
+        X = (self.input("X") if self.params.measure == "tracker"
+             else np.asarray(self.context.r_start, dtype=float))
+        T = self.input("T_meas")
+        if not (np.all(T > 0) and np.all(np.isfinite(T)) and np.any(X != 0)):
+            return None
+        return X.copy(), T.copy()
+
+    def _start(self, start: np.ndarray, T_meas: np.ndarray | None) -> None:
+        """The controller's model (the nominal robot, its payload and cable density estimated
+        from the load cells at rest when ``identify = 'rest'``), its statics and cable model
+        started at ``start``, the outputs at rest written."""
+        p = self.params
+        self.estimate = None
+        model = self.robot
+        if p.identify == "rest" and T_meas is not None and model.cable_rho > 0:
+            self.estimate = identify_at_rest(model, start, T_meas, max(p.nodes, 1))
+            model = self.estimate.robot(model)
+        self.model = model = model.replace(start=start)
+        self.statics = CableStatics(model, n_nodes=p.nodes)
+        # the quasi-static references, with their own warm start at X_d ('static' only)
+        self.reference = (CableStatics(model, n_nodes=p.nodes) if p.dynamics == "static"
+                          else None)
+        reflected = model.motor_A + model.lever ** 2 * model.mass / 4
+        self.Kp_w = reflected * p.servo_bandwidth ** 2
+        self.Kd_w = 2.0 * reflected * p.servo_bandwidth + p.winch_damping
         _, self._lam, _ = self.statics.interval(start)
+        if self.estimate is not None:  # the measured internal tension
+            self._lam = self.estimate.lam
         first = self._last = self.statics.solve(start, lam=self._lam)
         if self.reference is not None:
             self.reference.solve(start, lam=self._lam)
-        self.L0_start = first.L0 if eq is None else eq.array("L0")
+        self.L0_start = first.L0
         # the filtered length reference and its rate (state of the reference filter)
         self._L0, self._L0_dot = first.L0.copy(), np.zeros(4)
         self._X_ref_prev = start.copy()
-        self._mass = r.mass + self.params.cable_inertia * r.cable_rho * first.L0.sum()
+        self._mass = model.mass + p.cable_inertia * model.cable_rho * first.L0.sum()
         self._correction = np.zeros(3)
         self._X = start.copy()
-        if self.params.dynamics == "dynamic":
-            self.terminate()  # a model of an earlier run
-            self.dynamics = CableDynamics(r, max(self.params.nodes, 1),
-                                          self.params.substeps or None)
-            self.dynamics.start(start_time)
+        if p.dynamics == "dynamic":
+            self.terminate()
+            self.dynamics = CableDynamics(model, max(p.nodes, 1), p.substeps or None)
+            self.dynamics.start(self._start_time)
             ins, outs = self.input_values, self.output_values
             self._kernel = ControlStep(
                 self.dynamics, self.statics, ins, outs,
@@ -181,16 +227,17 @@ class HeavyCableController(LoopElement):
                 target_offset=self.dynamics.end_tensions() - first.T_platform,
                 lam=self._lam, T_platform=first.T_platform,
                 null_direction=first.null_direction)
-        # at rest before the first step: the plant's own holding torques (any other torque
-        # at t = 0 would start the all but undamped cables swinging)
-        hold = r.lever * first.T_pulley if eq is None else eq.array("tau_hold")
-        self.write({"X_est": start, "T_cmd": first.T_pulley, "tau": hold,
-                    "T_null": first.null_direction, "T_model": first.T_pulley})
+        # at rest before the first step: the model's holding torques (any other torque at
+        # t = 0 would start the all but undamped cables swinging)
+        self.write({"X_est": start, "T_cmd": first.T_pulley, "tau": first.tau_hold,
+                    "T_null": first.null_direction, "T_model": first.T_pulley,
+                    "m_hat": model.mass, "rho_hat": model.cable_rho})
+        self._started_from = None if T_meas is None else (start, T_meas)
 
     def _estimate(self, phi: np.ndarray, force: np.ndarray) -> np.ndarray:
         """The pose whose heavy chains have the unstretched lengths the winches paid out
         (Newton on pose and lambda, warm-started from the last estimate)."""
-        r = self.robot
+        r = self.model
         target = self.L0_start - r.lever * phi
         z = np.r_[self._X, self._lam]
         for _ in range(3):
@@ -242,9 +289,13 @@ class HeavyCableController(LoopElement):
         return sol
 
     def step(self, t: float, h: float) -> dict[str, np.ndarray] | None:
+        if self._started_from is None:  # a loop without an initialization exchange
+            measured = self._measured_start()
+            if measured is not None:
+                self._start(*measured)
         if self._kernel is not None:
             return self._dynamic_step(h)
-        r, p = self.robot, self.params
+        r, p = self.model, self.params
         X_d, V_d, A_d = self.input("X_d"), self.input("V_d"), self.input("A_d")
         phi, omega = self.input("phi"), self.input("omega")
         force_d = -self._mass * A_d

@@ -48,6 +48,10 @@ _TABLE = (
                         "cable.T_pulley, what the load cells see beyond the model)"),
     ("T_null", 4, "", "the null direction of the cable tensions the controller works with "
                       "(a change that leaves the platform force as it is)"),
+    ("model.mass", 1, "kg", "platform mass with its payload in the controller's model "
+                            "(nominal or estimated)"),
+    ("model.cable_rho", 1, "kg/m", "cable linear density in the controller's model (nominal "
+                                   "or estimated)"),
     # to the plant
     ("tau", 4, "N.m", "motor torque commands"),
     ("F_ext", 3, "N", "external force on the platform (wind, bumps)"),

@@ -60,6 +60,7 @@ __all__ = [
     "DEFAULT_CONTROLLER",
     "DEFAULT_OBSERVER",
     "PLANT_OWNED",
+    "PLANT_PINNED",
     "ElementSetup",
     "LoopOptions",
     "check_plant_parameters",
@@ -82,7 +83,14 @@ PLANT_OWNED = {"N_nodes": "nodes", "cable.rho": "cable_density", "cable.c": "cab
 """Plant FMU parameters a loop option sets (one value for all their scalars). A key owns that
 name and its elements (``platform.r_start`` owns ``platform.r_start[2]``); a ``[*]`` in it
 stands for every index (``motor[*].tau_coulomb`` owns ``motor[3].tau_coulomb`` and nothing else
-of ``motor[3]``). :func:`plant_owner` answers for a name."""
+of ``motor[3]``). :func:`plant_owner` answers for a name. The option's value is the plant's
+default: ``plant_parameters`` may set any of them again for the plant alone (a model mismatch:
+``cable_density`` sets the plant and the nominal model, ``cable.rho`` the plant only), except
+those of :data:`PLANT_PINNED`."""
+
+PLANT_PINNED = frozenset({"waypoints"})
+"""Loop options whose plant parameters ``plant_parameters`` cannot set: the plant starts where
+the path starts."""
 
 _WAYPOINTS, _DURATIONS = paper_triangle()
 _TABLE = load_table().by_name()
@@ -184,7 +192,8 @@ class LoopOptions(Schema):
     plant_parameters: Annotated[dict[str, Any], AfterValidator(
         lambda values: check_plant_parameters(values))] = parameter(  # (defined below)
         {}, "plant FMU parameters by FMU name, motor[*].A for every index (the plant only: "
-        "a model mismatch)", strict=False)
+        "a model mismatch; cable.rho, N_nodes, cable.c and motor[*].tau_coulomb too, over "
+        "their loop options)", strict=False)
 
     _setups: tuple[ElementSetup, ...] = PrivateAttr(default=())
 
@@ -428,8 +437,8 @@ def check_plant_parameters(values: Mapping[str, Any]) -> dict[str, Any]:
     Raises
     ------
     ParameterError
-        An unknown name (with close matches), one a loop option owns, a wrong type or a value
-        outside the variable's range.
+        An unknown name (with close matches), one a loop option pins (:data:`PLANT_PINNED`),
+        a wrong type or a value outside the variable's range.
     """
     params = {n: v for n, v in _TABLE.items() if v.causality == "parameter"}
     out: dict[str, Any] = {}
@@ -439,7 +448,7 @@ def check_plant_parameters(values: Mapping[str, Any]) -> dict[str, Any]:
         else:
             matched = [name] if name in params else []
         owner = plant_owner(name)
-        if owner is not None:
+        if owner in PLANT_PINNED:
             raise ParameterError(f"plant parameter {name} is set by the loop option {owner!r} "
                                  "(one value for the loop); use that instead")
         if not matched:
