@@ -1,7 +1,8 @@
-"""The FMI variable types of FMI 2.0 and 3.0: which port type each one is for the master, which
-get/set function pair reads and writes it, its C type and how a Python value is made from it.
+"""The FMI variable types of FMI 1.0, 2.0 and 3.0: which port type each one is for the master,
+which get/set function pair reads and writes it, its C type and how a Python value is made from it.
 
-One table serves both versions. FMI 2.0 reads an Enumeration with ``fmi2GetInteger``; FMI 3.0
+FMI 1.0 and 2.0 share their table but for the Boolean: ``fmiBoolean`` is a ``char`` in FMI 1.0,
+an ``int`` in 2.0. FMI 1.0 and 2.0 read an Enumeration with ``fmi[2]GetInteger``; FMI 3.0
 with ``fmi3GetInt64``; FMI 3.0 ``Float32`` is a Real port read through ``fmi3GetFloat32``.
 """
 
@@ -55,6 +56,8 @@ _FMI2 = {
     "Boolean": FmiType("Boolean", "Boolean", ctypes.c_int, bool),
     "String": FmiType("String", "String", None, _text),
 }
+# fmiBoolean is a (signed) char in FMI 1.0: raw buffers of one byte per value
+_FMI1 = {**_FMI2, "Boolean": FmiType("Boolean", "Boolean", ctypes.c_int8, bool)}
 _INTS = {"Int8": ctypes.c_int8, "UInt8": ctypes.c_uint8, "Int16": ctypes.c_int16,
          "UInt16": ctypes.c_uint16, "Int32": ctypes.c_int32, "UInt32": ctypes.c_uint32,
          "Int64": ctypes.c_int64, "UInt64": ctypes.c_uint64}
@@ -69,7 +72,10 @@ _FMI3 = {
 }
 
 
+_TABLES = {1: _FMI1, 2: _FMI2, 3: _FMI3}
+
+
 def fmi_type(fmi_version: int, type_name: str) -> FmiType | None:
     """The exchange of the model-description type ``type_name`` (fmpy's ``Variable.type``) in
     FMI ``fmi_version``; None for what is not a value (an FMI 3.0 Clock)."""
-    return (_FMI3 if fmi_version == 3 else _FMI2).get(type_name)
+    return _TABLES[fmi_version].get(type_name)

@@ -1,4 +1,5 @@
-"""FMUs as co-simulation slaves, through fmpy: FMI 2.0 and 3.0, Co-Simulation and Model Exchange.
+"""FMUs as co-simulation slaves, through fmpy: FMI 1.0, 2.0 and 3.0, Co-Simulation and Model
+Exchange.
 
 A Model Exchange FMU is integrated between communication points by a solver the user names
 (fmpy's CVode, scipy, or fixed-step RK4), with its state, time and step events
@@ -6,9 +7,16 @@ A Model Exchange FMU is integrated between communication points by a solver the 
 ``state_names()``, ``continuous_states()``, ``set_continuous_states(x)``, ``derivatives()``,
 ``state_nominals()``; ``get`` and ``real_access`` read the outputs of the state set last.
 
-Every FMI type of both versions is read and written (:mod:`cosim.engine.fmi_types`); an FMU
+Every FMI type of every version is read and written (:mod:`cosim.engine.fmi_types`); an FMU
 that ends the simulation itself raises :class:`~cosim.engine.slave.SlaveTerminated`. The FMU's
 log messages are formatted (:mod:`cosim.engine.fmu_log`) and the last ones go into every error.
+
+FMI 1.0 differs where the standard does, and the code says so at each place: separate
+Co-Simulation and Model Exchange archives, C functions prefixed by the model identifier
+(``Id_fmiDoStep``), no initialization mode (values set before ``fmiInitialize[Slave]`` are start
+values; inputs set and outputs read after it, at the start time, are the master's exchange
+there), no FMU state (so no rollback), no reset but a new instance, and Model Exchange events
+through ``fmiEventUpdate`` alone.
 
 The hot path avoids fmpy's list wrappers (they build new ctypes arrays at every call): readers
 and writers hold their value-reference and value arrays once and call the C functions directly.
@@ -22,7 +30,7 @@ from pathlib import Path
 
 import fmpy
 import numpy as np
-from fmpy.fmi1 import FMICallException
+from fmpy.fmi1 import FMICallException, FMU1Model, FMU1Slave
 from fmpy.fmi2 import FMU2Model, FMU2Slave, fmi2Discard
 
 from cosim.engine import fmu_cache, fmu_log
@@ -34,6 +42,9 @@ from cosim.engine.suggest import did_you_mean
 __all__ = ["DiscreteReader", "FmuError", "FmuSlave", "RealAccess"]
 
 _FMI2_TERMINATED, _FMI2_LAST_SUCCESSFUL_TIME = 3, 2  # fmi2StatusKind
+_FMI1_TRUE = b"\x01"  # fmiBoolean is a char in FMI 1.0
+_NO_FMI1_STATE = ("FMI 1.0 has no FMU state (fmiGetFMUstate came with FMI 2.0), so it cannot be "
+                  "saved and restored for rollback")
 
 
 class FmuError(SlaveError):
@@ -75,8 +86,7 @@ class RealAccess:
                 np.float32 if call == "Float32" else np.float64))
             args = _raw_args(slave, [self.names[i] for i in idx], buf)
             self._groups.append((None if single else as_index(idx), buf, args,
-                                 _bare(slave, f"fmi{slave.fmi_version}Get{call}"),
-                                 _bare(slave, f"fmi{slave.fmi_version}Set{call}")))
+                                 _bare(slave, f"Get{call}"), _bare(slave, f"Set{call}")))
         only = self._groups[0] if len(self._groups) == 1 else None
         self._single = (only[2], only[4]) if only and only[0] is None and not self._me else None
 
@@ -145,20 +155,25 @@ class RealAccess:
 def _raw_args(slave: FmuSlave, names: Sequence[str], buffer: np.ndarray) -> tuple:
     """The arguments of a raw get/set call of ``names`` (all of one FMI type) with
     ``buffer`` as the value array: ``(instance, value references, count, values[, count])``,
-    each already a ctypes object of its C type, for :func:`_bare`'s functions."""
+    each already a ctypes object of its C type, for :func:`_bare`'s functions. The instance is
+    the slave's handle object, which follows the instance when FMI 1.0's reset makes a new one.
+    """
     kind = slave._fmi_type(names[0])
     refs = [slave.variable(n).valueReference for n in names]
     pointer = buffer.ctypes.data_as(ctypes.POINTER(kind.ctype))
     n = ctypes.c_size_t(len(names))
-    return (ctypes.c_void_p(slave.component), (ctypes.c_uint * len(names))(*refs), n,
+    return (slave._handle, (ctypes.c_uint * len(names))(*refs), n,
             pointer) + ((n,) if slave.fmi_version == 3 else ())
 
 
 def _bare(slave: FmuSlave, function: str) -> Callable[..., int]:
-    """The FMU's C function ``function`` without argument types: called with arguments that
-    are ctypes objects already (:func:`_raw_args`), it skips ctypes' conversions, half the
-    cost of a call through fmpy's typed one. Returns the status."""
-    return slave._fmu.dll[function]  # a new function object: fmpy's keeps its argtypes
+    """The FMU's C function ``function`` (``DoStep``: ``fmi2DoStep``, FMI 1.0's
+    ``<modelIdentifier>_fmiDoStep``) without argument types: called with arguments that are
+    ctypes objects already (:func:`_raw_args`), it skips ctypes' conversions, half the cost of a
+    call through fmpy's typed one. Returns the status (an ``int``: also where fmpy declares
+    the wrong result type, as for FMI 1.0's ``fmiDoStep``)."""
+    # a new function object: fmpy's keeps its argtypes
+    return slave._fmu.dll[slave._c_name(slave._fmi_name(function))]
 
 
 class DiscreteReader:
@@ -187,8 +202,7 @@ class DiscreteReader:
             buf = np.zeros(len(idx), dtype=np.dtype(kind.ctype))
             self._groups.append((as_index(idx), buf,
                                  _raw_args(slave, [self.names[i] for i in idx], buf),
-                                 _bare(slave, f"fmi{slave.fmi_version}Get{call}"),
-                                 f"Get{call}"))
+                                 _bare(slave, f"Get{call}"), f"Get{call}"))
 
     def __call__(self) -> np.ndarray:
         """The current values."""
@@ -241,8 +255,9 @@ class FmuSlave(Slave):
             raise FmuError(f"{self.path} is not a readable FMU: {exc}") from exc
         self.model_description = md
         self.fmi_version = int(md.fmiVersion.split(".")[0])
-        if self.fmi_version not in (2, 3):
-            raise FmuError(f"{self.path}: FMI {md.fmiVersion} is not supported (2.0 and 3.0 are)")
+        if self.fmi_version not in (1, 2, 3):
+            raise FmuError(f"{self.path}: FMI {md.fmiVersion} is not supported (1.0, 2.0 and "
+                           "3.0 are)")
         if interface not in ("auto", "cs", "me"):
             raise ValueError(f"interface must be 'auto', 'cs' or 'me', got {interface!r}")
         if solver not in SOLVERS:
@@ -286,13 +301,20 @@ class FmuSlave(Slave):
         # fmpy releases spell the FMI 3.0 flag either way (FMPy issue #560)
         self.can_get_state = bool(getattr(caps, "canGetAndSetFMUstate", False)
                                   or getattr(caps, "canGetAndSetFMUState", False))
+        if not self.can_get_state:
+            self.state_refusal = _NO_FMI1_STATE if self.fmi_version == 1 else (
+                "its model description does not declare canGetAndSetFMUstate")
 
     # -------------------------------------------------------------- plumbing
     def _instantiate(self, logging: bool) -> None:
         md = self.model_description
         me = self.interface == "me"
         ident = (md.modelExchange if me else md.coSimulation).modelIdentifier
-        if self.fmi_version == 3:
+        self._logging = logging  # FMI 1.0's reset instantiates again
+        self._log_key: int | bytes | None = None
+        if self.fmi_version == 1:
+            self._instantiate_fmi1(logging, ident)
+        elif self.fmi_version == 3:
             from fmpy.fmi3 import FMU3Model, FMU3Slave
 
             cls = FMU3Model if me else FMU3Slave
@@ -307,32 +329,64 @@ class FmuSlave(Slave):
                 kind = "ModelExchange" if me else "CoSimulation"
                 raise FmuError(f"{self.name}: fmi3Instantiate{kind} failed: "
                                f"{self._log_text()}") from exc
-            if not me:
-                self._flags = [ctypes.c_bool() for _ in range(3)]
-                self._last = ctypes.c_double()
-                self._step_args = (ctypes.c_void_p(self.component), ctypes.c_double(),
-                                   ctypes.c_double(), ctypes.c_bool(True),
-                                   *(ctypes.pointer(flag) for flag in self._flags),
-                                   ctypes.pointer(self._last))
-                self._do_step_bare = _bare(self, "fmi3DoStep")
-            return
-        self._fmu = (FMU2Model if me else FMU2Slave)(
-            guid=md.guid, unzipDirectory=self._unzipped, modelIdentifier=ident,
-            instanceName=self.name)
-        self._callbacks, self._log_key = fmu_log.fmi2_callbacks(self._log)
+        else:
+            self._fmu = (FMU2Model if me else FMU2Slave)(
+                guid=md.guid, unzipDirectory=self._unzipped, modelIdentifier=ident,
+                instanceName=self.name)
+            self._callbacks, self._log_key = fmu_log.fmi2_callbacks(self._log)
+            try:
+                self._fmu.instantiate(callbacks=self._callbacks, loggingOn=logging)
+            except Exception as exc:
+                fmu_log.release(self._log_key)
+                self._fmu.freeLibrary()
+                self._unzipped.release()
+                raise FmuError(f"{self.name}: fmi2Instantiate failed: "
+                               f"{self._log_text()}") from exc
+        # one handle object in every prebuilt argument tuple (_raw_args, the step's), so that
+        # a new FMI 1.0 instance (reset) reaches them all
+        if not hasattr(self, "_handle"):
+            self._handle = ctypes.c_void_p()
+        self._handle.value = self.component
+        if not me:
+            self._prepare_step()
+
+    def _instantiate_fmi1(self, logging: bool, ident: str) -> None:
+        """``fmiInstantiateSlave``/``fmiInstantiateModel`` with our formatting logger; in the
+        library already loaded when there is one (reset)."""
+        me = self.interface == "me"
+        self._callbacks, self._log_key, instance = fmu_log.fmi1_callbacks(self._log, self.name)
+        if getattr(self, "_fmu", None) is None:
+            self._fmu = (FMU1Model if me else FMU1Slave)(
+                guid=self.model_description.guid, unzipDirectory=self._unzipped,
+                modelIdentifier=ident, instanceName=instance)
+        self._fmu.instanceName = instance
         try:
-            self._fmu.instantiate(callbacks=self._callbacks, loggingOn=logging)
-        except Exception as exc:
+            self._fmu.instantiate(functions=self._callbacks, loggingOn=logging)
+            failed = self._fmu.component is None  # fmpy checks it for models only
+        except Exception:
+            failed = True
+        if failed:
             fmu_log.release(self._log_key)
             self._fmu.freeLibrary()
+            self._fmu = None
             self._unzipped.release()
-            raise FmuError(f"{self.name}: fmi2Instantiate failed: {self._log_text()}") from exc
-        if not me:
-            # the per-step call untyped, with its arguments made once (only t and h change):
-            # ctypes then converts nothing, ~0.3 us less per step than the typed call
-            self._step_args = (ctypes.c_void_p(self.component), ctypes.c_double(),
-                               ctypes.c_double(), ctypes.c_int(1))
-            self._do_step_bare = _bare(self, "fmi2DoStep")
+            raise FmuError(f"{self.name}: fmiInstantiate{'Model' if me else 'Slave'} failed: "
+                           f"{self._log_text()}")
+
+    def _prepare_step(self) -> None:
+        """The per-step call untyped, with its arguments made once (only t and h change):
+        ctypes then converts nothing, ~0.3 us less per step than the typed call."""
+        self._do_step_bare = _bare(self, "DoStep")
+        if self.fmi_version == 3:
+            self._flags = [ctypes.c_bool() for _ in range(3)]
+            self._last = ctypes.c_double()
+            self._step_args = (self._handle, ctypes.c_double(), ctypes.c_double(),
+                               ctypes.c_bool(True), *(ctypes.pointer(f) for f in self._flags),
+                               ctypes.pointer(self._last))
+        else:  # FMI 1.0 and 2.0: (instance, t, h, noSetFMUStatePriorToCurrentPoint / newStep)
+            self._step_args = (self._handle, ctypes.c_double(), ctypes.c_double(),
+                               ctypes.c_char(_FMI1_TRUE) if self.fmi_version == 1
+                               else ctypes.c_int(1))
 
     def _log(self, status: int, category: bytes | None, message: bytes | None) -> None:
         self.log.append((fmu_log.STATUS[status] if 0 <= status < 6 else str(status),
@@ -354,23 +408,36 @@ class FmuSlave(Slave):
 
     def _raise(self, function: str, status: int, since: int = 0) -> None:
         label = fmu_log.STATUS[status] if 0 <= status < 6 else str(status)
-        raise FmuError(f"{self.name}: fmi{self.fmi_version}{function} returned {label} at t = "
+        raise FmuError(f"{self.name}: {self._fmi_name(function)} returned {label} at t = "
                        f"{self.time:.6g} s: {self._log_text(since)}")
+
+    def _fmi_name(self, function: str) -> str:
+        """The standard's name of the function ``function`` (``DoStep``) in this FMU's
+        version: ``fmi2DoStep``, ``fmi3DoStep``, FMI 1.0's ``fmiDoStep``."""
+        return f"fmi{function}" if self.fmi_version == 1 else f"fmi{self.fmi_version}{function}"
+
+    def _c_name(self, name: str) -> str:
+        """The exported C symbol of the standard's ``name``: FMI 1.0 prefixes the model
+        identifier (``BouncingBall_fmiDoStep``), later versions export the name as it is."""
+        return f"{self._fmu.modelIdentifier}_{name}" if self.fmi_version == 1 else name
 
     def _call(self, function: str, *args: object) -> object:
         mark = len(self.log)
         try:
             return getattr(self._fmu, function)(*args)
-        except FMICallException as exc:
-            self._raise(function[0].upper() + function[1:], exc.status, mark)
+        except FMICallException as exc:  # exc.function: fmpy's name, fmi1DoStep, fmi2DoStep
+            self._raise(exc.function[4:], exc.status, mark)
         except Exception as exc:  # fmpy raises plain Exceptions for some failures
             raise FmuError(f"{self.name}: {function} failed at t = {self.time:.6g} s: {exc}; "
                            f"{self._log_text(mark)}") from exc
         return None
 
     def raw(self, function: str):
-        """The FMU's C function ``function`` (argument types set by fmpy); returns the status
-        instead of raising, for callers that check it themselves."""
+        """The FMU's C function ``function`` (fmpy's name: ``fmi2GetReal``, for FMI 1.0
+        ``fmi1GetReal``; argument types set by fmpy); returns the status instead of raising,
+        for callers that check it themselves."""
+        if self.fmi_version == 1 and function.startswith("fmi1"):
+            function = self._c_name("fmi" + function[4:])
         return getattr(self._fmu.dll, function)
 
     @property
@@ -508,21 +575,51 @@ class FmuSlave(Slave):
         if self.fmi_version == 3:
             self._apply(ordered)
             self._call("enterInitializationMode", None, start_time, stop_time)
-        else:
+        elif self.fmi_version == 2:
             self._call("setupExperiment", None, start_time, stop_time)
             self._apply(ordered)
             self._call("enterInitializationMode")
+        else:
+            # FMI 1.0 has no initialization mode: the stored values are start values set
+            # before fmiInitialize[Slave]; after it, at the start time, inputs may be set and
+            # outputs read (what the master's initialization sweeps do) until the first step
+            if self.interface == "me":
+                self._call("setTime", start_time)
+            self._apply(ordered)
+            self._initialize_fmi1(start_time, stop_time)
         self._initialized = True  # values set from now on go to the FMU directly
+
+    def _initialize_fmi1(self, start_time: float, stop_time: float | None) -> None:
+        """``fmiInitializeSlave`` (called bare: fmpy declares its result a string, which
+        would read an error status as a pointer) or ``fmiInitialize`` (no tolerance control,
+        as fmpy; its event information is the first event iteration's, done on exit)."""
+        if self.interface == "me":
+            self._call("initialize", False, 0.0)
+            return
+        mark = len(self.log)
+        status = _bare(self, "InitializeSlave")(
+            self._handle, ctypes.c_double(start_time),
+            ctypes.c_char(_FMI1_TRUE if stop_time is not None else b"\x00"),
+            ctypes.c_double(0.0 if stop_time is None else stop_time))
+        if status > 1:
+            self._raise("InitializeSlave", status, mark)
 
     def exit_initialization(self) -> None:
         """Leave initialization mode (Model Exchange: set up the solver)."""
-        self._call("exitInitializationMode")
+        if self.fmi_version > 1:
+            self._call("exitInitializationMode")
         if self.interface == "me":  # and, for Model Exchange, the initial event iteration
             md = self.model_description
+            # FMI 1.0 has no needsCompletedIntegratorStep: fmiCompletedIntegratorStep is
+            # called after every completed step
+            completed = (self.fmi_version == 1
+                         or bool(md.modelExchange.needsCompletedIntegratorStep))
             self._me = ModelExchangeDriver(
-                self, md.numberOfContinuousStates, md.numberOfEventIndicators,
-                bool(md.modelExchange.needsCompletedIntegratorStep), **self._solver_options)
-            self._me.event_iteration(self.time)  # the FMU is in event mode after init
+                self, md.numberOfContinuousStates, md.numberOfEventIndicators, completed,
+                **self._solver_options)
+            # the FMU is in event mode after init; FMI 1.0: fmiInitialize may leave the
+            # iteration unconverged, and inputs set since are discrete values to take in
+            self._me.event_iteration(self.time)
 
     def do_step(self, t: float, h: float) -> None:
         """Advance from ``t`` to ``t + h`` (the FMU's own time must be ``t``).
@@ -552,7 +649,9 @@ class FmuSlave(Slave):
             args = self._step_args
             args[1].value, args[2].value = t, h
             status = self._do_step_bare(*args)
-            if status == fmi2Discard and self._fmi2_terminated() and not self._errors_logged():
+            # FMI 1.0 has no "terminated" status: its Discard is a step that failed
+            if (status == fmi2Discard and self.fmi_version == 2 and self._fmi2_terminated()
+                    and not self._errors_logged()):
                 self.time = self._fmi2_last_time(t + h)
                 raise SlaveTerminated(f"{self.name} asked to terminate at t = "
                                       f"{self.time:.6g} s", self.time)
@@ -599,13 +698,15 @@ class FmuSlave(Slave):
 
     # -------------------------------------------------------------- FMU states
     def _state_call(self, fmi2: str, fmi3: str, *args: object) -> object:
+        if not self.can_get_state:
+            raise FmuError(f"{self.name}: the FMU cannot get and set its state: "
+                           f"{self.state_refusal}")
         return self._call(fmi3 if self.fmi_version == 3 else fmi2, *args)
 
     def get_state(self) -> object:
         """An FMU state to roll back to (``fmi2GetFMUstate``/``fmi3GetFMUState``): ``(state,
-        time)``, for Model Exchange ``(state, time, next time event)``."""
-        if not self.can_get_state:
-            raise FmuError(f"{self.name}: the FMU cannot get and set its state")
+        time)``, for Model Exchange ``(state, time, next time event)``. FmuError when the FMU
+        has none (every FMI 1.0 FMU: the standard has no FMU state)."""
         state = self._state_call("getFMUstate", "getFMUState")
         if self._me is None:
             return state, self.time
@@ -646,13 +747,37 @@ class FmuSlave(Slave):
     def reset(self) -> None:
         """Back to the instantiated state (``fmi2Reset``/``fmi3Reset``), as a fresh instance:
         the FMU's start values, then the parameters given at construction applied again at the
-        next initialization (cheaper than a new instance: no library load, no allocation)."""
-        self._call("reset")
+        next initialization (cheaper than a new instance: no library load, no allocation).
+        FMI 1.0: a new instance in the library already loaded."""
+        if self.fmi_version == 1:
+            self._reinstantiate_fmi1()
+        else:
+            self._call("reset")
         self._initialized = False
         self._me = None
         self._deferred.clear()
         self._inputs_changed = True
         self.time = 0.0
+
+    def _reinstantiate_fmi1(self) -> None:
+        """FMI 1.0 Model Exchange has no reset, and ``fmiResetSlave`` is refused by FMUs
+        after ``fmiTerminateSlave`` (the Reference FMUs among them): free the instance and
+        instantiate again, which the standard allows for both. Prebuilt arguments follow
+        through the handle object (:meth:`_instantiate`)."""
+        try:
+            if self._initialized:
+                self._fmu.terminate()
+        except Exception:  # a failed FMU may refuse terminate; free it anyway
+            pass
+        free = (self._fmu.fmi1FreeModelInstance if self.interface == "me"
+                else self._fmu.fmi1FreeSlaveInstance)
+        free(self._fmu.component)  # not fmpy's freeInstance: it unloads the library too
+        fmu_log.release(self._log_key)
+        try:
+            self._instantiate(self._logging)
+        except FmuError:
+            self._closed = True  # _instantiate_fmi1 freed the library and the folder
+            raise
 
     # -------------------------------------------------------------- end
     def terminate(self) -> None:
@@ -673,8 +798,7 @@ class FmuSlave(Slave):
             try:
                 self._fmu.freeInstance()
             finally:
-                if self.fmi_version == 2:
-                    fmu_log.release(self._log_key)
+                fmu_log.release(self._log_key)
                 self._unzipped.release()
 
     def __enter__(self) -> FmuSlave:
@@ -693,6 +817,9 @@ class FmuSlave(Slave):
     def state_names(self) -> list[str]:
         """Names of the continuous states, in the order of the FMI state vector (the
         ``ModelStructure/Derivatives`` order); available before initialization."""
+        if self.fmi_version == 1:
+            raise FmuError(f"{self.name}: an FMI 1.0 model description does not say which "
+                           "variable each continuous state is (no ModelStructure/Derivatives)")
         return [d.variable.derivative.name for d in self.model_description.derivatives]
 
     def _me_ready(self, what: str) -> ModelExchangeDriver:

@@ -555,10 +555,11 @@ class Master:
                           else list(system.slaves))
         self.init_order = initialization_order(system, self.order)
         if rollback:
-            cannot = [n for n, s in system.slaves.items() if not s.can_get_state]
+            cannot = [f"{n!r} ({s.state_refusal})" for n, s in system.slaves.items()
+                      if not s.can_get_state]
             if cannot:
                 raise ValueError(f"rollback needs every slave to get/set its state; "
-                                 f"{cannot} cannot")
+                                 f"{', '.join(cannot)} cannot")
         self.rollback, self.max_halvings = rollback, max_halvings
         #: base steps per rollback frame: every slave is due at a frame's start
         self.frame = math.lcm(*self.rates.values())

@@ -1,4 +1,5 @@
-"""Model Exchange, FMI 2.0 and 3.0: integrating an FMU between communication points, with events.
+"""Model Exchange, FMI 1.0, 2.0 and 3.0: integrating an FMU between communication points, with
+events.
 
 Between ``t`` and ``t + h`` the driver integrates the continuous states (fmpy's CVode, scipy's
 ``solve_ivp`` or fixed-step RK4) and stops at every event on the way:
@@ -12,7 +13,10 @@ Between ``t`` and ``t + h`` the driver integrates the continuous states (fmpy's 
 
 At each event: event mode, the event iteration (``newDiscreteStates``/``updateDiscreteStates``
 until no new discrete states are needed), back to continuous-time mode, solver restart. When the
-FMU asks to terminate, :class:`~cosim.engine.slave.SlaveTerminated` says when.
+FMU asks to terminate, :class:`~cosim.engine.slave.SlaveTerminated` says when. FMI 1.0 has no
+modes: its event iteration is ``fmiEventUpdate`` until ``iterationConverged``, its
+``upcomingTimeEvent`` the time event, and ``fmiCompletedIntegratorStep`` is called after every
+completed step (the standard has no flag to skip it).
 """
 
 from __future__ import annotations
@@ -29,6 +33,17 @@ from cosim.engine.slave import SlaveTerminated
 __all__ = ["SOLVERS", "ModelExchangeDriver"]
 
 SOLVERS = ("cvode", "scipy", "rk4")
+# the raw model functions by FMI version (fmpy's names): get x, set x, dx/dt, event indicators,
+# nominals of x, set time
+_FUNCTIONS = {
+    1: ("fmi1GetContinuousStates", "fmi1SetContinuousStates", "fmi1GetDerivatives",
+        "fmi1GetEventIndicators", "fmi1GetNominalContinuousStates", "fmi1SetTime"),
+    2: ("fmi2GetContinuousStates", "fmi2SetContinuousStates", "fmi2GetDerivatives",
+        "fmi2GetEventIndicators", "fmi2GetNominalsOfContinuousStates", "fmi2SetTime"),
+    3: ("fmi3GetContinuousStates", "fmi3SetContinuousStates",
+        "fmi3GetContinuousStateDerivatives", "fmi3GetEventIndicators",
+        "fmi3GetNominalsOfContinuousStates", "fmi3SetTime"),
+}
 _BISECTIONS = 60  # RK4 state-event location: the step interval shrinks to dt / 2**60
 
 
@@ -80,18 +95,15 @@ class ModelExchangeDriver:
         self.nx, self.nz = n_states, n_indicators
         self.rtol, self.max_step, self.method = rtol, max_step, method
         self.needs_completed_step = needs_completed_step
-        v = host.fmi_version
         self.x, self.dx, self.z = np.zeros(self.nx), np.zeros(self.nx), np.zeros(self.nz)
         dptr = ctypes.POINTER(ctypes.c_double)
         self.px, self.pdx = self.x.ctypes.data_as(dptr), self.dx.ctypes.data_as(dptr)
         self.pz = self.z.ctypes.data_as(dptr)
-        self.get_x = host.raw(f"fmi{v}GetContinuousStates")
-        self.set_x = host.raw(f"fmi{v}SetContinuousStates")
-        self.get_dx = host.raw("fmi2GetDerivatives" if v == 2
-                               else "fmi3GetContinuousStateDerivatives")
-        self.get_z = host.raw(f"fmi{v}GetEventIndicators") if self.nz else None
-        self.get_nominals = host.raw(f"fmi{v}GetNominalsOfContinuousStates")
-        self.set_t = host.raw(f"fmi{v}SetTime")
+        get_x, set_x, get_dx, get_z, nominals, set_t = _FUNCTIONS[host.fmi_version]
+        self.get_x, self.set_x = host.raw(get_x), host.raw(set_x)
+        self.get_dx = host.raw(get_dx)
+        self.get_z = host.raw(get_z) if self.nz else None
+        self.get_nominals, self.set_t = host.raw(nominals), host.raw(set_t)
         self.comp = host.component
         self.next_event: float | None = None  # the FMU's nextEventTime, if defined
         self.restart = True  # the solver must (re)start from the FMU's current states
@@ -155,9 +167,8 @@ class ModelExchangeDriver:
         """In event mode at ``t``: update discrete states until none are needed, then enter
         continuous-time mode. Raises SlaveTerminated if the FMU asks to end."""
         h = self.host
-        update = "newDiscreteStates" if h.fmi_version == 2 else "updateDiscreteStates"
         for _ in range(1000):
-            needed, terminate, _, _, defined, next_time = h._call(update)
+            needed, terminate, defined, next_time = self._update_discrete_states()
             if terminate:
                 raise SlaveTerminated(f"{h.name} asked to terminate at t = {t:.6g} s", t)
             if not needed:
@@ -166,19 +177,34 @@ class ModelExchangeDriver:
             raise h._error(f"the event iteration at t = {t:.6g} s did not settle in 1000 "
                            "updates")
         self.next_event = float(next_time) if defined else None
-        h._call("enterContinuousTimeMode")
+        if h.fmi_version > 1:
+            h._call("enterContinuousTimeMode")
         self.events += 1
         self.restart = True
 
+    def _update_discrete_states(self) -> tuple[bool, bool, bool, float]:
+        """One update of the event iteration: (another needed, terminate, next time event
+        defined, its time)."""
+        h = self.host
+        if h.fmi_version == 1:
+            converged, _, _, terminate, defined, next_time = h._call("eventUpdate")
+            return not converged, terminate, defined, next_time
+        update = "newDiscreteStates" if h.fmi_version == 2 else "updateDiscreteStates"
+        needed, terminate, _, _, defined, next_time = h._call(update)
+        return needed, terminate, defined, next_time
+
     def enter_event_mode(self, t: float) -> None:
-        """Leave continuous-time mode at ``t`` for an event."""
+        """Leave continuous-time mode at ``t`` for an event (FMI 1.0: only the time)."""
         self.set_time(t)
-        self.host._call("enterEventMode")
+        if self.host.fmi_version > 1:
+            self.host._call("enterEventMode")
 
     def _completed_step(self, t: float) -> bool:
         """``completedIntegratorStep`` at t; True if the FMU asks for event mode."""
         if not self.needs_completed_step:
             return False
+        if self.host.fmi_version == 1:  # fmpy gives callEventUpdate alone
+            return bool(self.host._call("completedIntegratorStep"))
         enter, terminate = self.host._call("completedIntegratorStep")
         if terminate:
             raise SlaveTerminated(f"{self.host.name} asked to terminate at t = {t:.6g} s", t)

@@ -82,6 +82,8 @@ class Slave(ABC):
     name: str = "slave"
     #: whether get_state/set_state work (for step rollback)
     can_get_state: bool = False
+    #: why not, when they do not (rollback's refusal says it)
+    state_refusal: str = "it does not implement get_state/set_state"
 
     @property
     @abstractmethod
