@@ -1,7 +1,8 @@
 """The Modelica Association's Reference FMUs (FMUs no one here wrote) as slaves of our master:
-every model, every interface it offers, FMI 2.0 and 3.0, against the corpus's references
+every model, every interface it offers, FMI 1.0, 2.0 and 3.0, against the corpus's references
 (fmpy.simulate_fmu), analytic solutions and fmpy run here; every FMI type through a
-connection; the FMU ending the run itself; formatted log messages; FMU states.
+connection; the FMU ending the run itself; formatted log messages; FMU states (and FMI 1.0's
+refusal of rollback: it has none).
 The corpus lives in ``../shared/third_party_fmus`` (tests/reference_corpus.py)."""
 
 from __future__ import annotations
@@ -16,20 +17,21 @@ from scipy.integrate import solve_ivp
 
 from cosim import FmuSlave, Master, PySlave, System
 from cosim.engine.fmu_slave import FmuError
-from tests.reference_corpus import MODELS, experiment, fmu_path, reference
+from tests.reference_corpus import INTERFACES, MODELS, available, experiment, fmu_path, reference
 
-CASES = [(v, m, i) for v in (2, 3) for m in MODELS for i in ("cs", "me")]
+CASES = [(v, m, i) for v in (1, 2, 3) for m in MODELS for i in INTERFACES
+         if available(v, m, i)]
 # ME against fmpy's CVode at rtol 1e-5: the references' own error (the corpus README: within
 # 8.6e-3 of a tight solution for BouncingBall's v, 1.2e-3 for VanDerPol, 5.7e-5 for Dahlquist)
 ME_TOLERANCE = {"BouncingBall": 1e-2, "VanDerPol": 2e-3, "Dahlquist": 1e-4}
 
 
 def _run_alone(version: int, model: str, interface: str, **options: object):
-    stop, step = experiment(version, model)
+    stop, step = experiment(version, model, interface)
     ref = reference(version, model, interface)
     system = System()
-    slave = system.add("fmu", FmuSlave(fmu_path(version, model), interface=interface,
-                                       **options))
+    slave = system.add("fmu", FmuSlave(fmu_path(version, model, interface),
+                                       interface=interface, **options))
     master = Master(system, step)
     try:
         result = master.run(stop, record=[f"fmu.{n}" for n in ref if n != "time"])
@@ -43,18 +45,23 @@ def _run_alone(version: int, model: str, interface: str, **options: object):
 def test_reference_fmu_matches_its_reference(version, model, interface):
     result, ref, master, _ = _run_alone(version, model, interface)
     n = len(ref["time"])
-    if model == "Stair":  # the FMU ends the run at 9 s, before the stop time (10 s)
+    # the FMU ends the run at 9 s, before the stop time (10 s); FMI 1.0 Co-Simulation has no
+    # way to say so (no "terminated" status): there it counts on, to 11 at 10 s
+    if model == "Stair" and (version, interface) != (1, "cs"):
         assert master.terminated == ("fmu", pytest.approx(9.0))
         assert result["time"][-1] == pytest.approx(9.0)
         assert result["fmu.counter"][-1] == 10
-        assert len(result) >= n  # fmpy's ME run records no row at the terminating event
+        # fmpy's ME runs record no row after the terminating event (FMI 1.0: the one before)
+        n = int(np.count_nonzero(ref["time"] < 9.0 - 1e-9))
+        assert len(result) > n
     else:
         assert len(result) == n
-    np.testing.assert_allclose(result["time"][:n], ref["time"], atol=1e-9)
+    np.testing.assert_allclose(result["time"][:n], ref["time"][:n], atol=1e-9)
     tol = ME_TOLERANCE.get(model, 0.0) if interface == "me" else 0.0
     for name, column in ref.items():
         if name != "time":
-            np.testing.assert_allclose(result[f"fmu.{name}"][:n], column, rtol=0, atol=tol,
+            np.testing.assert_allclose(result[f"fmu.{name}"][:n], column[:n], rtol=0,
+                                       atol=tol,
                                        err_msg=f"fmi{version} {model} {interface}: {name}")
 
 
@@ -75,7 +82,7 @@ def _bouncing_ball(t: np.ndarray, e: float, h0: float = 1.0, g: float = 9.81,
             return h, v, impacts
 
 
-@pytest.mark.parametrize("version", [2, 3])
+@pytest.mark.parametrize("version", [1, 2, 3])
 @pytest.mark.parametrize(("solver", "options"), [("cvode", {}),
                                                  ("rk4", {"max_step": 1e-3}),
                                                  ("scipy", {})])
@@ -112,7 +119,7 @@ def test_bouncing_ball_tunable_parameter_agrees_with_fmpy():
     np.testing.assert_allclose(result["ball.v"][away], v[away], atol=1e-5)
 
 
-@pytest.mark.parametrize("version", [2, 3])
+@pytest.mark.parametrize("version", [1, 2, 3])
 def test_dahlquist_and_van_der_pol_against_independent_solutions(version):
     """ME with CVode (the default rtol 1e-8): Dahlquist against exp(-t), VanDerPol against
     scipy's DOP853 on the same equations."""
@@ -128,7 +135,7 @@ def test_dahlquist_and_van_der_pol_against_independent_solutions(version):
 # ---------------------------------------------------------------- every type, feed-through
 def _types(version: int) -> dict[str, object]:
     """Feedthrough's input names -> a function of the step k giving its value."""
-    if version == 2:
+    if version < 3:  # FMI 1.0 and 2.0 have the same types
         return {"Float64_continuous_input": lambda k: 0.5 * k,
                 "Float64_discrete_input": lambda k: -1.25 * k,
                 "Int32_input": lambda k: 1000 * k - 7, "Boolean_input": lambda k: k % 2 == 1,
@@ -146,7 +153,7 @@ def _types(version: int) -> dict[str, object]:
             "Enumeration_input": lambda k: 1 + k % 2}
 
 
-@pytest.mark.parametrize("version", [2, 3])
+@pytest.mark.parametrize("version", [1, 2, 3])
 @pytest.mark.parametrize("interface", ["cs", "me"])
 def test_feedthrough_every_type_through_connections(version, interface):
     """Each input type driven by a Python slave: the FMU's output equals its input at the
@@ -159,7 +166,8 @@ def test_feedthrough_every_type_through_connections(version, interface):
     source.step = lambda t, dt: {n: f(k_of(t + dt)) for n, f in values.items()}
     system = System()
     system.add("src", source)
-    ft = system.add("ft", FmuSlave(fmu_path(version, "Feedthrough"), interface=interface))
+    ft = system.add("ft", FmuSlave(fmu_path(version, "Feedthrough", interface),
+                                   interface=interface))
     for n in values:
         system.connect(f"src.{n}", f"ft.{n}")
     numeric = [n for n in values if not n.startswith(("String", "Binary"))]
@@ -183,8 +191,8 @@ def test_feedthrough_every_type_through_connections(version, interface):
 
 # ---------------------------------------------------------------- messages, states
 def _without_resources(version: int, tmp_path) -> object:
-    """Resource.fmu without its resources/y.txt: its initialization fails and says where it
-    looked, through a printf-style format string."""
+    """Resource.fmu (Co-Simulation) without its resources/y.txt: its initialization fails and
+    says where it looked, through a printf-style format string."""
     out = tmp_path / f"Resource{version}.fmu"
     with zipfile.ZipFile(fmu_path(version, "Resource")) as zin, \
             zipfile.ZipFile(out, "w") as zout:
@@ -194,11 +202,12 @@ def _without_resources(version: int, tmp_path) -> object:
     return out
 
 
-@pytest.mark.parametrize("version", [2, 3])
+@pytest.mark.parametrize("version", [1, 2, 3])
 def test_fmu_messages_are_formatted(version, tmp_path):
     slave = FmuSlave(_without_resources(version, tmp_path), name="res")
     with pytest.raises(FmuError) as err:
         slave.initialize(0.0, 1.0)
+        slave.get(["y"])  # FMI 1.0: fmiInitializeSlave hides the failure, the first read not
     text = str(err.value)
     assert "Failed to open resource file /" in text and "y.txt" in text and "%s" not in text
     last = slave.recent_messages(1)
