@@ -248,3 +248,81 @@ def test_fmu_state_roll_back_and_serialize(version, interface):
         ball.free_state(restored)
         ball.free_state(saved)
         assert first[1] > 0  # it bounced
+
+
+# ---------------------------------------------------------------- FMI 1.0: no state, reset
+@pytest.mark.parametrize("interface", ["cs", "me"])
+def test_fmi1_rollback_is_refused_with_the_reason(interface):
+    """FMI 1.0 has no FMU state: a run with rollback is refused before it starts, naming the
+    slave and why, and so is a state asked of the slave directly."""
+    system = System()
+    ball = system.add("ball", FmuSlave(fmu_path(1, "BouncingBall", interface),
+                                       interface=interface))
+    assert not ball.can_get_state
+    with pytest.raises(ValueError, match=r"'ball' \(FMI 1\.0 has no FMU state"):
+        Master(system, 0.01, rollback=True)
+    ball.initialize(0.0, 1.0)
+    with pytest.raises(FmuError, match=r"ball: the FMU cannot get and set its state: FMI 1\.0"):
+        ball.get_state()
+    system.close()
+
+
+@pytest.mark.parametrize("interface", ["cs", "me"])
+def test_fmi1_reset_runs_as_a_fresh_instance(interface):
+    """FMI 1.0 has no reset (fmiResetSlave only for Co-Simulation, and refused after
+    fmiTerminateSlave): reset() instantiates again, and the second run matches the
+    reference as the first did; the new instance's messages reach the slave."""
+    _, step = experiment(1, "BouncingBall", interface)
+    ref = reference(1, "BouncingBall", interface)
+    system = System()
+    ball = system.add("fmu", FmuSlave(fmu_path(1, "BouncingBall", interface),
+                                      interface=interface, logging=True))
+    runs = []
+    for _ in range(2):
+        runs.append(Master(system, step).run(1.0, record=["fmu.h"]))
+        ball.reset()
+    tol = 0.0 if interface == "cs" else ME_TOLERANCE["BouncingBall"]
+    for run in runs:
+        np.testing.assert_allclose(run["fmu.h"], ref["h"][:len(run)], rtol=0, atol=tol)
+    np.testing.assert_array_equal(runs[0]["fmu.h"], runs[1]["fmu.h"])
+    if interface == "cs":  # the Reference FMUs refuse a step from elsewhere, and say so
+        ball.initialize(0.0, 1.0)
+        with pytest.raises(FmuError, match=r"Expected currentCommunicationPoint = 0 but was 0\.5"):
+            ball.do_step(0.5, step)
+    system.close()
+
+
+def test_fmi1_instances_of_one_name_keep_their_own_messages(tmp_path):
+    """The FMI 1.0 logger has no component environment (and the Reference FMUs pass no
+    instance handle): messages are told apart by instance name, made unique per process."""
+    path = _without_resources(1, tmp_path)
+    first, second = FmuSlave(path, name="res"), FmuSlave(path, name="res")
+    for slave in (first, second):
+        slave.initialize(0.0, 1.0)
+        with pytest.raises(FmuError, match="Failed to open resource file"):
+            slave.get(["y"])
+    assert len(first.log) == len(second.log) >= 1
+    first.close()
+    second.close()
+
+
+def test_an_ssp_of_fmi1_and_fmi2_fmus(tmp_path):
+    """FMUs of FMI 1.0 and 2.0 in one SSP, written and read back: FMI 2.0 Dahlquist's x
+    through FMI 1.0 Feedthrough is the corpus's Dahlquist reference, exactly."""
+    stop, step = experiment(2, "Dahlquist")
+    system = System()
+    system.add("decay", FmuSlave(fmu_path(2, "Dahlquist")))
+    system.add("copy", FmuSlave(fmu_path(1, "Feedthrough")))
+    system.connect("decay.x", "copy.Float64_continuous_input")
+    ssp = system.to_ssp(tmp_path / "mixed.ssp", stop_time=stop, step=step)
+    system.close()
+    loaded = System.from_ssp(ssp)
+    try:
+        assert [s.fmi_version for s in loaded.slaves.values()] == [2, 1]
+        # the source first, as in the feed-through test above: then y(t) = x(t)
+        result = Master(loaded, step, order=["decay", "copy"]).run(
+            stop, record=["copy.Float64_continuous_output"])
+    finally:
+        loaded.close()
+    np.testing.assert_array_equal(result["copy.Float64_continuous_output"],
+                                  reference(2, "Dahlquist", "cs")["x"])
