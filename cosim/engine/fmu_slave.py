@@ -354,11 +354,16 @@ class FmuSlave(Slave):
         """``fmiInstantiateSlave``/``fmiInstantiateModel`` with our formatting logger; in the
         library already loaded when there is one (reset)."""
         me = self.interface == "me"
-        self._callbacks, self._log_key, instance = fmu_log.fmi1_callbacks(self._log, self.name)
         if getattr(self, "_fmu", None) is None:
-            self._fmu = (FMU1Model if me else FMU1Slave)(
-                guid=self.model_description.guid, unzipDirectory=self._unzipped,
-                modelIdentifier=ident, instanceName=instance)
+            try:
+                self._fmu = (FMU1Model if me else FMU1Slave)(
+                    guid=self.model_description.guid, unzipDirectory=self._unzipped,
+                    modelIdentifier=ident, instanceName=self.name)
+            except Exception as exc:  # fmpy: a plain Exception for a missing library/function
+                self._unzipped.release()
+                raise FmuError(f"{self.name}: cannot load the FMI 1.0 library of "
+                               f"{self.path}: {exc}") from exc
+        self._callbacks, self._log_key, instance = fmu_log.fmi1_callbacks(self._log, self.name)
         self._fmu.instanceName = instance
         try:
             self._fmu.instantiate(functions=self._callbacks, loggingOn=logging)
@@ -594,7 +599,7 @@ class FmuSlave(Slave):
         would read an error status as a pointer) or ``fmiInitialize`` (no tolerance control,
         as fmpy; its event information is the first event iteration's, done on exit)."""
         if self.interface == "me":
-            self._call("initialize", False, 0.0)
+            self._call("initialize")
             return
         mark = len(self.log)
         status = _bare(self, "InitializeSlave")(
