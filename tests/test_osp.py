@@ -6,10 +6,10 @@ libcosim's fixed-step algorithm is Jacobi-like, so our master runs the files wit
 due (multiples of ``lcm(rates)``): in between, libcosim's observer shows a slave's values from
 before its long step, our recorder those after it.
 
-Cases: OSP's crane (``../shared/osp_cases/crane``; its FMI 1.0 ``identity`` simulators need
-FMI 1.0 slaves, so the crane also runs without them), and a case written here on the Reference
-FMUs (``../shared/third_party_fmus``) with every type of initial value and connection, both
-functions and three rates.
+Cases: OSP's crane (``../shared/osp_cases/crane``), whole (its ``identity`` simulators are
+FMI 1.0) and without its FMI 1.0 simulators (the crane alone: the published end values), and a
+case written here on the Reference FMUs (``../shared/third_party_fmus``) with every type of
+initial value and connection, both functions and three rates.
 """
 
 from __future__ import annotations
@@ -253,8 +253,8 @@ def test_crane_agrees_with_libcosim(tmp_path):
 def test_crane_with_its_fmi1_simulators_agrees_with_libcosim():
     crane = osp_cases_dir() / "crane"
     if not _fmi1_loads(crane / "identity.fmu"):
-        pytest.skip("FMI 1.0 slaves are not supported yet (issue 21, item 3): the crane's "
-                    "identity simulators cannot load")
+        pytest.skip("this build has no FMI 1.0 slaves: the crane's identity simulators "
+                    "cannot load")
     osp, record, n, ours, _ = _run_ours(crane, 0.99)
     assert "OneIdentity.realIn" in {r for r, _ in record}
     theirs, _ = _libcosim(crane, record, n)
