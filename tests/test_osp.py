@@ -336,11 +336,16 @@ def _schema() -> etree.XMLSchema:
                                            "OspSystemStructure.xsd")))
 
 
-@pytest.mark.parametrize("case", ["crane", "reference"])
+@pytest.mark.parametrize("case", ["whole crane", "crane", "reference"])
 def test_written_back_validates_and_runs_the_same_in_libcosim(tmp_path, case):
-    original = (_crane_without_fmi1(tmp_path / "in") if case == "crane"
-                else _reference_case(tmp_path / "in"))
-    seconds = 0.2 if case == "crane" else 2.5
+    if case == "whole crane":
+        original = osp_cases_dir() / "crane" / "OspSystemStructure.xml"
+        if not _fmi1_loads(original.parent / "identity.fmu"):
+            pytest.skip("this build has no FMI 1.0 slaves")
+    else:
+        original = (_crane_without_fmi1(tmp_path / "in") if case == "crane"
+                    else _reference_case(tmp_path / "in"))
+    seconds = 0.2 if "crane" in case else 2.5
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", OspWarning)
         osp = read_osp_system_structure(original)
