@@ -295,7 +295,7 @@ def test_reference_fmu_case_agrees_with_libcosim(tmp_path, rates):
 # ------------------------------------------------------------------ the run settings
 def test_settings_as_libcosim_reads_them(tmp_path):
     path = _crane_without_fmi1(tmp_path / "crane")
-    with pytest.warns(OspWarning, match="KnuckleBoomCrane.*2.03"):
+    with pytest.warns(OspWarning, match="KnuckleBoomCrane.: stepSize 0.000203 s"):
         osp = read_osp_system_structure(path)
     try:
         assert (osp.step, osp.start, osp.stop, osp.algorithm) == (1e-4, 0.01, None, "fixedStep")
@@ -444,7 +444,7 @@ BAD = {
                    "VectorSum is not supported"),
     "non-multiple step": (('stepSize="0.04"', 'stepSize="0.035"'), OspError,
                           r"simulator 'ft2': stepSize 0.035 s is not a whole multiple of "
-                          r"BaseStepSize 0.01 s \(ratio 3.5\)"),
+                          r"BaseStepSize 0.01 s \(35000000 ns on 10000000 ns"),
     "ecco": (("<Algorithm>fixedStep</Algorithm>", "<Algorithm>ecco</Algorithm>"), OspError,
              "the ecco algorithm .* is not supported"),
     "unknown algorithm": (("<Algorithm>fixedStep</Algorithm>", "<Algorithm>rk4</Algorithm>"),
@@ -482,6 +482,20 @@ def test_a_step_size_libcosim_rounds_down_only_warns_by_default(tmp_path):
         osp = read_osp_system_structure(path)
     osp.close()
     assert osp.rates["ft2"] == 3 and osp.rates["total"] == 3 and len(osp.notes) == 1
+
+
+def test_step_sizes_are_truncated_to_nanoseconds_first(tmp_path):
+    """0.0157 s is 15699999 ns as a double truncated (libcosim's ``to_duration``): on a 1e-4 s
+    base libcosim warns "Effective step size for vdp will be 0.0156 s instead of configured
+    value 0.0157 s", and so do we."""
+    text = (REFERENCE_CASE.replace("<BaseStepSize>0.01</BaseStepSize>",
+                                   "<BaseStepSize>1e-4</BaseStepSize>")
+            .replace('stepSize="0.01"', 'stepSize="0.0157"'))
+    with pytest.warns(OspWarning, match=r"'vdp': stepSize 0.0157 s .*15699999 ns on 100000 "
+                                        r"ns.*every 156 base steps \(0.0156 s\)"):
+        osp = read_osp_system_structure(_reference_case(tmp_path, text))
+    osp.close()
+    assert osp.rates["vdp"] == 156 and osp.rates["ft"] == 200
 
 
 def test_the_end_time_is_the_default_stop(tmp_path):

@@ -257,8 +257,9 @@ def _rate(reader: _Reader, el: etree._Element, name: str, step_size: float, base
     rate, rest = divmod(own_ns, base_ns)
     if rest or rate < 1:
         rate = max(1, rate)
-        message = (f"simulator {name!r}: stepSize {step_size:g} s is not a whole multiple of "
-                   f"BaseStepSize {base_ns * 1e-9:g} s (ratio {own_ns / base_ns:g})")
+        message = (f"simulator {name!r}: stepSize {step_size!r} s is not a whole multiple of "
+                   f"BaseStepSize {base_ns * 1e-9:g} s ({own_ns} ns on {base_ns} ns, each "
+                   "truncated to whole nanoseconds as libcosim does)")
         if strict:
             raise reader.error(el, message + "; give a multiple of the base step")
         notes.append(message + f"; it steps every {rate} base steps ({rate * base_ns * 1e-9:g}"
