@@ -151,3 +151,41 @@ def test_progress_bar_ends_at_the_step_count(capsys):
         lambda t, h: {"y": t + h})
     Master(system, 1e-3).run(2.5, progress=True)
     assert "2500/2500" in capsys.readouterr().err
+
+
+class _Counter(PySlave):
+    """Outputs the number of steps it has done, as a Real and as an Integer."""
+
+    def __init__(self) -> None:
+        super().__init__(outputs={"x": 0.0, "n": 0}, feedthrough=False)
+
+    def step(self, t: float, h: float) -> Mapping[str, object]:
+        return {"x": self.values["x"] + 1.0, "n": self.values["n"] + 1}
+
+
+@pytest.mark.parametrize("algorithm", ["jacobi", "gauss-seidel"])
+def test_a_feedthrough_fmu_passes_its_new_inputs_on_only_under_gauss_seidel(algorithm):
+    """counter -> Feedthrough (whose outputs are its inputs, at once) -> sink, Reals and
+    Integers. Jacobi (every connection one step late, from the outputs of the step's start,
+    as libcosim): the sink holds the count of two steps before. Gauss-Seidel (the FMU steps
+    before the sink, the counter after the FMU: its outputs are its state): one step before."""
+    system = System()
+    system.add("count", _Counter())
+    system.add("ft", FmuSlave(fmu_path(2, "Feedthrough"), name="ft"))
+    system.add("sink", PySlave(inputs={"x": 0.0, "n": 0}, outputs={}, feedthrough=False))
+    system.slaves["sink"].step = lambda t, h: None
+    system.connect("count.x", "ft.Float64_continuous_input")
+    system.connect("count.n", "ft.Int32_input")
+    system.connect("ft.Float64_continuous_output", "sink.x")
+    system.connect("ft.Int32_output", "sink.n")
+    try:
+        result = Master(system, 0.1, algorithm=algorithm).run(
+            1.0, record=["count.n", "sink.x", "sink.n"])
+    finally:
+        system.close()
+    lag = 2 if algorithm == "jacobi" else 1
+    # row k (t = k h): the sink's inputs as set for step k - 1, from the count of k - 1 - lag
+    expected = np.maximum(np.arange(11) - lag, 0)
+    assert result["count.n"].tolist() == list(range(11))
+    assert result["sink.n"].tolist() == expected.tolist()
+    assert result["sink.x"].tolist() == expected.astype(float).tolist()

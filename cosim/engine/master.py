@@ -14,8 +14,7 @@ an output depends directly on the slave's own inputs, which are set in the same 
 libcosim reads a slave's outputs once per step); only an instantaneous slave (a function of
 :mod:`cosim.engine.functions`) passes new inputs on at once, so that a consumer after it in
 the order gets them in the same transfer (the default Jacobi order puts functions first).
-(Integer, Boolean and String values are read when
-moved: from such a slave earlier in the order they carry its new inputs' effect.) With rates,
+Integers, Booleans and Strings too: they are read at the step's start. With rates,
 a connection carries a value only at the points where both its ends are due (multiples of the
 lcm of their rates, libcosim's rule): a fast slave fed by a slower one holds the value of
 their last common point, not the slower one's output already computed past its own time.
@@ -308,10 +307,27 @@ def _real_move(source: Slave, target: Slave, source_vars: list[str], target_vars
     return move
 
 
+def _at_step_start(read: Callable[[], object], snapshots: list,
+                   copy: Callable[[object], object] = np.copy) -> Callable[[], object]:
+    """``read`` as it returned at the step's start: the function that reads it (into a
+    ``copy``: a reader may refill one buffer) is appended to ``snapshots``, which a Jacobi
+    master calls before a step's first transfer."""
+    held = [copy(read())]
+
+    def take() -> None:
+        held[0] = copy(read())
+    snapshots.append(take)
+    return lambda: held[0]
+
+
 def _discrete_move(source: Slave, target: Slave, source_vars: list[str],
-                   target_vars: list[str]) -> Callable[[], None]:
-    """Copies Integers and Booleans of one source into the target (one read, one set)."""
+                   target_vars: list[str],
+                   snapshots: list | None = None) -> Callable[[], None]:
+    """Copies Integers and Booleans of one source into the target (one read, one set); with
+    ``snapshots``, the values of the step's start (:func:`_at_step_start`)."""
     read = source.discrete_reader(source_vars)
+    if snapshots is not None:
+        read = _at_step_start(read, snapshots)
     kinds = [(name, bool if target.port(name).type == "Boolean" else int)
              for name in target_vars]
 
@@ -321,10 +337,15 @@ def _discrete_move(source: Slave, target: Slave, source_vars: list[str],
 
 
 def _value_move(source: Slave, target: Slave, source_vars: list[str],
-                target_vars: list[str]) -> Callable[[], None]:
-    """Copies values of any type (String, Binary) of one source into the target."""
+                target_vars: list[str], snapshots: list | None = None) -> Callable[[], None]:
+    """Copies values of any type (String, Binary) of one source into the target; with
+    ``snapshots``, the values of the step's start (:func:`_at_step_start`)."""
+    def get() -> list:
+        return source.get(source_vars)
+    read = get if snapshots is None else _at_step_start(get, snapshots, list)
+
     def move() -> None:
-        target.set(dict(zip(target_vars, source.get(source_vars), strict=True)))
+        target.set(dict(zip(target_vars, read(), strict=True)))
     return move
 
 
@@ -333,11 +354,14 @@ class _Transfer:
     per source and type, one move built once (a numpy copy, or a preallocated reader and
     writer). With ``outputs`` (slave name -> :class:`_Outputs`), Reals of those sources come
     from their one read, and the target's own outputs are marked as changed (unless ``mark``
-    is False: under Jacobi a slave's new inputs must not reach the others before it steps)."""
+    is False: under Jacobi a slave's new inputs must not reach the others before it steps).
+    With ``snapshots`` (Jacobi), the other types come from reads made at the step's start
+    (:func:`_at_step_start`), but from an instantaneous slave as they are."""
 
     def __init__(self, system: System, target: str,
                  outputs: Mapping[str, _Outputs] | None = None, mark: bool = True,
-                 connections: Sequence[Connection] | None = None) -> None:
+                 connections: Sequence[Connection] | None = None,
+                 snapshots: list | None = None) -> None:
         outputs = outputs or {}
         groups: dict[tuple[str, Callable], tuple[list[str], list[str]]] = {}
         for c in system.connections_into(target) if connections is None else connections:
@@ -356,10 +380,11 @@ class _Transfer:
             if make is _real_move:
                 moves.append(make(source, tgt, source_vars, target_vars, outputs.get(src)))
                 continue
+            held = None if source.instantaneous else snapshots
             try:
-                moves.append(make(source, tgt, source_vars, target_vars))
+                moves.append(make(source, tgt, source_vars, target_vars, held))
             except TypeError:  # e.g. an FMI 3.0 array variable: through get and set
-                moves.append(_value_move(source, tgt, source_vars, target_vars))
+                moves.append(_value_move(source, tgt, source_vars, target_vars, held))
         self.moves = tuple(moves)
         self._changed = outputs.get(target) if mark else None
 
@@ -601,6 +626,7 @@ class Master:
         self._outputs: dict[str, _Outputs] = {}  # per run: the slaves read once per change
         self._start_values: tuple = ()  # per run, Jacobi: their reads at a step's start
         self._marks: dict[str, bool] = {}  # per run: whose transfer marks its outputs changed
+        self._snapshots: list | None = None  # per run, Jacobi: Integer, Boolean, String reads
 
     def run(self, stop_time: float, record: Sequence[str] = (), start_time: float = 0.0,
             csv_path: str | Path | None = None,
@@ -655,11 +681,10 @@ class Master:
             slaves = self.system.slaves
             self._marks = {name: self._gauss_seidel or slaves[name].instantaneous
                            for name in self.order}
+            self._snapshots = None if self._gauss_seidel else []
             transfers = {name: _Transfer(self.system, name, self._outputs,
-                                         mark=self._marks[name])
+                                         mark=self._marks[name], snapshots=self._snapshots)
                          for name in self.order}
-            self._start_values = tuple(o.get for n, o in self._outputs.items()
-                                       if not slaves[n].instantaneous)
             recorder.attach(self.system, self._outputs)
         except InitializationError as exc:
             exc.result = recorder.result()  # no row, but the recorded columns
@@ -682,6 +707,11 @@ class Master:
         self.overruns, self.behind_s = 0, 0.0
         self._paced_from = (0, time.perf_counter())  # (communication point, its wall time)
         self._plan = self._phases(transfers)
+        # Jacobi: what a step's transfers read, read at its start (the Reals' one read per
+        # change of the slaves that are not instantaneous, the others' snapshots)
+        self._start_values = tuple(o.get for n, o in self._outputs.items()
+                                   if not self.system.slaves[n].instantaneous) + tuple(
+            self._snapshots or ())
         try:
             if self.rollback:
                 for n in range(0, n_steps, self.frame):
@@ -845,7 +875,8 @@ class Master:
                     into = self.system.connections_into(s)
                     now = [c for c in into if k % math.lcm(rates[c.source], rates[s]) == 0]
                     if len(now) < len(into):
-                        transfer = _Transfer(self.system, s, self._outputs, self._marks[s], now)
+                        transfer = _Transfer(self.system, s, self._outputs, self._marks[s], now,
+                                             self._snapshots)
                 due.append((s, rates[s], transfer.fastest(), slaves[s].do_step,
                             self._outputs.get(s)))
             plan.append(due)
