@@ -31,7 +31,14 @@ variables, a missing FMU (:class:`OspSourceNotFound`, also a ``FileNotFoundError
 
 libcosim's fixed-step algorithm is Jacobi-like: every slave steps from the outputs of the last
 communication point. Our master reproduces it with ``algorithm="jacobi"``
-(:attr:`OspSystemStructure.master_algorithm`). Where rates differ, libcosim's observers show a
+(:attr:`OspSystemStructure.master_algorithm`): values from the outputs of the step's start
+even where a slave's outputs follow its own new inputs at once, functions first, and with
+rates a connection carried only where both its ends are due, as libcosim does
+(:mod:`cosim.engine.master`). The crane agrees with libcosim to 3e-13 of each variable's
+magnitude (the times and steps handed to the FMUs differ in the last bits: libcosim computes
+them from integer nanoseconds), the Reference-FMU case of ``tests/test_osp.py`` to the last
+bit. Gauss-Seidel is no order for the crane: its FMUs declare no output dependencies, so its
+loop through the Sum is algebraic. Where rates differ, libcosim's observers show a
 slave's outputs only once its long step is finished, our recorder its outputs as soon as it
 stepped: compare the two at the points where every slave is due (multiples of
 ``lcm(rates)``).
