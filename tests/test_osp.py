@@ -304,6 +304,7 @@ def test_settings_as_libcosim_reads_them(tmp_path):
         assert osp.rates == {"mySum": 2, "CraneController": 2, "KnuckleBoomCrane": 2}
         assert list(osp.system.slaves) == ["mySum", "CraneController", "KnuckleBoomCrane"]
         assert osp.master_algorithm == "jacobi"
+        assert {n: f.kind for n, f in osp.functions.items()} == {"mySum": "Sum"}
         assert osp.system.values["CraneController"] == {"cl1_min": 2.2, "cl1_max": 3.8}
         assert sorted(map(str, osp.system.connections)) == sorted([
             "CraneController.p_Crane.e[1] -> KnuckleBoomCrane.p_Crane.e[1]",
