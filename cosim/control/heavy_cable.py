@@ -58,6 +58,7 @@ import numpy as np
 from cosim.control.element import LoopContext, LoopElement
 from cosim.control.feedforward import FeedForwardController, critical_gains
 from cosim.control.parameters import Schema, parameter
+from cosim.control.tracker_feedback import TrackerFeedback
 from cosim.robot.cable_dynamics import CableDynamics, ControlStep
 from cosim.robot.cable_statics import CableStatics, RegulatedTensions, StaticsSolution
 from cosim.robot.identification import RestEstimate, identify_at_rest
@@ -121,6 +122,16 @@ class HeavyCableController(LoopElement):
             "dynamic", "length references, their rates and the drum loads from the cables' "
             "inverse dynamics ('dynamic': a model of the cables, the plant FMU's own equations, "
             "swinging behind the reference) or from the quasi-static chains ('static')")
+        position_gain: float = parameter(
+            0.0, "tracker feedback through the winch servos: the share of the measured "
+            "position error the length references correct at once (0: none; see the module "
+            "docstring: not stable with every plant)", ge=0)
+        position_integral: float = parameter(
+            0.0, "tracker feedback: the rate at which the position error's integral corrects "
+            "the length references (0: none)", "rad/s", ge=0)
+        velocity_gain: float = parameter(
+            0.0, "tracker feedback: the velocity error's correction of the length references "
+            "(damps the platform's swing on its cables)", "s", ge=0)
         identify: Literal["rest", "off"] = parameter(
             "rest", "estimate the payload (platform mass) and the cable density at the start, "
             "at rest, from the load cells and the tracker through the heavy-cable statics "
@@ -136,6 +147,10 @@ class HeavyCableController(LoopElement):
                 f"bandwidth = {params.bandwidth:g} rad/s: the platform PD acts only with "
                 "dynamics = 'static'; with the dynamic feed-forward the tracker corrects the "
                 "reference through correction_bandwidth")
+        if (params.position_gain or params.position_integral or params.velocity_gain) and (
+                params.measure != "tracker" or params.dynamics != "dynamic"):
+            raise ValueError("the tracker feedback (position_gain, position_integral, "
+                             "velocity_gain) needs measure = 'tracker' and dynamics = 'dynamic'")
         if params.dynamics == "dynamic" and not context.cable_rho > 0:
             raise ValueError("dynamics = 'dynamic' needs heavy cables (cable density > 0); "
                              "for massless cables use dynamics = 'static'")
@@ -164,7 +179,7 @@ class HeavyCableController(LoopElement):
         cells) once they have arrived, the outputs at rest written."""
         measured = self._measured_start()
         if measured is not None and not (self._started_from is not None and all(
-                np.array_equal(a, b) for a, b in zip(measured, self._started_from))):
+                np.array_equal(a, b) for a, b in zip(measured, self._started_from, strict=True))):
             self._start(*measured)
         return None
 
@@ -187,7 +202,9 @@ class HeavyCableController(LoopElement):
         model = self.robot
         if p.identify == "rest" and T_meas is not None and model.cable_rho > 0:
             self.estimate = identify_at_rest(model, start, T_meas, max(p.nodes, 1))
-            model = self.estimate.robot(model)
+            # a model that cannot explain the load cells keeps its nominal payload and cable
+            if self.estimate.trusted(T_meas):
+                model = self.estimate.robot(model)
         self.model = model = model.replace(start=start)
         self.statics = CableStatics(model, n_nodes=p.nodes)
         # the quasi-static references, with their own warm start at X_d ('static' only)
@@ -208,6 +225,7 @@ class HeavyCableController(LoopElement):
         self._X_ref_prev = start.copy()
         self._mass = model.mass + p.cable_inertia * model.cable_rho * first.L0.sum()
         self._correction = np.zeros(3)
+        self.feedback = TrackerFeedback(p.position_gain, p.position_integral, p.velocity_gain)
         self._X = start.copy()
         if p.dynamics == "dynamic":
             self.terminate()
@@ -343,6 +361,13 @@ class HeavyCableController(LoopElement):
                 "'static' or the paper's controller")
         if X is not None:
             self.output_values[self.output_slice("X_est")] = X
+        if self.feedback.active:  # the tracker's error through the winch servos
+            dL, dL_dot = self.feedback.step(
+                self.input("X_d") - self.input("X"), self.input("V_d") - self.input("V"),
+                self.model.length_jacobian(self.input("X_d")), h)
+            # longer references are smaller motor angles: phi = (L0_start - L0) / lever
+            self.output_values[self.output_slice("tau")] -= (
+                self.Kp_w * dL + self.Kd_w * dL_dot) / self.model.lever
         return None
 
     def terminate(self) -> None:
@@ -354,10 +379,12 @@ class HeavyCableController(LoopElement):
     def save(self) -> object:
         return (np.array([self._lam]), self._L0.copy(), self._L0_dot.copy(),
                 self._correction.copy(), self._X.copy(), self._X_ref_prev.copy(),
+                self.feedback.integral.copy(),
                 None if self._kernel is None else self._kernel.save())
 
     def restore(self, state: object) -> None:
-        lam, L0, L0_dot, correction, X, X_ref_prev, kernel = state  # type: ignore[misc]
+        lam, L0, L0_dot, correction, X, X_ref_prev, integral, kernel = state  # type: ignore[misc]
+        self.feedback.integral = np.array(integral)
         if self._kernel is not None:
             self._kernel.restore(kernel)
         self._lam = float(np.asarray(lam).ravel()[0])

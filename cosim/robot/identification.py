@@ -22,10 +22,23 @@ import numpy as np
 from cosim.robot.cable_statics import CableStatics
 from cosim.robot.camera_robot import CameraRobot
 
-__all__ = ["RestEstimate", "identify_at_rest"]
+__all__ = ["DENSITY_RANGE", "RESIDUAL_TOLERANCE", "RestEstimate", "identify_at_rest"]
 
 _STEPS = (1e-3, 1e-5, 1e-2)
-"""Finite-difference steps of the fit's unknowns (kg, kg/m, N)."""
+"""Finite-difference steps of the fit's unknowns (kg, kg/m at a density of ``_RHO_STEP_AT``
+kg/m, scaled with the nominal density, N)."""
+_RHO_STEP_AT = 0.456
+
+DENSITY_RANGE = (0.5, 2.0)
+"""The cable density an estimate may take, as multiples of the nominal one: a rope is known
+to a few percent, and a fit far outside (a plant with massless cables fits 1e-12 kg/m) would
+give the controller's cable model no mass to work with."""
+
+
+RESIDUAL_TOLERANCE = 0.01
+"""A fit whose largest tension residual exceeds this share of the mean tension does not
+explain the load cells (measured: 1e-10 N on a plant that is the model with another payload
+and density, 0.24 N of about 300 with a pulley 5 cm off, 31 N with massless plant cables)."""
 
 
 @dataclass(frozen=True)
@@ -42,6 +55,13 @@ class RestEstimate:
     """largest difference of a measured pulley tension from the fitted model's (N)"""
     iterations: int
     """Gauss-Newton steps taken"""
+    clamped: bool = False
+    """the density fit left :data:`DENSITY_RANGE` and was held at its bound"""
+
+    def trusted(self, T_pulley: np.ndarray, tolerance: float = RESIDUAL_TOLERANCE) -> bool:
+        """Whether the fit explains the measured tensions: within :data:`DENSITY_RANGE` and
+        every residual below ``tolerance`` of the mean tension."""
+        return not self.clamped and self.residual <= tolerance * float(np.mean(T_pulley))
 
     def robot(self, nominal: CameraRobot) -> CameraRobot:
         """``nominal`` with the estimated mass and cable density."""
@@ -49,8 +69,8 @@ class RestEstimate:
 
 
 def identify_at_rest(nominal: CameraRobot, X: np.ndarray, T_pulley: np.ndarray,
-                     n_nodes: int = 10, tolerance: float = 1e-9,
-                     max_iterations: int = 12) -> RestEstimate:
+                     n_nodes: int = 10, density_range: tuple[float, float] = DENSITY_RANGE,
+                     tolerance: float = 1e-9, max_iterations: int = 12) -> RestEstimate:
     """Platform mass and cable density from the pulley tensions of the robot at rest at ``X``.
 
     Parameters
@@ -63,10 +83,13 @@ def identify_at_rest(nominal: CameraRobot, X: np.ndarray, T_pulley: np.ndarray,
         (4,) measured tensions at the pulleys (load cells, N).
     n_nodes : int
         Interior nodes per cable of the statics (as the controller's model).
+    density_range : tuple of float
+        The cable density's bounds as multiples of the nominal one: a fit beyond them is held
+        at the bound and the mass and internal tension fitted again (``clamped``).
     tolerance : float
         Relative change of the unknowns at which the fit stops.
     max_iterations : int
-        Gauss-Newton steps at most.
+        Gauss-Newton steps at most (per fit).
 
     Returns
     -------
@@ -75,44 +98,53 @@ def identify_at_rest(nominal: CameraRobot, X: np.ndarray, T_pulley: np.ndarray,
     Raises
     ------
     ValueError
-        Tensions that are not four finite positive numbers, or a cable density the fit drives
-        to zero or below (a heavy-cable model cannot explain these tensions).
+        Tensions that are not four finite positive numbers, or a model without cable mass.
     """
     T = np.asarray(T_pulley, dtype=float)
     X = np.asarray(X, dtype=float)
     if T.shape != (4,) or not np.all(np.isfinite(T)) or not np.all(T > 0):
         raise ValueError(f"the pulley tensions must be four finite positive numbers (N), got "
                          f"{T.tolist()}")
-    g = nominal.gravity
     if not nominal.cable_rho > 0 or n_nodes < 1:
         raise ValueError("identify_at_rest estimates a heavy cable's density: it needs a "
                          "model with cable density > 0 and at least one node")
+    g, rho0 = nominal.gravity, nominal.cable_rho
+    lo, hi = (f * rho0 for f in density_range)
     statics = CableStatics(nominal, n_nodes)
 
     def tensions(z: np.ndarray) -> np.ndarray:
         dm, rho, lam = z
-        if rho <= 0:
-            raise ValueError(f"the fit drove the cable density to {rho:.4g} kg/m: a heavy-cable "
-                             f"model does not explain the pulley tensions {T.tolist()} N at "
-                             f"X = {X.tolist()} m")
-        model = statics if rho == nominal.cable_rho else CableStatics(
+        model = statics if rho == rho0 else CableStatics(
             nominal.replace(cable_rho=float(rho)), n_nodes)
         # the extra mass as an extra weight on the platform (at rest it is nothing else)
         return model.solve(X, force=(0.0, 0.0, -dm * g), lam=float(lam)).T_pulley
 
-    z = np.array([0.0, nominal.cable_rho, statics.interval(X)[1]])
-    scale = np.array([nominal.mass, nominal.cable_rho, max(float(T.mean()), 1.0)])
-    it = 0
-    for it in range(1, max_iterations + 1):
-        f = tensions(z)
-        J = np.empty((4, 3))
-        for j, d in enumerate(_STEPS):
-            dz = np.zeros(3)
-            dz[j] = d * (nominal.cable_rho / 0.456 if j == 1 else 1.0)
-            J[:, j] = (tensions(z + dz) - f) / dz[j]
-        step = np.linalg.lstsq(J * scale, T - f, rcond=None)[0] * scale
-        z = z + step
-        if np.all(np.abs(step) <= tolerance * scale):
-            break
+    scale = np.array([nominal.mass, rho0, max(float(T.mean()), 1.0)])
+    steps = np.array(_STEPS) * np.array([1.0, rho0 / _RHO_STEP_AT, 1.0])
+
+    def fit(z: np.ndarray, free: list[int]) -> tuple[np.ndarray, int]:
+        for iterations in range(1, max_iterations + 1):
+            f = tensions(z)
+            J = np.empty((4, len(free)))
+            for col, j in enumerate(free):
+                dz = np.zeros(3)
+                dz[j] = steps[j]
+                J[:, col] = (tensions(z + dz) - f) / steps[j]
+            step = np.zeros(3)
+            step[free] = np.linalg.lstsq(J * scale[free], T - f, rcond=None)[0] * scale[free]
+            z = z + step
+            if free == [0, 1, 2] and not lo * 0.5 < z[1] < hi * 2.0:
+                return z, iterations  # far outside: no use iterating there
+            if np.all(np.abs(step) <= tolerance * scale):
+                break
+        return z, iterations
+
+    z, iterations = fit(np.array([0.0, rho0, statics.interval(X)[1]]), [0, 1, 2])
+    clamped = not lo <= z[1] <= hi
+    if clamped:  # the density held at its bound, the rest fitted again
+        z[1] = min(max(z[1], lo), hi)
+        z, more = fit(np.array([0.0, z[1], statics.interval(X)[1]]), [0, 2])
+        iterations += more
     residual = float(np.abs(T - tensions(z)).max())
-    return RestEstimate(nominal.mass + float(z[0]), float(z[1]), float(z[2]), residual, it)
+    return RestEstimate(nominal.mass + float(z[0]), float(z[1]), float(z[2]), residual,
+                        iterations, clamped)
