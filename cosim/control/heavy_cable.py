@@ -150,6 +150,11 @@ class HeavyCableController(LoopElement):
 
     def setup(self, start_time: float) -> None:
         r, eq, p = self.robot, self.context.equilibrium, self.params
+        # every run solves from scratch, as the first did: a warm start left by an earlier
+        # run would move the results by the solvers' tolerance
+        self.statics.reset()
+        if self.reference is not None:
+            self.reference.reset()
         start = np.asarray(self.context.r_start, dtype=float)
         _, self._lam, _ = self.statics.interval(start)
         first = self._last = self.statics.solve(start, lam=self._lam)

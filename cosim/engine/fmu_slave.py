@@ -150,7 +150,7 @@ def _raw_args(slave: FmuSlave, names: Sequence[str], buffer: np.ndarray) -> tupl
     refs = [slave.variable(n).valueReference for n in names]
     pointer = buffer.ctypes.data_as(ctypes.POINTER(kind.ctype))
     n = ctypes.c_size_t(len(names))
-    return (ctypes.c_void_p(slave.component), (ctypes.c_uint * len(names))(*refs), n,
+    return (slave._handle, (ctypes.c_uint * len(names))(*refs), n,
             pointer) + ((n,) if slave.fmi_version == 3 else ())
 
 
@@ -280,6 +280,7 @@ class FmuSlave(Slave):
         self._unzipped = fmu_cache.unzip(self.path, shareable=not getattr(
             md.coSimulation if interface == "cs" else md.modelExchange,
             "canBeInstantiatedOnlyOncePerProcess", True))
+        self._logging = logging
         self._instantiate(logging)
         self._closed = False
         caps = md.coSimulation if interface == "cs" else md.modelExchange
@@ -307,10 +308,13 @@ class FmuSlave(Slave):
                 kind = "ModelExchange" if me else "CoSimulation"
                 raise FmuError(f"{self.name}: fmi3Instantiate{kind} failed: "
                                f"{self._log_text()}") from exc
+            # one handle object in every prebuilt argument tuple: a new instance (restart)
+            # needs only its value changed
+            self._handle = ctypes.c_void_p(self.component)
             if not me:
                 self._flags = [ctypes.c_bool() for _ in range(3)]
                 self._last = ctypes.c_double()
-                self._step_args = (ctypes.c_void_p(self.component), ctypes.c_double(),
+                self._step_args = (self._handle, ctypes.c_double(),
                                    ctypes.c_double(), ctypes.c_bool(True),
                                    *(ctypes.pointer(flag) for flag in self._flags),
                                    ctypes.pointer(self._last))
@@ -327,10 +331,11 @@ class FmuSlave(Slave):
             self._fmu.freeLibrary()
             self._unzipped.release()
             raise FmuError(f"{self.name}: fmi2Instantiate failed: {self._log_text()}") from exc
+        self._handle = ctypes.c_void_p(self.component)  # as for FMI 3.0 above
         if not me:
             # the per-step call untyped, with its arguments made once (only t and h change):
             # ctypes then converts nothing, ~0.3 us less per step than the typed call
-            self._step_args = (ctypes.c_void_p(self.component), ctypes.c_double(),
+            self._step_args = (self._handle, ctypes.c_double(),
                                ctypes.c_double(), ctypes.c_int(1))
             self._do_step_bare = _bare(self, "fmi2DoStep")
 
@@ -513,6 +518,7 @@ class FmuSlave(Slave):
             self._apply(ordered)
             self._call("enterInitializationMode")
         self._initialized = True  # values set from now on go to the FMU directly
+        self.started = True
 
     def exit_initialization(self) -> None:
         """Leave initialization mode (Model Exchange: set up the solver)."""
@@ -653,6 +659,59 @@ class FmuSlave(Slave):
         self._deferred.clear()
         self._inputs_changed = True
         self.time = 0.0
+        self.started = False
+
+    def restart(self) -> None:
+        """Back to the start state for a new run: :meth:`reset`, or, when the FMU refuses
+        it, a new instance in its place; either way the values given before the first
+        initialization (construction parameters, ``set`` before it) apply again at the next.
+
+        Raises
+        ------
+        FmuError
+            The instance is closed, or neither a reset nor a new instance worked.
+        """
+        if self._closed:
+            raise FmuError(f"{self.name}: the instance is closed (terminate() or close() "
+                           "freed it); to run again, make a new FmuSlave of "
+                           f"{self.path.name}")
+        try:
+            self.reset()
+        except FmuError as refused:
+            self._new_instance(refused)
+
+    def _new_instance(self, refused: FmuError) -> None:
+        """Free this instance and instantiate the FMU again in the library already loaded
+        (fmpy's ``freeInstance`` would unload it and leave the raw functions of readers and
+        writers dangling); the shared handle is pointed at the new instance."""
+        self._me = None  # its solver memory refers to the old instance
+        try:
+            if self._initialized:
+                self._fmu.terminate()
+        except Exception:  # an FMU in error may refuse terminate; it is freed anyway
+            pass
+        getattr(self._fmu, f"fmi{self.fmi_version}FreeInstance")(self._fmu.component)
+        try:
+            if self.fmi_version == 3:
+                self._fmu.instantiate(loggingOn=self._logging,
+                                      logMessage=fmu_log.fmi3_logger(self._log))
+            else:
+                self._fmu.instantiate(callbacks=self._callbacks, loggingOn=self._logging)
+        except Exception as exc:
+            self._closed = True  # nothing left to free but the library and the folder
+            if self.fmi_version == 2:
+                fmu_log.release(self._log_key)
+            self._fmu.freeLibrary()
+            self._unzipped.release()
+            raise FmuError(f"{self.name}: cannot restart: the reset was refused ({refused}) "
+                           f"and a new instance failed: {self._log_text()}; make a new "
+                           f"FmuSlave of {self.path.name} to run again") from exc
+        self._handle.value = self._fmu.component
+        self._initialized = False
+        self._deferred.clear()
+        self._inputs_changed = True
+        self.time = 0.0
+        self.started = False
 
     # -------------------------------------------------------------- end
     def terminate(self) -> None:

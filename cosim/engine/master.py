@@ -687,17 +687,36 @@ class Master:
 
     # -------------------------------------------------------------- initialization
     def _initialize(self, start_time: float, stop_time: float) -> None:
-        """Enter initialization mode everywhere, exchange values to a fixed point, leave it."""
+        """Restart the slaves that ran before, enter initialization mode everywhere, exchange
+        values to a fixed point, leave it."""
         slaves = self.system.slaves
+        self._restart()
         for name in self.order:
             self._failing = name
             slaves[name].enter_initialization(start_time, stop_time)
+            slaves[name].started = True  # (a slave of the bare protocol does not say it)
         self._failing = ""
         transfers = {name: _Transfer(self.system, name) for name in self.order}
         self._settle(transfers, start_time)
         for name in self.order:
             self._failing = name
             slaves[name].exit_initialization()
+        self._failing = ""
+
+    def _restart(self) -> None:
+        """Every slave that was initialized before (an earlier run, or by hand) back to its
+        start state, and the system's values (``System.set``) applied again: each run starts
+        from the same state, however often it is repeated. Before any step: the steps of the
+        run cost the same."""
+        slaves, values = self.system.slaves, self.system.values
+        for name in self.order:
+            slave = slaves[name]
+            if not slave.started:
+                continue
+            self._failing = name
+            slave.restart()
+            if values.get(name):
+                slave.set(dict(values[name]))
         self._failing = ""
 
     def _read_once(self, recorder: _Recorder) -> dict[str, _Outputs]:

@@ -13,6 +13,13 @@ drive one slave alone. After ``do_step(t, h)`` the outputs belong to t + h and w
 with the inputs set before the step. A slave declares which outputs depend directly on which
 inputs (``feedthrough``); the master orders Gauss-Seidel steps and the initialization sweeps
 from it.
+
+A slave that entered initialization once is ``started``; ``restart()`` returns it to its start
+state (as it was before its first initialization), and every
+:class:`~cosim.engine.master.Master` run restarts the started slaves first, so that a system
+run twice runs twice. A Python slave makes its internal state in ``setup`` (called at every
+initialization); an FMU is reset (or instantiated anew); a slave of the bare protocol cannot
+say it starts afresh and refuses a second run.
 """
 
 from __future__ import annotations
@@ -82,6 +89,9 @@ class Slave(ABC):
     name: str = "slave"
     #: whether get_state/set_state work (for step rollback)
     can_get_state: bool = False
+    #: whether the slave entered initialization since it was made or last restarted (the
+    #: master sets it, PySlave and FmuSlave also themselves); :meth:`restart` clears it
+    started: bool = False
 
     @property
     @abstractmethod
@@ -167,6 +177,24 @@ class Slave(ABC):
 
     def free_state(self, state: object) -> None:  # noqa: B027 - optional hook
         """Release a snapshot that is no longer needed (FMU states hold memory)."""
+
+    def restart(self) -> None:
+        """Return to the start state, as before the first initialization, so that the next
+        :meth:`enter_initialization` begins a new run (clears :attr:`started`).
+
+        The default refuses: a slave that implements only the abstract protocol cannot be
+        known to start afresh, and running it on from where the last run left it gives wrong
+        numbers silently.
+
+        Raises
+        ------
+        SlaveError
+            Always, saying how to run again.
+        """
+        raise SlaveError(f"slave {self.name!r} ({type(self).__name__}) ran before and cannot "
+                         "restart: it has no restart() method; to run again, build the system "
+                         "anew with new slave objects, or give the class a restart() that "
+                         "returns it to its start state")
 
     def terminate(self) -> None:  # noqa: B027 - optional hook
         """End the simulation (free resources)."""
@@ -299,6 +327,7 @@ class PySlave(Slave):
                                      f"{sorted(deps - ins)}")
         self.time = 0.0
         self._initialized = False
+        self._start_values: tuple[np.ndarray, dict[str, object]] | None = None
 
     # -------------------------------------------------------------- values
     @property
@@ -412,9 +441,26 @@ class PySlave(Slave):
 
     def enter_initialization(self, start_time: float = 0.0,
                              stop_time: float | None = None) -> None:
+        if not self.started:  # the values a restart returns to: as they are before any run
+            self._start_values = (self._reals.copy(), dict(self._other))
+        self.started = True
         self.time = start_time
         self.setup(start_time)
         self._initialized = True
+
+    def restart(self) -> None:
+        """Every value back to what it was when the slave first entered initialization (its
+        start values and any value set before that), parameters settable again; ``setup``
+        makes the internal state anew at the next initialization. A subclass with state that
+        its ``setup`` does not make again resets it here too (and calls this)."""
+        if self._start_values is not None:
+            reals, other = self._start_values
+            # in place: a master's memoryviews and a kernel's address point at this array
+            self._reals[:] = reals
+            self._other = dict(other)
+        self.time = 0.0
+        self._initialized = False
+        self.started = False
 
     def update_initial_outputs(self) -> None:
         try:

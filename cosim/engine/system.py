@@ -90,13 +90,18 @@ class System:
         return conn
 
     def set(self, full_name: str, value: object) -> None:
-        """Give a parameter or input its value (applied at initialization)."""
+        """Give a parameter or input its value (applied at initialization). After a run it is
+        the value of the next run: the slave returns to its start state first (as the next
+        run would make it anyway), so that a parameter can be set again."""
         slave_name, port = self.resolve(full_name)
         if port.causality not in ("parameter", "input"):
             raise ConnectionError(f"{full_name} is {_an(port.causality)}; only parameters and "
                                   "inputs can be set")
+        slave = self.slaves[slave_name]
+        if slave.started:
+            slave.restart()
         self.values[slave_name][port.name] = value
-        self.slaves[slave_name].set({port.name: value})
+        slave.set({port.name: value})
 
     def connections_into(self, slave: str) -> list[Connection]:
         """The connections that drive inputs of ``slave``."""
