@@ -64,12 +64,14 @@ from cosim.robot.trajectory import paper_triangle
 
 __all__ = [
     "BUILTIN",
+    "PLUGIN_PREFIX",
     "ROLES",
     "Equilibrium",
     "LoopContext",
     "LoopElement",
     "element_spec",
     "load_element",
+    "plugin_file",
 ]
 
 ROLES = ("sensor", "controller", "observer", "actuator", "environment")
@@ -317,9 +319,25 @@ BUILTIN = {
 """Short names of the elements that come with cablecam (``--controller paper``)."""
 
 
+PLUGIN_PREFIX = "cablecam_plugin_"
+"""The module of a plug-in loaded from a file path is ``cablecam_plugin_<hash of the path>``."""
+
+
 def element_spec(cls: type[LoopElement]) -> str:
     """``"module:Class"``, the text that names ``cls`` to :func:`load_element`."""
     return f"{cls.__module__}:{cls.__qualname__}"
+
+
+def plugin_file(cls: type[LoopElement]) -> Path | None:
+    """The file a plug-in named by path (``path/to/file.py:Class``) was loaded from, or None
+    for a class of an importable module. Its module name, :data:`PLUGIN_PREFIX` and a hash,
+    is known only to the process that loaded it: whatever runs the class elsewhere (an
+    exported FMU) must carry this file under that name."""
+    if not cls.__module__.startswith(PLUGIN_PREFIX):
+        return None
+    module = sys.modules.get(cls.__module__)
+    origin = getattr(module, "__file__", None)
+    return Path(origin) if origin else None
 
 
 def load_element(spec: str | type[LoopElement]) -> type[LoopElement]:
@@ -340,7 +358,7 @@ def load_element(spec: str | type[LoopElement]) -> type[LoopElement]:
             path = Path(module_name).resolve()
             if not path.is_file():
                 raise FileNotFoundError(f"no file {path}")
-            key = "cablecam_plugin_" + hashlib.sha256(str(path).encode()).hexdigest()[:12]
+            key = PLUGIN_PREFIX + hashlib.sha256(str(path).encode()).hexdigest()[:12]
             module = sys.modules.get(key)
             if module is None:
                 loader = importlib.util.spec_from_file_location(key, path)

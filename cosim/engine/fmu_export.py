@@ -28,7 +28,15 @@ FMI details that matter to masters:
   masters order the slaves by it;
 * invalid parameters are logged as an fmi2Error message naming the FMU and instance, and the
   first ``fmi2DoStep`` is refused (fmi2Discard): pythonfmu 0.7 mishandles Python exceptions (see
-  ``_fail``), so none leaves.
+  ``_fail``), so none leaves. A slave that cannot be made at all (its factory's module does not
+  import, the factory raises) is the same: ``fmi2Instantiate`` succeeds, every variable reads
+  0 and takes any value, the traceback is logged with fmi2Error (at every later call into the
+  slave's initialization and step), and the first step is refused. pythonfmu forwards messages
+  only with logging on: :class:`~cosim.engine.fmu_slave.FmuSlave` turns it on for its FMUs.
+
+``modules`` (module name -> file) puts Python files into the FMU's resources, which pythonfmu
+puts on ``sys.path``: a plug-in loaded from a file path (a module name only the exporting
+process knows) travels with the FMU so.
 """
 
 from __future__ import annotations
@@ -38,10 +46,12 @@ import hashlib
 import importlib
 import importlib.metadata
 import importlib.util
+import shutil
 import sys
 import tempfile
+import traceback
 import zipfile
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import ClassVar, Protocol
@@ -129,13 +139,20 @@ class WrappedSlaveFmu(Fmi2Slave):
     def __init__(self, **kwargs: object) -> None:
         super().__init__(**kwargs)
         self.author = "cablecam"
+        self._error: str | None = None
+        try:
+            self._make()
+        except Exception as exc:  # never into pythonfmu (see _fail): an instance that refuses
+            self._broken(exc)
+
+    def _make(self) -> None:
+        """The factory, the slave for the default parameters and the FMU's variables."""
         self._factory = resolve_factory(self.FACTORY, self.ARGUMENT)
         self.description = self._factory.description
         self.PARAMETERS = tuple(self._factory.parameters)
         self._params = {p.name: p.default for p in self.PARAMETERS}
         self._start_time = 0.0
         self._dirty = True
-        self._error: str | None = None
         self._slave = self._build()  # defaults: gives the ports and the start values
         for p in self.PARAMETERS:
             self.register_variable(_VARIABLE[p.type](
@@ -211,6 +228,27 @@ class WrappedSlaveFmu(Fmi2Slave):
         self._error = f"{self.modelName} instance {self.instance_name!r}: {what}: {exc}"
         self.log(self._error, Fmi2Status.error)
 
+    def _broken(self, exc: Exception) -> None:
+        """No slave: the variables of the model description read 0 and take any value (an
+        error here would reach pythonfmu), and the initialization and every step log the
+        traceback again with fmi2Error; the first step is refused."""
+        self.vars.clear()  # what was registered before the failure means nothing now
+        self._error = (f"{self.modelName} instance {self.instance_name!r}: cannot make its "
+                       f"slave {self.FACTORY}({self.ARGUMENT!r}): {type(exc).__name__}: "
+                       f"{exc}\n{traceback.format_exc().rstrip()}")
+        self.log(self._error, Fmi2Status.error)
+        # instance attributes: pythonfmu looks the methods up on the instance, so a working
+        # slave keeps the class's and pays nothing for this
+        self.get_real = lambda vrs: [0.0] * len(vrs)
+        self.get_integer = lambda vrs: [0] * len(vrs)
+        self.get_boolean = lambda vrs: [False] * len(vrs)
+        self.get_string = lambda vrs: [""] * len(vrs)
+        for kind in ("real", "integer", "boolean", "string"):
+            setattr(self, f"set_{kind}", lambda vrs, values: None)
+        self.setup_experiment = lambda *args, **kwargs: None
+        self.enter_initialization_mode = lambda: self.log(self._error, Fmi2Status.error)
+        self.exit_initialization_mode = lambda: self.log(self._error, Fmi2Status.error)
+
     def setup_experiment(self, start_time: float, stop_time: float | None = None,
                          tolerance: float | None = None) -> None:
         self._start_time = float(start_time)
@@ -236,6 +274,8 @@ class WrappedSlaveFmu(Fmi2Slave):
     def to_xml(self, model_options: dict[str, str] | None = None) -> Element:
         """pythonfmu's description plus each output's ``dependencies`` (1-based indices of
         the inputs it feeds through, as the Python slave declares)."""
+        if self._error is not None and not self.vars:  # at export: never an empty FMU
+            raise RuntimeError(self._error)
         root = super().to_xml({} if model_options is None else model_options)
         index = {v.name: i + 1 for i, v in enumerate(self.vars.values())}
         feed = self._slave.feedthrough()
@@ -258,12 +298,15 @@ def _slave_module(identifier: str, factory: str, argument: str) -> str:
             f"    ARGUMENT = {argument!r}\n")
 
 
-def _digest(source: str, sources: Sequence[Path]) -> str:
+def _digest(source: str, sources: Sequence[Path], modules: Mapping[str, Path] = {}) -> str:
     h = hashlib.sha256()
     h.update(f"{_EXPORTER} {importlib.metadata.version(_EXPORTER)}\n{source}".encode())
     for path in [*sorted(_ENGINE.rglob("*.py")), *sorted(map(Path, sources))]:
         h.update(str(path.name).encode())
         h.update(path.read_bytes())
+    for name in sorted(modules):  # a carried module by the name it is imported under
+        h.update(f"module {name}\n".encode())
+        h.update(Path(modules[name]).read_bytes())
     return h.hexdigest()
 
 
@@ -291,11 +334,11 @@ def _installed_builder():
     return importlib.import_module(f"{_EXPORTER}.builder").FmuBuilder
 
 
-def _check_archive(fmu: Path, name: str) -> None:
+def _check_archive(fmu: Path, name: str, modules: Sequence[str] = ()) -> None:
     with zipfile.ZipFile(fmu) as archive:
         members = set(archive.namelist())
     wanted = [f"resources/{name}.py", "resources/slavemodule.txt", "modelDescription.xml",
-              f"resources/{_EXPORTER}/__init__.py"]
+              f"resources/{_EXPORTER}/__init__.py", *(f"resources/{m}.py" for m in modules)]
     missing = [m for m in wanted if m not in members]
     if not any(m.startswith("binaries/") and m.endswith(f"/{name}.so") for m in members):
         missing.append(f"binaries/<platform>/{name}.so")
@@ -303,30 +346,35 @@ def _check_archive(fmu: Path, name: str) -> None:
         raise RuntimeError(f"pythonfmu built an incomplete FMU {fmu.name}: missing {missing}")
 
 
-def _build(out_dir: Path, name: str, source: str) -> Path:
+def _build(out_dir: Path, name: str, source: str, modules: Mapping[str, Path] = {}) -> Path:
     builder = _installed_builder()
     with tempfile.TemporaryDirectory(prefix=f".{name}-", dir=out_dir) as tmp:
         work = Path(tmp)
         script = work / f"{name}.py"
         script.write_text(source)
+        carried = work / "carried"  # the builder copies each file under its own name
+        carried.mkdir()
+        files = [Path(shutil.copyfile(path, carried / f"{module}.py"))
+                 for module, path in modules.items()]
         path_before = list(sys.path)
         sys.modules.pop(name, None)
         importlib.invalidate_caches()
         try:
-            built = Path(builder.build_FMU(script, dest=work))
+            built = Path(builder.build_FMU(script, dest=work, project_files=files))
         finally:
             # the builder imports the script from its folder: forget both, so that a loaded
             # FMU imports its own copy from its resources
             sys.path[:] = path_before
             sys.modules.pop(name, None)
-        _check_archive(built, name)
+        _check_archive(built, name, list(modules))
         fmu = out_dir / f"{name}.fmu"
         built.replace(fmu)  # atomic: a concurrent reader never sees half an FMU
     return fmu
 
 
 def export_slave_fmu(identifier: str, factory: str, argument: str, out_dir: str | Path,
-                     sources: Sequence[Path] = (), rebuild: bool = False) -> Path:
+                     sources: Sequence[Path] = (), rebuild: bool = False,
+                     modules: Mapping[str, Path] | None = None) -> Path:
     """The FMU ``out_dir/<identifier>.fmu`` of the slave ``factory(argument)`` makes, built when
     missing or stale.
 
@@ -344,20 +392,27 @@ def export_slave_fmu(identifier: str, factory: str, argument: str, out_dir: str 
         Files whose change makes the FMU stale (the factory's modules, data it reads).
     rebuild : bool
         Build even when the cached FMU is up to date.
+    modules : dict, optional
+        Python modules the FMU carries in its resources (importable there under these names,
+        pythonfmu puts the folder on ``sys.path``): module name -> source file.
     """
     if sys.platform != "linux":
         raise RuntimeError("the exported FMUs are checked on Linux only (binaries/linux64)")
     if not identifier.isidentifier():
         raise ValueError(f"FMU identifier {identifier!r} must be a Python identifier")
+    modules = dict(modules or {})
+    bad = [m for m in modules if not m.isidentifier()]
+    if bad:
+        raise ValueError(f"carried module names {bad} must be Python identifiers")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     with open(out / ".lock", "w") as lock:  # one builder at a time (parallel tests, workers)
         fcntl.flock(lock, fcntl.LOCK_EX)
         source = _slave_module(identifier, factory, argument)
-        digest = _digest(source, sources)
+        digest = _digest(source, sources, modules)
         fmu, stamp = out / f"{identifier}.fmu", out / f"{identifier}.fmu.sha256"
         if rebuild or not (fmu.is_file() and stamp.is_file()
                            and stamp.read_text().strip() == digest):
-            _build(out, identifier, source)
+            _build(out, identifier, source, modules)
             stamp.write_text(digest + "\n")
     return fmu

@@ -40,6 +40,14 @@ class FmuError(SlaveError):
     """An FMI call failed; the message carries the FMU's own log messages."""
 
 
+# pythonfmu's binaries forward no message with logging off, not even an error (the reason of a
+# failed instantiation or step is lost): such FMUs are instantiated with logging on and then
+# asked for these categories only (pythonfmu's own, and "" for its C++ side's messages)
+_SILENT_EXPORTERS = ("PythonFMU",)
+_FAILURE_CATEGORIES = ("logStatusWarning", "logStatusDiscard", "logStatusError",
+                       "logStatusFatal", "")
+
+
 def _platform_names() -> set[str]:
     """This machine's binaries folders: fmpy's FMI 2.0 name (``linux64``, what
     ``supported_platforms`` reports) and its FMI 3.0 platform tuple (``x86_64-linux``)."""
@@ -292,6 +300,8 @@ class FmuSlave(Slave):
     def _instantiate(self, logging: bool) -> None:
         md = self.model_description
         me = self.interface == "me"
+        failures_only = not logging and (md.generationTool or "").startswith(_SILENT_EXPORTERS)
+        logging = logging or failures_only
         ident = (md.modelExchange if me else md.coSimulation).modelIdentifier
         if self.fmi_version == 3:
             from fmpy.fmi3 import FMU3Model, FMU3Slave
@@ -311,6 +321,8 @@ class FmuSlave(Slave):
             # one handle object in every prebuilt argument tuple: a new instance (restart)
             # needs only its value changed
             self._handle = ctypes.c_void_p(self.component)
+            if failures_only:
+                self._fmu.setDebugLogging(True, list(_FAILURE_CATEGORIES))
             if not me:
                 self._flags = [ctypes.c_bool() for _ in range(3)]
                 self._last = ctypes.c_double()
@@ -332,6 +344,8 @@ class FmuSlave(Slave):
             self._unzipped.release()
             raise FmuError(f"{self.name}: fmi2Instantiate failed: {self._log_text()}") from exc
         self._handle = ctypes.c_void_p(self.component)  # as for FMI 3.0 above
+        if failures_only:
+            self._fmu.setDebugLogging(True, list(_FAILURE_CATEGORIES))
         if not me:
             # the per-step call untyped, with its arguments made once (only t and h change):
             # ctypes then converts nothing, ~0.3 us less per step than the typed call

@@ -27,7 +27,13 @@ from pathlib import Path
 from typing import Any
 
 import fmus
-from cosim.control.element import LoopContext, LoopElement, element_spec, load_element
+from cosim.control.element import (
+    LoopContext,
+    LoopElement,
+    element_spec,
+    load_element,
+    plugin_file,
+)
 from cosim.control.parameters import ParameterInfo, Schema, parameter_infos
 from cosim.engine.fmu_export import FmuParameter, export_slave_fmu
 from cosim.engine.slave import PySlave
@@ -198,10 +204,14 @@ def fmu_identifier(cls: type[LoopElement]) -> str:
 
 
 def element_fmu(spec: str | type[LoopElement], rebuild: bool = False) -> Path:
-    """The FMU of an element class (built when missing or stale)."""
+    """The FMU of an element class (built when missing or stale). A plug-in loaded from a
+    file path travels in the FMU's resources under its module name, so the FMU imports it
+    wherever it runs, also once the file is gone or from another working directory."""
     cls = load_element(spec)
+    own = plugin_file(cls)
     return export_slave_fmu(fmu_identifier(cls), f"{__name__}:element_factory",
-                            element_spec(cls), _out_dir(), _sources(cls), rebuild)
+                            element_spec(cls), _out_dir(), _sources(cls), rebuild,
+                            modules={cls.__module__: own} if own is not None else None)
 
 
 def trajectory_fmu(rebuild: bool = False) -> Path:
