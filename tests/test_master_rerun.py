@@ -187,23 +187,35 @@ class _Stubborn(FmuSlave):
         raise FmuError(f"{self.name}: fmi{self.fmi_version}Reset returned error")
 
 
-@pytest.mark.parametrize("version", [2, 3])
-def test_an_fmu_that_refuses_reset_gets_a_new_instance(version):
+@pytest.mark.parametrize("kind", ["fmi2", "fmi3", "pythonfmu"])
+def test_an_fmu_that_refuses_reset_gets_a_new_instance(kind, tmp_path):
+    """The Reference FMU Feedthrough (FMI 2.0, 3.0) and a pythonfmu gain (y = K u, K set by
+    the system) whose reset is refused: instantiated anew, with the readers and writers made
+    before writing into the new instance."""
+    if kind == "pythonfmu":
+        path, into, out, scale = gain_fmu(tmp_path), "u", "y", 0.5
+    else:
+        path, into, out, scale = (fmu_path(int(kind[-1]), "Feedthrough"),
+                                  "Float64_continuous_input", "Float64_continuous_output", 1.0)
     system = System()
     system.add("ramp", _Ramp())
-    ft = system.add("ft", _Stubborn(fmu_path(version, "Feedthrough"), name="ft"))
-    system.connect("ramp.y", "ft.Float64_continuous_input")
-    held = ft.real_access(["Float64_continuous_output"])  # made before: must follow
-    record = ["ft.Float64_continuous_output"]
+    fmu = system.add("fmu", _Stubborn(path, name="fmu"))
+    system.connect("ramp.y", f"fmu.{into}")
+    if kind == "pythonfmu":
+        system.set("fmu.K", scale)
+    held = fmu.real_access([into])  # made before the new instance: must follow it
+    record = [f"fmu.{out}"]
     try:
         master = Master(system, 0.1)
         first = master.run(0.5, record=record)
         before = _Stubborn.resets
         second = master.run(0.5, record=record)
         assert _Stubborn.resets == before + 1
-        assert held.get()[0] == second["ft.Float64_continuous_output"][-1]
+        held.set([42.0])  # into the new instance, which fmpy's typed calls read
+        assert fmu.get([out]) == [42.0 * scale]
     finally:
         system.close()
+    assert first[f"fmu.{out}"][0] == 1.0 * scale
     _same(second, first)
 
 

@@ -300,7 +300,8 @@ class FmuSlave(Slave):
     def _instantiate(self, logging: bool) -> None:
         md = self.model_description
         me = self.interface == "me"
-        failures_only = not logging and (md.generationTool or "").startswith(_SILENT_EXPORTERS)
+        self._failures_only = failures_only = not logging and (
+            md.generationTool or "").startswith(_SILENT_EXPORTERS)
         logging = logging or failures_only
         ident = (md.modelExchange if me else md.coSimulation).modelIdentifier
         if self.fmi_version == 3:
@@ -705,12 +706,15 @@ class FmuSlave(Slave):
         except Exception:  # an FMU in error may refuse terminate; it is freed anyway
             pass
         getattr(self._fmu, f"fmi{self.fmi_version}FreeInstance")(self._fmu.component)
+        logging = self._logging or self._failures_only
         try:
             if self.fmi_version == 3:
-                self._fmu.instantiate(loggingOn=self._logging,
+                self._fmu.instantiate(loggingOn=logging,
                                       logMessage=fmu_log.fmi3_logger(self._log))
             else:
-                self._fmu.instantiate(callbacks=self._callbacks, loggingOn=self._logging)
+                self._fmu.instantiate(callbacks=self._callbacks, loggingOn=logging)
+            if self._failures_only:
+                self._fmu.setDebugLogging(True, list(_FAILURE_CATEGORIES))
         except Exception as exc:
             self._closed = True  # nothing left to free but the library and the folder
             if self.fmi_version == 2:
