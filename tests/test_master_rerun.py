@@ -286,3 +286,23 @@ def test_the_closed_loop_runs_twice_the_same(options):
     generator, the statics' warm start): the plant FMU and every element start again."""
     first, second = _loop_runs(options, 2)
     _same(second, first)
+
+
+def test_an_exported_loop_runs_twice_the_same(tmp_path):
+    """The loop as SSP (the plant FMU and pythonfmu FMUs of the trajectory, the paper's
+    controller and observer): pythonfmu's reset makes each slave anew from its parameters."""
+    from cosim.loop.assembly import LoopOptions
+    from cosim.loop.ssp_export import closed_loop_ssp
+
+    ssp = closed_loop_ssp(LoopOptions(
+        controller="paper", observer="dob", cable_density=0.0456, nodes=2,
+        waypoints=[[10.0, 10.0, 5.0], [11.5, 10.0, 5.5]], durations=[2.0]), tmp_path)
+    system = System.from_ssp(ssp)
+    record = [f"plant.platform.r[{k}]" for k in (1, 2, 3)] + [f"obs.tau[{i}]"
+                                                             for i in range(1, 5)]
+    try:
+        master = Master(system, 1e-3)
+        first = master.run(0.2, record=record)
+        _same(master.run(0.2, record=record), first)
+    finally:
+        system.close()
