@@ -143,8 +143,10 @@ def test_an_element_that_cannot_be_made_names_its_exception(boom_fmu, monkeypatc
     try:
         with pytest.raises(SimulationError, match=r"(?s)run failed at t = 0 s in slave 'boom'"
                            r".*cannot make its slave .*Boom'\): RuntimeError: the boom "
-                           r"element refuses to be made here.*Traceback.*boom.py"):
+                           r"element refuses to be made here.*Traceback.*boom.py") as err:
             Master(system, 1e-3).run(0.01, record=["boom.tau[1]"])
+        # once: the FMU's messages that the error quotes are not repeated after it
+        assert str(err.value).count("Traceback (most recent call last)") == 1
         # and at initialization already, in its log
         assert any(status == "error" and "refuses to be made" in text
                    for status, _, text in boom.log)

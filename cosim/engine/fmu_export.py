@@ -30,8 +30,8 @@ FMI details that matter to masters:
   first ``fmi2DoStep`` is refused (fmi2Discard): pythonfmu 0.7 mishandles Python exceptions (see
   ``_fail``), so none leaves. A slave that cannot be made at all (its factory's module does not
   import, the factory raises) is the same: ``fmi2Instantiate`` succeeds, every variable reads
-  0 and takes any value, the traceback is logged with fmi2Error (at every later call into the
-  slave's initialization and step), and the first step is refused. pythonfmu forwards messages
+  0 and takes any value, the traceback is logged with fmi2Error (then, and by the first step,
+  which is refused). pythonfmu forwards messages
   only with logging on: :class:`~cosim.engine.fmu_slave.FmuSlave` turns it on for its FMUs.
 
 ``modules`` (module name -> file) puts Python files into the FMU's resources, which pythonfmu
@@ -230,8 +230,8 @@ class WrappedSlaveFmu(Fmi2Slave):
 
     def _broken(self, exc: Exception) -> None:
         """No slave: the variables of the model description read 0 and take any value (an
-        error here would reach pythonfmu), and the initialization and every step log the
-        traceback again with fmi2Error; the first step is refused."""
+        error here would reach pythonfmu), the traceback is logged with fmi2Error now (passed
+        on at the next call into the FMU) and again by the first step, which is refused."""
         self.vars.clear()  # what was registered before the failure means nothing now
         self._error = (f"{self.modelName} instance {self.instance_name!r}: cannot make its "
                        f"slave {self.FACTORY}({self.ARGUMENT!r}): {type(exc).__name__}: "
@@ -246,8 +246,7 @@ class WrappedSlaveFmu(Fmi2Slave):
         for kind in ("real", "integer", "boolean", "string"):
             setattr(self, f"set_{kind}", lambda vrs, values: None)
         self.setup_experiment = lambda *args, **kwargs: None
-        self.enter_initialization_mode = lambda: self.log(self._error, Fmi2Status.error)
-        self.exit_initialization_mode = lambda: self.log(self._error, Fmi2Status.error)
+        self.exit_initialization_mode = lambda: None  # nothing to build; do_step refuses
 
     def setup_experiment(self, start_time: float, stop_time: float | None = None,
                          tolerance: float | None = None) -> None:

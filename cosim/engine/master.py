@@ -88,6 +88,14 @@ class _Stop(Exception):
     """The callback asked to stop the run."""
 
 
+def _quoted(message: str, text: str) -> bool:
+    """Whether ``text`` already quotes ``message``, also without the ``[status] category: ``
+    an FMU's :meth:`~cosim.engine.slave.Slave.recent_messages` puts before each (its errors
+    quote the bare text)."""
+    body = message.split("] ", 1)[1] if message.startswith("[") and "] " in message else message
+    return any(part in text for part in (message, body, body.split(": ", 1)[-1]))
+
+
 def _topological(nodes: list[str], edges: set[tuple[str, str]]) -> list[str] | None:
     """Kahn's algorithm, ties broken by the order of ``nodes``; None if there is a cycle."""
     indeg = dict.fromkeys(nodes, 0)
@@ -680,7 +688,8 @@ class Master:
                 messages = list(self.system.slaves[slave].recent_messages(self.messages))
             except Exception:  # a broken slave must not hide the first error
                 messages = []
-        new = [m for m in messages if m and m not in str(exc)]
+        text = str(exc)
+        new = [m for m in messages if m and not _quoted(m, text)]
         if new:
             message += f" [last messages of {slave!r}: " + " | ".join(new) + "]"
         return kind(message, result, t, slave, messages)
