@@ -92,6 +92,17 @@ np.save(sys.argv[2], result)
 '''
 
 
+@pytest.fixture
+def forget():
+    """Removes the element FMUs a test built in the shared cache: a plug-in in a temporary
+    folder has a new name at every run, so nothing would ever reuse them."""
+    built: list[Path] = []
+    yield built.append
+    for fmu in built:
+        for path in (fmu, fmu.with_name(fmu.name + ".sha256")):
+            path.unlink(missing_ok=True)
+
+
 def _write(folder: Path, name: str, text: str) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / name
@@ -99,12 +110,13 @@ def _write(folder: Path, name: str, text: str) -> Path:
     return path
 
 
-def test_a_plugin_by_file_path_travels_in_its_fmu(tmp_path):
+def test_a_plugin_by_file_path_travels_in_its_fmu(tmp_path, forget):
     """Exported, then the file removed and the SSP run by our master in a fresh Python in
     another folder: only the FMU's copy can serve, and the run is the in-process loop's."""
     plugin = _write(tmp_path / "src", "my_control.py", PLAIN_PD)
     opts = LoopOptions(controller=f"{plugin}:PlainPD", observer=None, kp=30.0, **SHORT)
     ssp = closed_loop_ssp(opts, tmp_path / "ssp")
+    forget(element_fmu(opts.controller))  # the one the export built (cached)
     loop = build_closed_loop(opts)
     try:
         in_process = Master(loop.system, opts.step).run(opts.stop_time, record=RECORD)
@@ -130,8 +142,10 @@ def test_a_plugin_by_file_path_travels_in_its_fmu(tmp_path):
 
 
 @pytest.fixture
-def boom_fmu(tmp_path) -> Path:
-    return element_fmu(f"{_write(tmp_path, 'boom.py', BOOM)}:Boom")
+def boom_fmu(tmp_path, forget) -> Path:
+    fmu = element_fmu(f"{_write(tmp_path, 'boom.py', BOOM)}:Boom")
+    forget(fmu)
+    return fmu
 
 
 def test_an_element_that_cannot_be_made_names_its_exception(boom_fmu, monkeypatch):
