@@ -323,7 +323,7 @@ class FmuSlave(Slave):
             # needs only its value changed
             self._handle = ctypes.c_void_p(self.component)
             if failures_only:
-                self._fmu.setDebugLogging(True, list(_FAILURE_CATEGORIES))
+                self._hear_failures()
             if not me:
                 self._flags = [ctypes.c_bool() for _ in range(3)]
                 self._last = ctypes.c_double()
@@ -346,13 +346,21 @@ class FmuSlave(Slave):
             raise FmuError(f"{self.name}: fmi2Instantiate failed: {self._log_text()}") from exc
         self._handle = ctypes.c_void_p(self.component)  # as for FMI 3.0 above
         if failures_only:
-            self._fmu.setDebugLogging(True, list(_FAILURE_CATEGORIES))
+            self._hear_failures()
         if not me:
             # the per-step call untyped, with its arguments made once (only t and h change):
             # ctypes then converts nothing, ~0.3 us less per step than the typed call
             self._step_args = (self._handle, ctypes.c_double(),
                                ctypes.c_double(), ctypes.c_int(1))
             self._do_step_bare = _bare(self, "fmi2DoStep")
+
+    def _hear_failures(self) -> None:
+        """Of an FMU instantiated with logging on only to hear its failures, ask for the
+        failure categories alone (best effort: one that refuses keeps every message)."""
+        try:
+            self._fmu.setDebugLogging(True, list(_FAILURE_CATEGORIES))
+        except Exception:
+            pass
 
     def _log(self, status: int, category: bytes | None, message: bytes | None) -> None:
         self.log.append((fmu_log.STATUS[status] if 0 <= status < 6 else str(status),
@@ -714,7 +722,7 @@ class FmuSlave(Slave):
             else:
                 self._fmu.instantiate(callbacks=self._callbacks, loggingOn=logging)
             if self._failures_only:
-                self._fmu.setDebugLogging(True, list(_FAILURE_CATEGORIES))
+                self._hear_failures()
         except Exception as exc:
             self._closed = True  # nothing left to free but the library and the folder
             if self.fmi_version == 2:
