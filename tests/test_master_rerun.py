@@ -278,9 +278,12 @@ def _loop_runs(options: Mapping[str, object], runs: int) -> list[np.ndarray]:
 @pytest.mark.parametrize("options", [
     {},  # the heavy-cable controller (dynamic cable model, warm-started statics) and observer
     {"dynamics": "static", "bandwidth": 2.0},  # the quasi-static references' warm start too
+    {"measure": "winch", "gust": 20.0},  # the winch estimate, warm-started from the last
     {"controller": "paper", "observer": "dob", "noise": 0.01, "torque_disturbance": 0.5,
      "cable_density": 0.0456},
-], ids=["heavy", "heavy-static", "paper+noise+torque"])
+    {"controller": "paper", "observer": "dob", "measure": "winch", "platform_psi": 0.3,
+     "cable_density": 0.0456},
+], ids=["heavy", "heavy-static", "heavy-winch+gust", "paper+noise+torque", "paper-winch+psi"])
 def test_the_closed_loop_runs_twice_the_same(options):
     """The loop's elements make their state in ``setup`` (filters, kernels, the noise's
     generator, the statics' warm start): the plant FMU and every element start again."""

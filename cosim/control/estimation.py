@@ -27,7 +27,11 @@ class WinchEstimator:
                  iterations: int = 3) -> None:
         self.robot, self.L0_start = robot, np.asarray(L0_start, dtype=float)
         self.sag_aware, self.iterations = sag_aware, iterations
-        self.X = robot.start.copy()
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the start pose: the next estimate starts from it (a new run)."""
+        self.X = self.robot.start.copy()
 
     def chords(self, phi: np.ndarray, tensions: np.ndarray | None,
                X: np.ndarray | None = None) -> np.ndarray:

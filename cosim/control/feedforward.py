@@ -108,6 +108,10 @@ class FeedForwardController(LoopElement):
         # the rest of eq. 10 for one pose: the cable force (with the cables' inertia and
         # weight), its tension distribution closest to the last step's, the drive torques
         self._kernel = FeedForwardKernel(r, self.Kw, self.cable_weight)
+        # the state of an earlier run goes: the last tensions, the winch estimate's last pose
+        self.T_prev = None
+        if self.estimator is not None:
+            self.estimator.reset()
         if eq is not None:  # start from the plant's holding tensions
             self.T_prev = (eq.array("tau_hold") / r.lever - (
                 r.cable_weight_offsets(r.start) if self.cable_weight else 0.0)).tolist()
