@@ -309,3 +309,34 @@ def test_an_exported_loop_runs_twice_the_same(tmp_path):
         _same(master.run(0.2, record=record), first)
     finally:
         system.close()
+
+
+def test_a_run_that_failed_in_initialization_runs_again_once_fixed(plant_path):
+    """The plant FMU refuses a minimum tension that leaves no equilibrium (fmi2Error in
+    initialization); set right, the same system runs, as a new one runs."""
+    from cosim import Plant
+
+    def system(t_min: float) -> System:
+        out = System()
+        out.add("plant", Plant(fmu=plant_path))
+        out.set("plant.cable.T_min", t_min)
+        return out
+
+    with Plant(fmu=plant_path) as probe:
+        good = float(probe.port("cable.T_min").start)
+    record = ["plant.platform.r[3]", "plant.cable[1].T_platform"]
+    broken = system(800.0)
+    try:
+        with pytest.raises(InitializationError, match="no static equilibrium"):
+            Master(broken, 1e-3).run(0.02, record=record)
+        broken.set("plant.cable.T_min", good)
+        again = Master(broken, 1e-3).run(0.02, record=record)
+    finally:
+        broken.close()
+    fresh_system = system(good)
+    try:
+        fresh = Master(fresh_system, 1e-3).run(0.02, record=record)
+    finally:
+        fresh_system.close()
+    assert again["plant.platform.r[3]"][-1] != again["plant.platform.r[3]"][0]
+    _same(again, fresh)

@@ -528,6 +528,7 @@ class FmuSlave(Slave):
     def enter_initialization(self, start_time: float = 0.0,
                              stop_time: float | None = None) -> None:
         """Set up the experiment, apply the stored values and enter initialization mode."""
+        self.started = True  # from the first call on, also one that fails: a restart resets
         self.time = start_time
         self._run_mark = len(self.log)
         # structural (Integer) parameters first: they can change the meaning of the others
@@ -541,7 +542,6 @@ class FmuSlave(Slave):
             self._apply(ordered)
             self._call("enterInitializationMode")
         self._initialized = True  # values set from now on go to the FMU directly
-        self.started = True
 
     def exit_initialization(self) -> None:
         """Leave initialization mode (Model Exchange: set up the solver)."""
