@@ -98,14 +98,15 @@ def test_a_value_set_between_runs_is_the_next_runs_and_stays():
 
 
 def _fmu_system(version: int, tmp_path) -> System:
-    """A Python source into the Reference FMU Feedthrough (FMI 2.0 or 3.0) into Dahlquist (a
-    state), and a pythonfmu mass-spring FMU driven by Feedthrough through a pythonfmu gain."""
+    """A Python source into the Reference FMU Feedthrough (FMI 1.0, 2.0 or 3.0) into Dahlquist
+    (a state), and a pythonfmu mass-spring FMU driven by Feedthrough through a pythonfmu gain
+    (with FMI 1.0 Reference FMUs the mass-spring is FMI 2.0's: versions mixed)."""
     system = System()
     system.add("ramp", _Ramp())
     system.add("ft", FmuSlave(fmu_path(version, "Feedthrough"), name="ft"))
     system.add("dq", FmuSlave(fmu_path(version, "Dahlquist"), name="dq"))
     system.add("gain", FmuSlave(gain_fmu(tmp_path), name="gain"))
-    system.add("ms", FmuSlave(mass_spring_fmu(tmp_path, version), name="ms"))
+    system.add("ms", FmuSlave(mass_spring_fmu(tmp_path, max(version, 2)), name="ms"))
     system.connect("ramp.y", "ft.Float64_continuous_input")
     system.connect("ft.Float64_continuous_output", "gain.u")
     system.connect("gain.y", "ms.F")
@@ -118,13 +119,14 @@ def _fmu_system(version: int, tmp_path) -> System:
 RECORD_FMU = ["ramp.y", "ft.Float64_continuous_output", "dq.x", "gain.y", "ms.x", "ms.v"]
 
 
-@pytest.mark.parametrize("version", [2, 3])
+@pytest.mark.parametrize("version", [1, 2, 3])
 @pytest.mark.parametrize("algorithm", ALGORITHMS)
 @pytest.mark.parametrize("rates", [None, {"dq": 2, "ms": 3}], ids=["one-rate", "rates"])
 def test_fmus_run_twice_from_their_start(version, algorithm, rates, tmp_path):
-    """Reset FMUs (the Reference FMUs' fmi2Reset/fmi3Reset, pythonfmu's new Python instance)
-    with the system's values applied again: the copying FMU shows the source's start value at
-    t = 0 again, and every later value is the first run's."""
+    """Reset FMUs (the Reference FMUs' fmi2Reset/fmi3Reset, FMI 1.0's new instance in the
+    loaded library, pythonfmu's new Python instance) with the system's values applied again:
+    the copying FMU shows the source's start value at t = 0 again, and every later value is
+    the first run's."""
     system = _fmu_system(version, tmp_path)
     try:
         master = Master(system, 0.05, algorithm=algorithm, rates=rates)
@@ -146,12 +148,13 @@ def test_fmus_run_twice_from_their_start(version, algorithm, rates, tmp_path):
     _same(third, first)
 
 
-@pytest.mark.parametrize("version", [2, 3])
+@pytest.mark.parametrize("version", [1, 2, 3])
 def test_model_exchange_with_events_runs_twice_the_same(version):
     """BouncingBall through Model Exchange (CVode, state events): the solver and the event
-    bookkeeping start again with the reset FMU."""
+    bookkeeping start again with the reset FMU (FMI 1.0, which has no Model Exchange reset: a
+    new instance)."""
     system = System()
-    system.add("ball", FmuSlave(fmu_path(version, "BouncingBall"), name="ball",
+    system.add("ball", FmuSlave(fmu_path(version, "BouncingBall", "me"), name="ball",
                                 interface="me"))
     try:
         master = Master(system, 0.05)
@@ -187,11 +190,11 @@ class _Stubborn(FmuSlave):
         raise FmuError(f"{self.name}: fmi{self.fmi_version}Reset returned error")
 
 
-@pytest.mark.parametrize("kind", ["fmi2", "fmi3", "pythonfmu"])
+@pytest.mark.parametrize("kind", ["fmi1", "fmi2", "fmi3", "pythonfmu"])
 def test_an_fmu_that_refuses_reset_gets_a_new_instance(kind, tmp_path):
-    """The Reference FMU Feedthrough (FMI 2.0, 3.0) and a pythonfmu gain (y = K u, K set by
-    the system) whose reset is refused: instantiated anew, with the readers and writers made
-    before writing into the new instance."""
+    """The Reference FMU Feedthrough (FMI 1.0, 2.0, 3.0) and a pythonfmu gain (y = K u, K set
+    by the system) whose reset is refused: instantiated anew, with the readers and writers
+    made before writing into the new instance."""
     if kind == "pythonfmu":
         path, into, out, scale = gain_fmu(tmp_path), "u", "y", 0.5
     else:
