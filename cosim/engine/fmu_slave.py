@@ -51,6 +51,14 @@ class FmuError(SlaveError):
     """An FMI call failed; the message carries the FMU's own log messages."""
 
 
+# pythonfmu's binaries forward no message with logging off, not even an error (the reason of a
+# failed instantiation or step is lost): such FMUs are instantiated with logging on and then
+# asked for these categories only (pythonfmu's own, and "" for its C++ side's messages)
+_SILENT_EXPORTERS = ("PythonFMU",)
+_FAILURE_CATEGORIES = ("logStatusWarning", "logStatusDiscard", "logStatusError",
+                       "logStatusFatal", "")
+
+
 def _platform_names() -> set[str]:
     """This machine's binaries folders: fmpy's FMI 2.0 name (``linux64``, what
     ``supported_platforms`` reports) and its FMI 3.0 platform tuple (``x86_64-linux``)."""
@@ -156,7 +164,8 @@ def _raw_args(slave: FmuSlave, names: Sequence[str], buffer: np.ndarray) -> tupl
     """The arguments of a raw get/set call of ``names`` (all of one FMI type) with
     ``buffer`` as the value array: ``(instance, value references, count, values[, count])``,
     each already a ctypes object of its C type, for :func:`_bare`'s functions. The instance is
-    the slave's handle object, which follows the instance when FMI 1.0's reset makes a new one.
+    the slave's handle object, which follows the instance when a restart or FMI 1.0's reset
+    makes a new one.
     """
     kind = slave._fmi_type(names[0])
     refs = [slave.variable(n).valueReference for n in names]
@@ -307,76 +316,74 @@ class FmuSlave(Slave):
 
     # -------------------------------------------------------------- plumbing
     def _instantiate(self, logging: bool) -> None:
+        """Instantiate the FMU with our formatting logger, loading its library first when
+        none is loaded (a new instance, :meth:`_reinstantiate`, reuses it), and point the
+        shared handle at the instance. On failure the library and the folder are freed."""
         md = self.model_description
         me = self.interface == "me"
+        self._logging = logging  # a new instance (restart, FMI 1.0's reset) is made alike
+        # pythonfmu's (FMI 2.0) FMUs: logging on, then only the failure categories asked for
+        self._failures_only = failures_only = (
+            not logging and self.fmi_version > 1
+            and (md.generationTool or "").startswith(_SILENT_EXPORTERS))
+        logging = logging or failures_only
         ident = (md.modelExchange if me else md.coSimulation).modelIdentifier
-        self._logging = logging  # FMI 1.0's reset instantiates again
         self._log_key: int | bytes | None = None
-        if self.fmi_version == 1:
-            self._instantiate_fmi1(logging, ident)
-        elif self.fmi_version == 3:
-            from fmpy.fmi3 import FMU3Model, FMU3Slave
-
-            cls = FMU3Model if me else FMU3Slave
-            self._fmu = cls(guid=md.guid, unzipDirectory=self._unzipped,
-                            modelIdentifier=ident, instanceName=self.name)
-            try:
+        if getattr(self, "_fmu", None) is None:
+            self._load(ident)
+        try:
+            if self.fmi_version == 1:
+                self._callbacks, self._log_key, instance = fmu_log.fmi1_callbacks(
+                    self._log, self.name)
+                self._fmu.instanceName = instance
+                self._fmu.instantiate(functions=self._callbacks, loggingOn=logging)
+                if self._fmu.component is None:  # fmpy checks it for models only
+                    raise RuntimeError("the instance is NULL")
+            elif self.fmi_version == 2:
+                self._callbacks, self._log_key = fmu_log.fmi2_callbacks(self._log)
+                self._fmu.instantiate(callbacks=self._callbacks, loggingOn=logging)
+            else:
                 self._fmu.instantiate(loggingOn=logging,
                                       logMessage=fmu_log.fmi3_logger(self._log))
-            except Exception as exc:
-                self._fmu.freeLibrary()
-                self._unzipped.release()
-                kind = "ModelExchange" if me else "CoSimulation"
-                raise FmuError(f"{self.name}: fmi3Instantiate{kind} failed: "
-                               f"{self._log_text()}") from exc
-        else:
-            self._fmu = (FMU2Model if me else FMU2Slave)(
-                guid=md.guid, unzipDirectory=self._unzipped, modelIdentifier=ident,
-                instanceName=self.name)
-            self._callbacks, self._log_key = fmu_log.fmi2_callbacks(self._log)
-            try:
-                self._fmu.instantiate(callbacks=self._callbacks, loggingOn=logging)
-            except Exception as exc:
-                fmu_log.release(self._log_key)
-                self._fmu.freeLibrary()
-                self._unzipped.release()
-                raise FmuError(f"{self.name}: fmi2Instantiate failed: "
-                               f"{self._log_text()}") from exc
-        # one handle object in every prebuilt argument tuple (_raw_args, the step's), so that
-        # a new FMI 1.0 instance (reset) reaches them all
-        if not hasattr(self, "_handle"):
-            self._handle = ctypes.c_void_p()
-        self._handle.value = self.component
-        if not me:
-            self._prepare_step()
-
-    def _instantiate_fmi1(self, logging: bool, ident: str) -> None:
-        """``fmiInstantiateSlave``/``fmiInstantiateModel`` with our formatting logger; in the
-        library already loaded when there is one (reset)."""
-        me = self.interface == "me"
-        if getattr(self, "_fmu", None) is None:
-            try:
-                self._fmu = (FMU1Model if me else FMU1Slave)(
-                    guid=self.model_description.guid, unzipDirectory=self._unzipped,
-                    modelIdentifier=ident, instanceName=self.name)
-            except Exception as exc:  # fmpy: a plain Exception for a missing library/function
-                self._unzipped.release()
-                raise FmuError(f"{self.name}: cannot load the FMI 1.0 library of "
-                               f"{self.path}: {exc}") from exc
-        self._callbacks, self._log_key, instance = fmu_log.fmi1_callbacks(self._log, self.name)
-        self._fmu.instanceName = instance
-        try:
-            self._fmu.instantiate(functions=self._callbacks, loggingOn=logging)
-            failed = self._fmu.component is None  # fmpy checks it for models only
-        except Exception:
-            failed = True
-        if failed:
+        except Exception as exc:
             fmu_log.release(self._log_key)
+            self._log_key = None
             self._fmu.freeLibrary()
             self._fmu = None
             self._unzipped.release()
-            raise FmuError(f"{self.name}: fmiInstantiate{'Model' if me else 'Slave'} failed: "
-                           f"{self._log_text()}")
+            kind = {1: "Model" if me else "Slave", 2: "",
+                    3: "ModelExchange" if me else "CoSimulation"}[self.fmi_version]
+            raise FmuError(f"{self.name}: {self._fmi_name('Instantiate' + kind)} failed: "
+                           f"{self._log_text()}") from exc
+        if failures_only:
+            self._hear_failures()
+        # one handle object in every prebuilt argument tuple (_raw_args, the step's), so that
+        # a new instance (restart, FMI 1.0's reset) reaches them all by its value
+        if not hasattr(self, "_handle"):
+            self._handle = ctypes.c_void_p()
+        self._handle.value = self.component
+        if not me and not hasattr(self, "_step_args"):  # a new instance reuses them
+            self._prepare_step()
+
+    def _load(self, ident: str) -> None:
+        """fmpy's FMU object of this version and interface: the library loaded."""
+        me = self.interface == "me"
+        md = self.model_description
+        if self.fmi_version == 1:
+            cls = FMU1Model if me else FMU1Slave
+        elif self.fmi_version == 2:
+            cls = FMU2Model if me else FMU2Slave
+        else:
+            from fmpy.fmi3 import FMU3Model, FMU3Slave
+
+            cls = FMU3Model if me else FMU3Slave
+        try:
+            self._fmu = cls(guid=md.guid, unzipDirectory=self._unzipped,
+                            modelIdentifier=ident, instanceName=self.name)
+        except Exception as exc:  # fmpy: a plain Exception for a missing library/function
+            self._unzipped.release()
+            raise FmuError(f"{self.name}: cannot load the FMI {md.fmiVersion} library of "
+                           f"{self.path}: {exc}") from exc
 
     def _prepare_step(self) -> None:
         """The per-step call untyped, with its arguments made once (only t and h change):
@@ -392,6 +399,14 @@ class FmuSlave(Slave):
             self._step_args = (self._handle, ctypes.c_double(), ctypes.c_double(),
                                ctypes.c_char(_FMI1_TRUE) if self.fmi_version == 1
                                else ctypes.c_int(1))
+
+    def _hear_failures(self) -> None:
+        """Of an FMU instantiated with logging on only to hear its failures, ask for the
+        failure categories alone (best effort: one that refuses keeps every message)."""
+        try:
+            self._fmu.setDebugLogging(True, list(_FAILURE_CATEGORIES))
+        except Exception:
+            pass
 
     def _log(self, status: int, category: bytes | None, message: bytes | None) -> None:
         self.log.append((fmu_log.STATUS[status] if 0 <= status < 6 else str(status),
@@ -572,6 +587,7 @@ class FmuSlave(Slave):
     def enter_initialization(self, start_time: float = 0.0,
                              stop_time: float | None = None) -> None:
         """Set up the experiment, apply the stored values and enter initialization mode."""
+        self.started = True  # from the first call on, also one that fails: a restart resets
         self.time = start_time
         self._run_mark = len(self.log)
         # structural (Integer) parameters first: they can change the meaning of the others
@@ -753,36 +769,74 @@ class FmuSlave(Slave):
         """Back to the instantiated state (``fmi2Reset``/``fmi3Reset``), as a fresh instance:
         the FMU's start values, then the parameters given at construction applied again at the
         next initialization (cheaper than a new instance: no library load, no allocation).
-        FMI 1.0: a new instance in the library already loaded."""
+        FMI 1.0: a new instance in the library already loaded (:meth:`_reinstantiate`)."""
         if self.fmi_version == 1:
-            self._reinstantiate_fmi1()
+            self._reinstantiate()
         else:
             self._call("reset")
+        self._fresh()
+
+    def restart(self) -> None:
+        """Back to the start state for a new run: :meth:`reset`, or, when the FMU refuses
+        it, a new instance in its place; either way the values given before the first
+        initialization (construction parameters, ``set`` before it) apply again at the next.
+
+        Raises
+        ------
+        FmuError
+            The instance is closed, or neither a reset nor a new instance worked.
+        """
+        if self._closed:
+            raise FmuError(f"{self.name}: the instance is closed (terminate() or close() "
+                           "freed it); to run again, make a new FmuSlave of "
+                           f"{self.path.name}")
+        try:
+            self.reset()
+        except FmuError as refused:
+            if self._closed:  # the reset was a new instance already (FMI 1.0), and failed
+                raise FmuError(f"{self.name}: cannot restart: {refused}; make a new "
+                               f"FmuSlave of {self.path.name} to run again") from refused
+            try:
+                self._reinstantiate()
+            except FmuError as exc:
+                raise FmuError(f"{self.name}: cannot restart: the reset was refused "
+                               f"({refused}) and a new instance failed ({exc}); make a new "
+                               f"FmuSlave of {self.path.name} to run again") from exc
+            self._fresh()
+
+    def _reinstantiate(self) -> None:
+        """Free this instance and instantiate the FMU again in the library already loaded
+        (fmpy's ``freeInstance`` would unload it and leave the raw functions of readers and
+        writers dangling); prebuilt arguments follow through the shared handle object
+        (:meth:`_instantiate`). FMI 1.0's reset: FMI 1.0 Model Exchange has no reset, and
+        ``fmiResetSlave`` is refused by FMUs after ``fmiTerminateSlave`` (the Reference FMUs
+        among them), while the standard allows a new instance for both. On failure the slave
+        is closed (library and folder freed) and FmuError raised."""
+        self._me = None  # its solver memory refers to the old instance
+        try:
+            if self._initialized:
+                self._fmu.terminate()
+        except Exception:  # an FMU in error may refuse terminate; it is freed anyway
+            pass
+        free = (f"fmi{self.fmi_version}FreeInstance" if self.fmi_version > 1
+                else "fmi1FreeModelInstance" if self.interface == "me"
+                else "fmi1FreeSlaveInstance")
+        getattr(self._fmu, free)(self._fmu.component)
+        fmu_log.release(self._log_key)
+        try:
+            self._instantiate(self._logging)
+        except FmuError:
+            self._closed = True  # _instantiate freed the library and the folder
+            raise
+
+    def _fresh(self) -> None:
+        """The slave's own state as a new instance's (after a reset or a new instance)."""
         self._initialized = False
         self._me = None
         self._deferred.clear()
         self._inputs_changed = True
         self.time = 0.0
-
-    def _reinstantiate_fmi1(self) -> None:
-        """FMI 1.0 Model Exchange has no reset, and ``fmiResetSlave`` is refused by FMUs
-        after ``fmiTerminateSlave`` (the Reference FMUs among them): free the instance and
-        instantiate again, which the standard allows for both. Prebuilt arguments follow
-        through the handle object (:meth:`_instantiate`)."""
-        try:
-            if self._initialized:
-                self._fmu.terminate()
-        except Exception:  # a failed FMU may refuse terminate; free it anyway
-            pass
-        free = (self._fmu.fmi1FreeModelInstance if self.interface == "me"
-                else self._fmu.fmi1FreeSlaveInstance)
-        free(self._fmu.component)  # not fmpy's freeInstance: it unloads the library too
-        fmu_log.release(self._log_key)
-        try:
-            self._instantiate(self._logging)
-        except FmuError:
-            self._closed = True  # _instantiate_fmi1 freed the library and the folder
-            raise
+        self.started = False
 
     # -------------------------------------------------------------- end
     def terminate(self) -> None:

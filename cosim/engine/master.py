@@ -96,6 +96,14 @@ class _Stop(Exception):
     """The callback asked to stop the run."""
 
 
+def _quoted(message: str, text: str) -> bool:
+    """Whether ``text`` already quotes ``message``, also without the ``[status] category: ``
+    an FMU's :meth:`~cosim.engine.slave.Slave.recent_messages` puts before each (its errors
+    quote the bare text)."""
+    body = message.split("] ", 1)[1] if message.startswith("[") and "] " in message else message
+    return any(part in text for part in (message, body, body.split(": ", 1)[-1]))
+
+
 def _topological(nodes: list[str], edges: set[tuple[str, str]]) -> list[str] | None:
     """Kahn's algorithm, ties broken by the order of ``nodes``; None if there is a cycle."""
     indeg = dict.fromkeys(nodes, 0)
@@ -749,24 +757,44 @@ class Master:
                 messages = list(self.system.slaves[slave].recent_messages(self.messages))
             except Exception:  # a broken slave must not hide the first error
                 messages = []
-        new = [m for m in messages if m and m not in str(exc)]
+        text = str(exc)
+        new = [m for m in messages if m and not _quoted(m, text)]
         if new:
             message += f" [last messages of {slave!r}: " + " | ".join(new) + "]"
         return kind(message, result, t, slave, messages)
 
     # -------------------------------------------------------------- initialization
     def _initialize(self, start_time: float, stop_time: float) -> None:
-        """Enter initialization mode everywhere, exchange values to a fixed point, leave it."""
+        """Restart the slaves that ran before, enter initialization mode everywhere, exchange
+        values to a fixed point, leave it."""
         slaves = self.system.slaves
+        self._restart()
         for name in self.order:
             self._failing = name
             slaves[name].enter_initialization(start_time, stop_time)
+            slaves[name].started = True  # (a slave of the bare protocol does not say it)
         self._failing = ""
         transfers = {name: _Transfer(self.system, name) for name in self.order}
         self._settle(transfers, start_time)
         for name in self.order:
             self._failing = name
             slaves[name].exit_initialization()
+        self._failing = ""
+
+    def _restart(self) -> None:
+        """Every slave that was initialized before (an earlier run, or by hand) back to its
+        start state, and the system's values (``System.set``) applied again: each run starts
+        from the same state, however often it is repeated. Before any step: the steps of the
+        run cost the same."""
+        slaves, values = self.system.slaves, self.system.values
+        for name in self.order:
+            slave = slaves[name]
+            if not slave.started:
+                continue
+            self._failing = name
+            slave.restart()
+            if values.get(name):
+                slave.set(dict(values[name]))
         self._failing = ""
 
     def _read_once(self, recorder: _Recorder) -> dict[str, _Outputs]:
