@@ -1,10 +1,10 @@
 """The ``cablecam`` command line: each command a thin layer over one function.
 
-The loop's flags (``run``, ``export-ssp``, ``dob-design``) are derived from the options schema
-(:mod:`analysis.cli.flags`): every loop option, every parameter of the loop's elements
-(including plug-ins named with ``--controller``, ``--observer``, ``--element``), ``--param`` and
-``--set``. Plug-ins are imported by ``package.module:Class`` (the current directory is on the
-import path) or ``path/to/file.py:Class``.
+The loop's flags (``run``, ``export-ssp``, ``dob-design``, ``robustness``) are derived from
+the options schema (:mod:`analysis.cli.flags`): every loop option, every parameter of the
+loop's elements (including plug-ins named with ``--controller``, ``--observer``,
+``--element``), ``--param`` and ``--set``. Plug-ins are imported by ``package.module:Class``
+(the current directory is on the import path) or ``path/to/file.py:Class``.
 """
 
 from __future__ import annotations
@@ -315,6 +315,9 @@ def build_parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
     ex.set_defaults(func=_cmd_export_ssp)
 
     _add_sweep(sub)
+    from analysis.cli.robustness import add_command as add_robustness
+
+    add_robustness(sub, argv)
     return parser
 
 
