@@ -161,7 +161,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
             raise ValueError(f"--controller {spec}: not a controller element")
     out = _writable_dir(args.out)
     reproduce(out, densities=densities, planners=planners, controllers=controllers,
-              progress=sys.stderr.isatty())
+              progress=sys.stderr.isatty(), robustness=args.robustness)
     print(f"report written to {out / 'report.md'}")
     return 0
 
@@ -292,6 +292,10 @@ def build_parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
                     help="also run this controller (quintic, without and, when it writes what "
                     "the observer reads, with the observer) as more rows, instead of the "
                     "heavy-cable controller's; repeatable")
+    rp.add_argument("--robustness", action=argparse.BooleanOptionalAction, default=True,
+                    help="the robustness section: the default controller against the named "
+                    "set of plant mismatches on the paper's path, at every density (default "
+                    "on; cablecam robustness runs more)")
     rp.set_defaults(func=_cmd_reproduce)
 
     dd = sub.add_parser("dob-design", help="frequency-domain observer design: ||Delta Q||inf "

@@ -7,7 +7,9 @@ cables, quintic with and without the observer under the disturbances the observe
 are compared with the robust PD feed-forward controller; the observer is judged on quintic.
 Beside them, quintic rows of further controllers: by default the heavy-cable controller (the
 default of ``cablecam run``), without and with the observer, on the clean plant and with drive
-friction (0.3 N m Coulomb and twice the nominal viscous friction).
+friction (0.3 N m Coulomb and twice the nominal viscous friction). And the robustness of the
+default controller (:mod:`analysis.study.robustness`): the named set of plant mismatches on the
+paper's path at every density, in the same process pool.
 """
 
 from __future__ import annotations
@@ -23,6 +25,8 @@ import numpy as np
 
 from analysis.study.figures import compare_planners, compare_tracking, run_figures
 from analysis.study.metrics import loop_metrics
+from analysis.study.robustness import Case, case_index, robustness_cases, row, run_case
+from analysis.study.robustness import report as robustness_report
 from cosim.control.element import load_element
 from cosim.engine.fmu_cache import model_description
 from cosim.loop.assembly import LoopRun, run_closed_loop
@@ -30,7 +34,7 @@ from cosim.loop.options import LoopOptions
 from cosim.robot.trajectory import PLANNERS, paper_triangle, plan
 from fmus import plant_fmu
 
-__all__ = ["PAPER", "experiment_matrix", "planner_times", "reproduce"]
+__all__ = ["PAPER", "experiment_matrix", "planner_times", "reproduce", "robustness_matrix"]
 
 PAPER = {"turning_none_m": (0.1138, 0.1111), "turning_quintic_m": (0.0129, 0.0159),
          "mean_without_dob_m": 0.16, "mean_with_dob_m": 0.04,
@@ -79,6 +83,16 @@ def experiment_matrix(densities: tuple[float, ...] = DENSITIES,
     return runs
 
 
+def robustness_matrix(densities: tuple[float, ...] = DENSITIES
+                      ) -> dict[str, tuple[float, Case, LoopOptions]]:
+    """The robustness section's runs by name: the named set of the default controller on the
+    paper's path at each density, as (density, case, options)."""
+    index = case_index(("paper",))
+    return {f"robustness rho={rho:g} | {name}": (rho, index[name], opts)
+            for rho in densities
+            for name, opts in robustness_cases(LoopOptions(cable_density=rho)).items()}
+
+
 def _run(options: dict) -> tuple[dict, LoopRun]:
     """One run of the matrix and its metrics (in a worker: the main process only draws)."""
     run = run_closed_loop(LoopOptions(**options))
@@ -99,30 +113,39 @@ def planner_times() -> dict[str, float]:
 
 def reproduce(out: Path, densities: tuple[float, ...] = DENSITIES,
               planners: tuple[str, ...] = PLANNERS, workers: int | None = None,
-              controllers: tuple[str, ...] = EXTRA_CONTROLLERS, progress: bool = False) -> dict:
+              controllers: tuple[str, ...] = EXTRA_CONTROLLERS, progress: bool = False,
+              robustness: bool = True) -> dict:
     """Run the matrix (in parallel processes), write ``report.md``, ``summary.json`` and the
     figures into ``out``, and return the metrics by run name. ``controllers`` (plug-in specs,
     ``package.module:Class``, or built-in names) add rows of their own; ``progress`` shows a
-    progress bar of the finished runs on stderr."""
+    progress bar of the finished runs on stderr; ``robustness`` adds the robustness section
+    (:func:`robustness_matrix`, its rows also in ``robustness.json``)."""
     matrix = experiment_matrix(densities, planners, controllers)
+    study = robustness_matrix(densities) if robustness else {}
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     workers = workers or min(len(matrix), os.cpu_count() or 1)
     jobs = [(needs, draw) for needs, draw in _figure_jobs(densities, planners, controllers, out)
             if set(needs) <= set(matrix)]  # a controller without an observer row: no figure
     figures: list[list[Path]] = [[] for _ in jobs]
-    metrics, runs = {}, {}
+    metrics, runs, robust = {}, {}, {}
     plant_fmu()  # built and its model description parsed here: forked workers inherit both
     model_description(plant_fmu())
     with ProcessPoolExecutor(max_workers=workers) as pool:
         futures = {pool.submit(_run, o.as_dict()): name for name, o in matrix.items()}
+        # after the matrix: its figures are drawn while these run
+        futures.update({pool.submit(run_case, o.as_dict()): name
+                        for name, (_, _, o) in study.items()})
         done = as_completed(futures)
         if progress:
             from tqdm import tqdm
 
-            done = tqdm(done, total=len(matrix), unit="run", desc="reproduce")
+            done = tqdm(done, total=len(futures), unit="run", desc="reproduce")
         for future in done:  # each figure drawn once its runs are in, while the rest run
             name = futures[future]
+            if name in study:
+                robust[name] = future.result()
+                continue
             metrics[name], runs[name] = future.result()
             for k, (needs, draw) in enumerate(jobs):
                 if not figures[k] and name in needs and all(n in runs for n in needs):
@@ -132,8 +155,36 @@ def reproduce(out: Path, densities: tuple[float, ...] = DENSITIES,
     names = [load_element(spec).__qualname__ for spec in controllers]
     report = _report(metrics, densities, planners, planner_times(),
                      [p for paths in figures for p in paths], out, names)
+    if study:
+        rows = _robustness_rows(study, robust)
+        (out / "robustness.json").write_text(json.dumps(rows, indent=1))
+        report += _robustness_section(rows)
     (out / "report.md").write_text(report)
     return metrics
+
+
+def _robustness_rows(study: dict[str, tuple[float, Case, LoopOptions]], metrics: dict
+                     ) -> dict[str, dict[str, dict]]:
+    """The robustness runs' rows by density (as text, the JSON key) and case name."""
+    rows: dict[str, dict[str, dict]] = {}
+    for name, (rho, case, opts) in study.items():
+        rows.setdefault(f"{rho:g}", {})[name.partition(" | ")[2]] = row(case, opts,
+                                                                        metrics[name])
+    return rows
+
+
+def _robustness_section(rows: dict[str, dict[str, dict]]) -> str:
+    ctrl = LoopOptions()
+    lines = ["", "## Robustness of the default controller", "",
+             f"The default controller ({ctrl.controller.rpartition(':')[2]} with "
+             f"{ctrl.observer.rpartition(':')[2]}) on plants that differ from its nominal "
+             "model, on the paper's path: the named set of `cablecam robustness` (each "
+             "mismatch alone, all at half size together), the verdict against its limits. "
+             "Every row also in `robustness.json`; `cablecam robustness --paths all` runs "
+             "the other paths and the error against the mismatch size.", ""]
+    for rho, by_case in rows.items():
+        lines.append(robustness_report(by_case, float(rho), heading="###"))
+    return "\n".join(lines)
 
 
 def _figure_jobs(densities: tuple[float, ...], planners: tuple[str, ...],

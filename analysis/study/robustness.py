@@ -43,8 +43,8 @@ from fmus import plant_fmu
 from fmus.table import load_table
 
 __all__ = ["ALL", "ALL_AT_HALF", "LIMITS", "LOOP_PATH", "MISMATCHES", "PATHS", "SIZES",
-           "TOGETHER", "Case", "Mismatch", "case_index", "plant_change", "report",
-           "robustness_cases", "run_robustness", "verdict"]
+           "TOGETHER", "Case", "Mismatch", "case_index", "limits_for", "plant_change", "report",
+           "robustness_cases", "row", "run_case", "run_cases", "run_robustness", "verdict"]
 
 _TABLE = load_table().by_name()
 
@@ -272,8 +272,9 @@ def verdict(metrics: Mapping[str, Any], rho: float) -> list[str]:
     return broken
 
 
-def _run(options: dict) -> dict:
-    """One case's metrics (in a worker process)."""
+def run_case(options: dict) -> dict:
+    """One case's metrics from its options (``LoopOptions.as_dict()``; in a worker process);
+    never raises: a failure is a failed entry."""
     try:
         return loop_metrics(run_closed_loop(LoopOptions(**options)))
     except Exception as exc:  # a failing case is a failed row; the study goes on
@@ -306,7 +307,7 @@ def run_cases(cases: Mapping[str, LoopOptions], workers: int | None = None,
     plant_fmu()  # built and parsed here: forked workers inherit both
     model_description(plant_fmu())
     jobs = {name: o.as_dict() for name, o in cases.items()}
-    done = run_isolated(_run, jobs, workers or os.cpu_count() or 1, _failed)
+    done = run_isolated(run_case, jobs, workers or os.cpu_count() or 1, _failed)
     if progress:
         from tqdm import tqdm
 
