@@ -8,9 +8,9 @@ model's 10, and 0.3 N m of Coulomb drive friction; and all of them at half size 
 (:data:`TOGETHER`: mass and density one way, the lighter). The changes go to the plant only
 (``LoopOptions.plant_parameters``): the controller's model stays Table 1 with the loop's cable
 density, and it sees only what a real one measures. Each change is relative to the model's
-value, the plant's by the loop options alone (``platform.m`` 1.2 x the table's 25 kg, ``cable.rho``
-1.1 x the loop's ``cable_density``); plant parameters the loop already sets
-(``--set``) are the base the mismatches are applied on.
+value, which is the plant's by the loop options alone (``platform.m`` 1.2 x the table's 25 kg,
+``cable.rho`` 1.1 x the loop's ``cable_density``). Plant parameters the loop gives
+(``--set``) are every case's base; a mismatch of the same parameter replaces its value.
 
 :data:`LIMITS` are what a mismatched run must hold: its mean and largest error per cable
 density, never slack, tensions and torques within the drives' limits.
