@@ -51,14 +51,15 @@ def _unit(label: str) -> str:
 
 
 def _plain_ticks(ax: Any) -> None:
-    """Log-scale tick labels as plain numbers (5, 20, 60, not 2 x 10^1); the minor ones
-    only when the axis spans less than about a decade and a half (else they crowd)."""
-    from matplotlib.ticker import FuncFormatter, NullFormatter
+    """Log-scale ticks at 1, 2, 5 x 10^k labelled as plain numbers (5, 20, 50, not 2 x 10^1);
+    the minor ones labelled too when the axis spans less than a factor 3 (else they crowd)."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
     plain = FuncFormatter(lambda v, _: f"{v:g}")
+    ax.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
     ax.yaxis.set_major_formatter(plain)
     low, high = ax.get_ylim()
-    ax.yaxis.set_minor_formatter(plain if high < 30 * low else NullFormatter())
+    ax.yaxis.set_minor_formatter(plain if high < 3 * low else NullFormatter())
 
 
 def robustness_figure(rows: Mapping[str, Mapping[str, Any]], rho: float, path: Path) -> Path:
