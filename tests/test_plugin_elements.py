@@ -119,6 +119,11 @@ def test_reproduce_gives_it_its_own_rows(tmp_path):
     assert summary["quintic nodob torque rho=0.0456"]["mean_error_m"] > 5 * summary[
         "quintic dob torque rho=0.0456"]["mean_error_m"]
     assert (tmp_path / "fig8_dob_rho=0.0456.png").exists()
+    # the default controller's robustness section (on by default; tests/test_robustness.py)
+    assert "## Robustness of the default controller" in report
+    rows = json.loads((tmp_path / "robustness.json").read_text())["0.0456"]
+    assert len(rows) == 11 and all(r["controller"] == LoopOptions().controller
+                                   for r in rows.values() if r["completed"])
 
 
 def test_a_two_case_sweep_over_its_gain(tmp_path):

@@ -87,7 +87,7 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
     cases = robustness_cases(opts, paths, sizes)  # every case checked before anything runs
     out = _writable_dir(args.out)
     rows = run_robustness(opts, out, paths, sizes, workers=args.workers,
-                          progress=sys.stderr.isatty())
+                          progress=sys.stderr.isatty(), cases=cases)
     named = [r for r in rows.values() if r["named"]]
     failed = [name for name, r in rows.items() if not r["completed"]]
     print(f"{sum(r['holds'] for r in named)} of {len(named)} runs of the named set hold the "

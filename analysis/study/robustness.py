@@ -318,17 +318,21 @@ def run_cases(cases: Mapping[str, LoopOptions], workers: int | None = None,
 
 def run_robustness(opts: LoopOptions, out: Path, paths: Iterable[str] = ("paper",),
                    sizes: Iterable[float] = (), workers: int | None = None,
-                   progress: bool = False) -> dict[str, dict]:
+                   progress: bool = False, *,
+                   cases: Mapping[str, LoopOptions] | None = None) -> dict[str, dict]:
     """Run the study of ``opts``'s controller (:func:`robustness_cases`), ``workers`` cases
     at a time; write ``robustness.json``, ``robustness.md`` and ``robustness.png`` into
     ``out``; return the rows (:func:`row`) by case name.
 
     Every case is checked before anything runs or ``out`` is made (:func:`robustness_cases`
-    raises ValueError naming what is wrong); a case that fails is a failed row.
+    raises ValueError naming what is wrong); a case that fails is a failed row. ``cases``:
+    those of ``robustness_cases(opts, paths, sizes)`` when the caller has built them already
+    (about 30 ms each).
     """
     from analysis.study.robustness_figure import robustness_figure
 
-    cases = robustness_cases(opts, paths, sizes)
+    if cases is None:
+        cases = robustness_cases(opts, paths, sizes)
     index = case_index(paths, sizes)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -337,12 +341,12 @@ def run_robustness(opts: LoopOptions, out: Path, paths: Iterable[str] = ("paper"
     wall = time.perf_counter() - start
     rows = {name: row(index[name], cases[name], metrics[name], opts.plant_parameters)
             for name in cases}
+    nominal = {c.path: cases[n] for n, c in index.items() if not c.mismatches}
     (out / "robustness.json").write_text(json.dumps({
         "cable_density_kg_m": opts.cable_density, "controller": opts.controller,
         "observer": opts.observer, "limits": limits_for(opts.cable_density),
-        "paths": {p: dict(zip(("waypoints", "durations"),
-                              (list(map(list, o.waypoints)), list(o.durations)), strict=True))
-                  for p, o in ((c.path, cases[n]) for n, c in index.items() if not c.mismatches)},
+        "paths": {p: {"waypoints": [list(w) for w in o.waypoints],
+                      "durations": list(o.durations)} for p, o in nominal.items()},
         "sizes": sorted({c.size for c in index.values() if c.mismatches}),
         "wall_time_s": wall, "cases": rows}, indent=1))
     (out / "robustness.md").write_text(report(rows, opts.cable_density, about=_about(opts))
