@@ -304,8 +304,12 @@ def run_cases(cases: Mapping[str, LoopOptions], workers: int | None = None,
     """Run ``cases`` in processes of their own, ``workers`` at a time (default: the CPU
     count); their metrics by name, in the order of ``cases``. A case that raises or whose
     process dies is a failed entry (``completed`` false, ``error`` says why)."""
+    from fmus import dynamics_library, kernels_library, statics_library
+
     plant_fmu()  # built and parsed here: forked workers inherit both
     model_description(plant_fmu())
+    for build in (statics_library, dynamics_library, kernels_library):
+        build()  # here once, not by every worker at the same time on a fresh checkout
     jobs = {name: o.as_dict() for name, o in cases.items()}
     done = run_isolated(run_case, jobs, workers or os.cpu_count() or 1, _failed)
     if progress:
