@@ -9,7 +9,15 @@ state at the start of the step (a sampled-data loop without a spurious delay). A
 feed-through connections is an algebraic loop and is reported with its variables. Where the
 second rule cannot hold for every pair (e.g. two state-output slaves feeding each other), the
 classic Gauss-Seidel sequence results: the later slave sees the earlier one's new outputs.
-Jacobi: every slave takes its inputs from the outputs at the start of the step.
+Jacobi: every slave takes its inputs from the outputs at the start of the step, also where
+an output depends directly on the slave's own inputs, which are set in the same transfer (as
+libcosim reads a slave's outputs once per step); only an instantaneous slave (a function of
+:mod:`cosim.engine.functions`) passes new inputs on at once, so that a consumer after it in
+the order gets them in the same transfer (the default Jacobi order puts functions first).
+Integers, Booleans and Strings too: they are read at the step's start. With rates,
+a connection carries a value only at the points where both its ends are due (multiples of the
+lcm of their rates, libcosim's rule): a fast slave fed by a slower one holds the value of
+their last common point, not the slower one's output already computed past its own time.
 
 Initialization (as the FMI standard means it, and as libcosim and Ecos do): every slave enters
 initialization mode; then sweeps copy every connection's value into its input, slave by slave
@@ -169,6 +177,21 @@ def gauss_seidel_order(system: System) -> list[str]:
     return order
 
 
+def jacobi_order(system: System) -> list[str]:
+    """The Jacobi order: the slaves as added, but the instantaneous ones (functions) first,
+    each after the functions that feed it, so that their transfers come before those of their
+    consumers (module docstring)."""
+    names = list(system.slaves)
+    functions = [n for n in names if system.slaves[n].instantaneous]
+    edges = {(c.source, c.target) for c in system.connections
+             if c.source in functions and c.target in functions and c.source != c.target}
+    first = _topological(functions, edges)
+    if first is None:
+        loop = _feedthrough_loop(system, {n: system.slaves[n].feedthrough() for n in functions})
+        raise AlgebraicLoopError("functions feed each other in a loop: " + " -> ".join(loop))
+    return first + [n for n in names if n not in functions]
+
+
 def initialization_order(system: System, order: Sequence[str]) -> list[str]:
     """The order of the initialization sweeps: ``order`` rearranged so that a feed-through
     slave comes before the slaves it feeds (unchanged where ``order`` already does, or where
@@ -284,10 +307,27 @@ def _real_move(source: Slave, target: Slave, source_vars: list[str], target_vars
     return move
 
 
+def _at_step_start(read: Callable[[], object], snapshots: list,
+                   copy: Callable[[object], object] = np.copy) -> Callable[[], object]:
+    """``read`` as it returned at the step's start: the function that reads it (into a
+    ``copy``: a reader may refill one buffer) is appended to ``snapshots``, which a Jacobi
+    master calls before a step's first transfer."""
+    held = [copy(read())]
+
+    def take() -> None:
+        held[0] = copy(read())
+    snapshots.append(take)
+    return lambda: held[0]
+
+
 def _discrete_move(source: Slave, target: Slave, source_vars: list[str],
-                   target_vars: list[str]) -> Callable[[], None]:
-    """Copies Integers and Booleans of one source into the target (one read, one set)."""
+                   target_vars: list[str],
+                   snapshots: list | None = None) -> Callable[[], None]:
+    """Copies Integers and Booleans of one source into the target (one read, one set); with
+    ``snapshots``, the values of the step's start (:func:`_at_step_start`)."""
     read = source.discrete_reader(source_vars)
+    if snapshots is not None:
+        read = _at_step_start(read, snapshots)
     kinds = [(name, bool if target.port(name).type == "Boolean" else int)
              for name in target_vars]
 
@@ -297,24 +337,34 @@ def _discrete_move(source: Slave, target: Slave, source_vars: list[str],
 
 
 def _value_move(source: Slave, target: Slave, source_vars: list[str],
-                target_vars: list[str]) -> Callable[[], None]:
-    """Copies values of any type (String, Binary) of one source into the target."""
+                target_vars: list[str], snapshots: list | None = None) -> Callable[[], None]:
+    """Copies values of any type (String, Binary) of one source into the target; with
+    ``snapshots``, the values of the step's start (:func:`_at_step_start`)."""
+    def get() -> list:
+        return source.get(source_vars)
+    read = get if snapshots is None else _at_step_start(get, snapshots, list)
+
     def move() -> None:
-        target.set(dict(zip(target_vars, source.get(source_vars), strict=True)))
+        target.set(dict(zip(target_vars, read(), strict=True)))
     return move
 
 
 class _Transfer:
-    """Copies every connected value into one slave's inputs: per source and type, one move
-    built once (a numpy copy, or a preallocated reader and writer). With ``outputs`` (slave
-    name -> :class:`_Outputs`), Reals of those sources come from their one read, and the
-    target's own outputs are marked as changed."""
+    """Copies every connected value into one slave's inputs (or those of ``connections``):
+    per source and type, one move built once (a numpy copy, or a preallocated reader and
+    writer). With ``outputs`` (slave name -> :class:`_Outputs`), Reals of those sources come
+    from their one read, and the target's own outputs are marked as changed (unless ``mark``
+    is False: under Jacobi a slave's new inputs must not reach the others before it steps).
+    With ``snapshots`` (Jacobi), the other types come from reads made at the step's start
+    (:func:`_at_step_start`), but from an instantaneous slave as they are."""
 
     def __init__(self, system: System, target: str,
-                 outputs: Mapping[str, _Outputs] | None = None) -> None:
+                 outputs: Mapping[str, _Outputs] | None = None, mark: bool = True,
+                 connections: Sequence[Connection] | None = None,
+                 snapshots: list | None = None) -> None:
         outputs = outputs or {}
         groups: dict[tuple[str, Callable], tuple[list[str], list[str]]] = {}
-        for c in system.connections_into(target):
+        for c in system.connections_into(target) if connections is None else connections:
             kind = system.slaves[c.source].port(c.source_var).type
             make = (_real_move if kind == "Real" else
                     _discrete_move if kind in ("Integer", "Boolean") else _value_move)
@@ -330,12 +380,13 @@ class _Transfer:
             if make is _real_move:
                 moves.append(make(source, tgt, source_vars, target_vars, outputs.get(src)))
                 continue
+            held = None if source.instantaneous else snapshots
             try:
-                moves.append(make(source, tgt, source_vars, target_vars))
+                moves.append(make(source, tgt, source_vars, target_vars, held))
             except TypeError:  # e.g. an FMI 3.0 array variable: through get and set
-                moves.append(_value_move(source, tgt, source_vars, target_vars))
+                moves.append(_value_move(source, tgt, source_vars, target_vars, held))
         self.moves = tuple(moves)
-        self._changed = outputs.get(target)
+        self._changed = outputs.get(target) if mark else None
 
     def __call__(self) -> None:
         for move in self.moves:
@@ -552,13 +603,14 @@ class Master:
             self.order = list(order)
         else:
             self.order = (gauss_seidel_order(system) if algorithm == "gauss-seidel"
-                          else list(system.slaves))
+                          else jacobi_order(system))
         self.init_order = initialization_order(system, self.order)
         if rollback:
-            cannot = [n for n, s in system.slaves.items() if not s.can_get_state]
+            cannot = [f"{n!r} ({s.state_refusal})" for n, s in system.slaves.items()
+                      if not s.can_get_state]
             if cannot:
                 raise ValueError(f"rollback needs every slave to get/set its state; "
-                                 f"{cannot} cannot")
+                                 f"{', '.join(cannot)} cannot")
         self.rollback, self.max_halvings = rollback, max_halvings
         #: base steps per rollback frame: every slave is due at a frame's start
         self.frame = math.lcm(*self.rates.values())
@@ -572,6 +624,9 @@ class Master:
         #: (slave, time) when a slave ended the last run early, else None
         self.terminated: tuple[str, float] | None = None
         self._outputs: dict[str, _Outputs] = {}  # per run: the slaves read once per change
+        self._start_values: tuple = ()  # per run, Jacobi: their reads at a step's start
+        self._marks: dict[str, bool] = {}  # per run: whose transfer marks its outputs changed
+        self._snapshots: list | None = None  # per run, Jacobi: Integer, Boolean, String reads
 
     def run(self, stop_time: float, record: Sequence[str] = (), start_time: float = 0.0,
             csv_path: str | Path | None = None,
@@ -619,7 +674,16 @@ class Master:
         try:
             self._initialize(start_time, stop_time)
             self._outputs = self._read_once(recorder)
-            transfers = {name: _Transfer(self.system, name, self._outputs)
+            # Jacobi: a slave's outputs stay those of the step's start while the others'
+            # inputs are set, even where they depend on its own new inputs (as libcosim
+            # reads them once per step); only an instantaneous slave (a function) passes its
+            # new inputs on at once, so its consumers see them in the same transfer
+            slaves = self.system.slaves
+            self._marks = {name: self._gauss_seidel or slaves[name].instantaneous
+                           for name in self.order}
+            self._snapshots = None if self._gauss_seidel else []
+            transfers = {name: _Transfer(self.system, name, self._outputs,
+                                         mark=self._marks[name], snapshots=self._snapshots)
                          for name in self.order}
             recorder.attach(self.system, self._outputs)
         except InitializationError as exc:
@@ -643,6 +707,11 @@ class Master:
         self.overruns, self.behind_s = 0, 0.0
         self._paced_from = (0, time.perf_counter())  # (communication point, its wall time)
         self._plan = self._phases(transfers)
+        # Jacobi: what a step's transfers read, read at its start (the Reals' one read per
+        # change of the slaves that are not instantaneous, the others' snapshots)
+        self._start_values = tuple(o.get for n, o in self._outputs.items()
+                                   if not self.system.slaves[n].instantaneous) + tuple(
+            self._snapshots or ())
         try:
             if self.rollback:
                 for n in range(0, n_steps, self.frame):
@@ -796,10 +865,22 @@ class Master:
         """The schedule, computed once: for each step ``k`` of a frame (``k % lcm(rates)``)
         the due slaves in stepping order as ``(name, rate, transfer, do_step, outputs)``
         (transfer None when nothing flows in; outputs its :class:`_Outputs` or None)."""
-        slaves = self.system.slaves
-        return [[(s, self.rates[s], transfers[s].fastest(), slaves[s].do_step,
-                  self._outputs.get(s)) for s in self.order if k % self.rates[s] == 0]
-                for k in range(self.frame)]
+        slaves, rates = self.system.slaves, self.rates
+        plan = []
+        for k in range(self.frame):
+            due = []
+            for s in (s for s in self.order if k % rates[s] == 0):
+                transfer = transfers[s]
+                if not self._gauss_seidel:  # Jacobi: only where both ends are due (libcosim)
+                    into = self.system.connections_into(s)
+                    now = [c for c in into if k % math.lcm(rates[c.source], rates[s]) == 0]
+                    if len(now) < len(into):
+                        transfer = _Transfer(self.system, s, self._outputs, self._marks[s], now,
+                                             self._snapshots)
+                due.append((s, rates[s], transfer.fastest(), slaves[s].do_step,
+                            self._outputs.get(s)))
+            plan.append(due)
+        return plan
 
     def _frame(self, pos: int, m: int, depth: int, transfers: dict) -> None:
         """Run ``m`` steps of ``step / 2**depth`` from step position ``pos`` (in those units
@@ -856,6 +937,8 @@ class Master:
         name = ""
         try:
             if not gauss_seidel:
+                for read in self._start_values:  # every output as at the step's start
+                    read()
                 for entry in due:
                     name = entry[0]  # named in the error if its transfer fails
                     if entry[2] is not None:
