@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from analysis.cli.cosim import add_cosim_commands
 from analysis.cli.flags import add_loop_flags, options_from_args
 from analysis.study.statics import equilibrium_report, format_report
 from cosim.engine.fmu_slave import FmuError
@@ -315,6 +316,7 @@ def build_parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
     ex.set_defaults(func=_cmd_export_ssp)
 
     _add_sweep(sub)
+    add_cosim_commands(sub, sweep_flags=_sweep_runner_flags)
     return parser
 
 
@@ -325,7 +327,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if os.getcwd() not in sys.path:  # plug-ins by module name from where the user works
         sys.path.append(os.getcwd())
-    command = next((a for a in argv if not a.startswith("-")), "cablecam")
+    words = [a for a in argv if not a.startswith("-")]
+    command = " ".join(words[:2]) if words[:1] == ["cosim"] else (words or ["cablecam"])[0]
     try:
         parser = build_parser(argv)
         args = parser.parse_args(argv)
@@ -360,6 +363,13 @@ def _add_sweep(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "cases/<id>/metrics.json and summary.png in --out. Run it again to resume.")
     sw.add_argument("config", help="the sweep config (TOML)")
     sw.add_argument("--out", default="out/sweep", help="output directory (default out/sweep)")
+    _sweep_runner_flags(sw)
+    sw.set_defaults(func=_cmd_sweep)
+    return sw
+
+
+def _sweep_runner_flags(sw: argparse.ArgumentParser) -> None:
+    """Where and how much a sweep runs: the flags of ``sweep`` and ``cosim sweep``."""
     where = sw.add_mutually_exclusive_group()
     where.add_argument("--scheduler", metavar="ADDRESS",
                        help="a running Dask scheduler, e.g. tcp://10.0.0.5:8786 (default: a "
@@ -373,8 +383,6 @@ def _add_sweep(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
                     help="run the cases recorded as failed again")
     sw.add_argument("--no-progress", dest="progress", action="store_false",
                     help="no progress bar")
-    sw.set_defaults(func=_cmd_sweep)
-    return sw
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
