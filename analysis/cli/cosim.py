@@ -93,7 +93,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         run = run_system(loaded, plan, args.out, progress=sys.stderr.isatty(),
                          load_time_s=time.perf_counter() - started)
     finally:
-        loaded.system.close()
+        loaded.close()
     s = run.summary
     print(f"{len(s['slaves'])} slave(s), {s['algorithm']}, step {s['step_s']:g} s: "
           f"{s['status']} at t = {s['end_time_s']} s, {s['rows']} rows of {len(s['record'])} "
@@ -132,7 +132,7 @@ def _loaded_or_refused(args: argparse.Namespace) -> tuple[LoadedSystem | None, l
     good, refused = [], []
     for path in args.system:
         try:
-            load_system([path], interface=args.interface).system.close()
+            load_system([path], interface=args.interface).close()
             good.append(path)
         except SystemFileError as exc:
             refused.append({"what": Path(path).name, "why": str(exc)})
@@ -173,7 +173,7 @@ def system_info(args: argparse.Namespace) -> dict:
                                for k, v in vals.items()},
                 "order": _order(loaded.system), "refused": refused}
     finally:
-        loaded.system.close()
+        loaded.close()
     return info
 
 
@@ -281,7 +281,7 @@ def system_check(args: argparse.Namespace) -> list[dict]:
             add("algebraic loops", "Gauss-Seidel", [f"{exc} (jacobi runs it, with a step "
                                                     "of delay on each connection)"])
     finally:
-        loaded.system.close()
+        loaded.close()
     return findings
 
 

@@ -22,7 +22,7 @@ import numpy as np
 
 from analysis.study.cosim_figure import result_figure
 from cosim.engine.loading import LoadedSystem, SystemFileError, default_step
-from cosim.engine.master import ALGORITHMS, Master, SimulationError, gauss_seidel_order
+from cosim.engine.master import ALGORITHMS, Master, SimulationError
 from cosim.engine.result_csv import write_csv
 from cosim.engine.system import System
 

@@ -45,7 +45,8 @@ from cosim.engine.archive import atomic_path
 if TYPE_CHECKING:  # the command line imports this module for add_command: keep that light
     from analysis.study.sweep_config import Case, SweepConfig
 
-__all__ = ["ResultsTable", "SweepOutcome", "read_results", "run_case", "run_sweep"]
+__all__ = ["ResultsTable", "SweepOutcome", "prepare_loop", "read_results", "run_case",
+           "run_sweep"]
 
 OK, FAILED = "ok", "failed"
 Runner = Callable[["Case", bool], dict]
@@ -266,9 +267,10 @@ def _start_method() -> str:
     return "fork" if sys.platform.startswith("linux") else "spawn"
 
 
-def _warm_up() -> None:
-    """Import what a case runs and parse the plant FMU's model description here, once, for
-    forked workers to inherit."""
+def prepare_loop() -> None:
+    """Before the closed-loop cases run: build the plant FMU once here (workers then find a
+    fresh FMU and only check its digest), import what a case runs and parse the FMU's model
+    description, for forked workers to inherit."""
     import importlib
 
     from cosim.engine.fmu_cache import model_description
@@ -293,7 +295,6 @@ def _dask(cases: list[Case], runner: Runner, check: bool, scheduler: str | None,
     else:
         import dask
 
-        _warm_up()
         # the workers' statistical profiler samples every thread's stack each 10 ms: a few
         # per cent of a core taken from the cases, for a dashboard no sweep opens
         with dask.config.set({"distributed.worker.multiprocessing-method": _start_method(),
@@ -323,7 +324,8 @@ def _dask(cases: list[Case], runner: Runner, check: bool, scheduler: str | None,
 def run_sweep(config: SweepConfig, out: str | Path, *, scheduler: str | None = None,
               workers: int | None = None, serial: bool = False, max_cases: int | None = None,
               retry_failed: bool = False, progress: bool = True,
-              runner: Runner = run_case) -> SweepOutcome:
+              runner: Runner = run_case,
+              prepare: Callable[[], None] = prepare_loop) -> SweepOutcome:
     """Run the cases of ``config`` not yet finished in ``out`` and write each as it finishes.
 
     Parameters
@@ -347,6 +349,10 @@ def run_sweep(config: SweepConfig, out: str | Path, *, scheduler: str | None = N
     runner : callable
         ``runner(case, check_path) -> record``, the function that runs one case; the default
         :func:`run_case` runs the closed loop. It must be picklable for Dask.
+    prepare : callable
+        Called once here before the first case runs (and before a LocalCluster forks its
+        workers, which inherit what it imported); the default :func:`prepare_loop` builds the
+        plant FMU.
 
     Returns
     -------
@@ -355,7 +361,6 @@ def run_sweep(config: SweepConfig, out: str | Path, *, scheduler: str | None = N
     from tqdm import tqdm
 
     from analysis.study.sweep_figure import summary_figure
-    from fmus import plant_fmu
 
     if serial and scheduler:
         raise ValueError("serial and a scheduler address exclude each other: pick one")
@@ -376,7 +381,7 @@ def run_sweep(config: SweepConfig, out: str | Path, *, scheduler: str | None = N
     counts = {OK: 0, FAILED: 0}
     start = time.perf_counter()
     if todo:
-        plant_fmu()  # build once here: workers then find a fresh FMU and only check its digest
+        prepare()
         bar = tqdm(total=len(cases), initial=len(cases) - len(pending), unit="case",
                    desc="sweep", disable=not progress, dynamic_ncols=True)
         results = (_serial(todo, runner, config.check_path) if serial else

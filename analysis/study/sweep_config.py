@@ -333,6 +333,11 @@ class SweepConfig:
             out.append((m, key, idx))
         return out
 
+    def resolve(self, point: dict[str, Any], where: str) -> dict:
+        """The full options of the case ``point`` (``LoopOptions.as_dict()``); ConfigError
+        naming ``where``."""
+        return _resolve(self.specs, self.base, point, where)
+
     def cases(self) -> list[Case]:
         """Every run, resolved and checked, without duplicates (first occurrence kept)."""
         if self.mode == "grid":
@@ -353,8 +358,7 @@ class SweepConfig:
             where = "random"
         cases: dict[str, Case] = {}
         for n, point in enumerate(points):
-            options = _resolve(self.specs, self.base, point,
-                               f"{where} case {n + 1} ({_brief(point)})")
+            options = self.resolve(point, f"{where} case {n + 1} ({_brief(point)})")
             cid = case_id(options)
             cases.setdefault(cid, Case(cid, point, options))
         return list(cases.values())
@@ -529,6 +533,18 @@ def _metrics(raw: Any) -> list[str]:
     return list(raw)
 
 
+def sampler(table: dict) -> tuple[int, int]:
+    """``samples`` and ``seed`` taken out of a ``[random]`` table, checked; ConfigError."""
+    samples, seed = table.pop("samples", None), table.pop("seed", None)
+    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
+        raise ConfigError(f"random.samples = {samples!r}: give the number of samples, a "
+                          "whole number >= 1")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ConfigError(f"random.seed = {seed!r}: give a whole number >= 0 (the same "
+                          "seed draws the same cases)")
+    return samples, seed
+
+
 def parse_config(data: dict, source: str = "") -> SweepConfig:
     """Check a parsed TOML config and return it as a :class:`SweepConfig`.
 
@@ -584,17 +600,10 @@ def parse_config(data: dict, source: str = "") -> SweepConfig:
             cfg.axes[name] = _grid_values(name, raw, specs[name])
     else:
         table = dict(data["random"])
-        samples, seed = table.pop("samples", None), table.pop("seed", None)
-        if isinstance(seed, dict):
+        if isinstance(table.get("seed"), dict):
             raise ConfigError("random.seed is the sampler's seed (a whole number); draw the "
                               "loop's noise seed as noise_seed = {integers = [0, 999]}")
-        if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
-            raise ConfigError(f"random.samples = {samples!r}: give the number of samples, a "
-                              "whole number >= 1")
-        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise ConfigError(f"random.seed = {seed!r}: give a whole number >= 0 (the same "
-                              "seed draws the same cases)")
-        cfg.samples, cfg.seed = samples, seed
+        cfg.samples, cfg.seed = sampler(table)
         dists = _flatten(table, loop)
         if not dists:
             raise ConfigError("[random] has no parameter: give at least one, e.g. "

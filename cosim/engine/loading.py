@@ -18,6 +18,7 @@ Default experiment:
 from __future__ import annotations
 
 import math
+import tempfile
 import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -26,7 +27,7 @@ from pathlib import Path
 from cosim.engine.connection_file import read_connection_file
 from cosim.engine.fmu_slave import FmuError, FmuSlave
 from cosim.engine.slave import Port
-from cosim.engine.ssp import SspWarning
+from cosim.engine.ssp import SSD_NAME, SspWarning, _extract
 from cosim.engine.system import System
 
 __all__ = ["LoadedSystem", "SystemFileError", "coerce_value", "connect_all", "default_step",
@@ -76,6 +77,16 @@ class LoadedSystem:
     rates: dict[str, int] = field(default_factory=dict)
     algorithm: str | None = None
     notes: list[str] = field(default_factory=list)
+    _folder: tempfile.TemporaryDirectory | None = field(default=None, repr=False)
+
+    def close(self) -> None:
+        """Terminate every slave and remove the extracted archive (if any)."""
+        try:
+            self.system.close()
+        finally:
+            if self._folder is not None:
+                self._folder.cleanup()
+                self._folder = None
 
 
 def system_kind(paths: Sequence[str | Path]) -> str:
@@ -147,7 +158,7 @@ def load_system(paths: Sequence[str | Path], *, connections: Iterable[tuple[str,
         connect_all(loaded.system, extra)
         set_values(loaded.system, values)
     except BaseException:
-        loaded.system.close()
+        loaded.close()
         raise
     return loaded
 
@@ -158,13 +169,24 @@ def _text(exc: BaseException) -> str:
 
 
 def _ssp(path: Path, kind: str, interface: str) -> LoadedSystem:
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", SspWarning)
-        system = System.from_ssp(path, interface=interface)
+    folder = None
+    if kind == "ssp":  # extracted here, so that closing the system removes it again
+        folder = tempfile.TemporaryDirectory(prefix="cablecam-ssp-")
+        _extract(path, Path(folder.name))
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", SspWarning)
+            system = System.from_ssp(path if folder is None
+                                     else Path(folder.name) / SSD_NAME, interface=interface)
+    except BaseException:
+        if folder is not None:
+            folder.cleanup()
+        raise
     d = system.ssp_description
     start, stop = d.default_experiment if d.default_experiment else (0.0, None)
     notes = [str(w.message) for w in caught if issubclass(w.category, SspWarning)]
-    return LoadedSystem(system, kind, [path], start, stop, d.step_size, notes=notes)
+    return LoadedSystem(system, kind, [path], start, stop, d.step_size, notes=notes,
+                        _folder=folder)
 
 
 def _osp(path: Path) -> LoadedSystem:
