@@ -46,3 +46,31 @@ def reference(version: int, model: str, interface: str) -> dict[str, np.ndarray]
         rows = list(csv.reader(f))
     data = np.array([[float(x) for x in row] for row in rows[1:]])
     return {name: data[:, k] for k, name in enumerate(rows[0])}
+
+
+# ME against fmpy's CVode at rtol 1e-5: the references' own error (the corpus README: within
+# 8.6e-3 of a tight solution for BouncingBall's v, 1.2e-3 for VanDerPol, 5.7e-5 for Dahlquist)
+ME_TOLERANCE = {"BouncingBall": 1e-2, "VanDerPol": 2e-3, "Dahlquist": 1e-4}
+
+
+def assert_matches_reference(result, ref: dict[str, np.ndarray], model: str, interface: str,
+                             terminated: tuple[str, float] | None, slave: str = "fmu",
+                             label: str = "") -> None:
+    """Assert that a run of one Reference FMU (columns ``<slave>.<name>``, by name: a numpy
+    structured array or a dict of columns) matches the corpus's reference ``ref``: the same
+    rows (Stair ends itself at 9 s, reported as ``terminated``), exactly in CS, within
+    :data:`ME_TOLERANCE` in ME."""
+    n = len(ref["time"])
+    if model == "Stair":  # the FMU ends the run at 9 s, before the stop time (10 s)
+        assert terminated == (slave, pytest.approx(9.0))
+        assert result["time"][-1] == pytest.approx(9.0)
+        assert result[f"{slave}.counter"][-1] == 10
+        assert len(result["time"]) >= n  # fmpy's ME run records no row at the terminating event
+    else:
+        assert len(result["time"]) == n
+    np.testing.assert_allclose(result["time"][:n], ref["time"], atol=1e-9)
+    tol = ME_TOLERANCE.get(model, 0.0) if interface == "me" else 0.0
+    for name, column in ref.items():
+        if name != "time":
+            np.testing.assert_allclose(result[f"{slave}.{name}"][:n], column, rtol=0, atol=tol,
+                                       err_msg=f"{label} {model} {interface}: {name}")

@@ -16,12 +16,15 @@ from scipy.integrate import solve_ivp
 
 from cosim import FmuSlave, Master, PySlave, System
 from cosim.engine.fmu_slave import FmuError
-from tests.reference_corpus import MODELS, experiment, fmu_path, reference
+from tests.reference_corpus import (
+    MODELS,
+    assert_matches_reference,
+    experiment,
+    fmu_path,
+    reference,
+)
 
 CASES = [(v, m, i) for v in (2, 3) for m in MODELS for i in ("cs", "me")]
-# ME against fmpy's CVode at rtol 1e-5: the references' own error (the corpus README: within
-# 8.6e-3 of a tight solution for BouncingBall's v, 1.2e-3 for VanDerPol, 5.7e-5 for Dahlquist)
-ME_TOLERANCE = {"BouncingBall": 1e-2, "VanDerPol": 2e-3, "Dahlquist": 1e-4}
 
 
 def _run_alone(version: int, model: str, interface: str, **options: object):
@@ -42,20 +45,8 @@ def _run_alone(version: int, model: str, interface: str, **options: object):
                          ids=[f"fmi{v}-{m}-{i}" for v, m, i in CASES])
 def test_reference_fmu_matches_its_reference(version, model, interface):
     result, ref, master, _ = _run_alone(version, model, interface)
-    n = len(ref["time"])
-    if model == "Stair":  # the FMU ends the run at 9 s, before the stop time (10 s)
-        assert master.terminated == ("fmu", pytest.approx(9.0))
-        assert result["time"][-1] == pytest.approx(9.0)
-        assert result["fmu.counter"][-1] == 10
-        assert len(result) >= n  # fmpy's ME run records no row at the terminating event
-    else:
-        assert len(result) == n
-    np.testing.assert_allclose(result["time"][:n], ref["time"], atol=1e-9)
-    tol = ME_TOLERANCE.get(model, 0.0) if interface == "me" else 0.0
-    for name, column in ref.items():
-        if name != "time":
-            np.testing.assert_allclose(result[f"fmu.{name}"][:n], column, rtol=0, atol=tol,
-                                       err_msg=f"fmi{version} {model} {interface}: {name}")
+    assert_matches_reference(result, ref, model, interface, master.terminated,
+                             label=f"fmi{version}")
 
 
 # ---------------------------------------------------------------- Model Exchange, events

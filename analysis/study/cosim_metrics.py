@@ -22,10 +22,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.integrate import trapezoid
 
 __all__ = ["ELEMENTWISE", "REDUCTIONS", "Metric", "MetricError", "parse_metric"]
-
-_trapezoid = getattr(np, "trapezoid", None) or np.trapz  # numpy 2 renamed it
 
 #: functions that make one number of a series
 REDUCTIONS: dict[str, Callable[[np.ndarray, np.ndarray], float]] = {
@@ -36,7 +35,7 @@ REDUCTIONS: dict[str, Callable[[np.ndarray, np.ndarray], float]] = {
     "mean": lambda t, x: np.mean(x),
     "rms": lambda t, x: np.sqrt(np.mean(np.square(x))),
     "std": lambda t, x: np.std(x),
-    "integral": lambda t, x: _trapezoid(x, t),
+    "integral": lambda t, x: trapezoid(x, t),
 }
 #: functions applied value by value
 ELEMENTWISE: dict[str, Callable[[np.ndarray], np.ndarray]] = {"abs": np.abs, "sqrt": np.sqrt}

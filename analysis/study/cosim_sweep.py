@@ -44,6 +44,8 @@ from analysis.study.cosim_metrics import MetricError, parse_metric
 from analysis.study.cosim_run import RunPlan, plan_run, record_names
 from analysis.study.sweep import _record
 from analysis.study.sweep_config import (
+    DISTRIBUTIONS,
+    GRID_FORMS,
     Case,
     ConfigError,
     SweepConfig,
@@ -64,6 +66,7 @@ TOP_LEVEL = ("system", "connections", "connect", "interface", "stop", "step", "a
              "rates", "metrics", "retries", "base", "grid", "random")
 _KINDS = {"Real": "float", "Integer": "int", "Boolean": "bool", "String": "str"}
 _SETTABLE = ("parameter", "input")
+_FORMS = (*GRID_FORMS, *DISTRIBUTIONS)  # a table that is a value, not a level of names
 
 
 @dataclass(frozen=True)
@@ -117,8 +120,10 @@ class CosimSweepConfig(SweepConfig):
 
     def prepare(self) -> None:
         """Before the first case: import what a case runs (forked workers inherit it)."""
-        import fmpy.fmi2  # noqa: F401 - imported for the workers to inherit
-        import fmpy.fmi3  # noqa: F401
+        import importlib
+
+        for module in ("fmpy.fmi2", "fmpy.fmi3", "analysis.study.cosim_metrics"):
+            importlib.import_module(module)
 
 
 def _flatten(table: dict, system: System, prefix: str = "") -> dict[str, Any]:
@@ -127,7 +132,8 @@ def _flatten(table: dict, system: System, prefix: str = "") -> dict[str, Any]:
     out = {}
     for key, value in table.items():
         name = f"{prefix}{key}"
-        if isinstance(value, dict) and value and not _known(system, name):
+        form = isinstance(value, dict) and len(value) == 1 and next(iter(value)) in _FORMS
+        if isinstance(value, dict) and value and not form and not _known(system, name):
             out.update(_flatten(value, system, name + "."))
         else:
             out[name] = value
