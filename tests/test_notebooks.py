@@ -111,6 +111,9 @@ def test_03_third_party_fmus(tmp_path, monkeypatch):
     assert facts["round_trip_identical"] is True
     assert facts["peak_gust_N"] == pytest.approx(60.0, rel=1e-3)  # F0 set through System.set
     assert facts["max_displacement_m"] > 0.05  # the gust really reached the plant
+    # the same SSP through `cablecam cosim run`: its result.csv is the Python run again
+    assert facts["cli_status"] == "ok" and facts["cli_identical"] is True
+    assert Path(facts["cli_figure"]).stat().st_size > 5000
 
 
 def test_04_robot_view(tmp_path, monkeypatch):

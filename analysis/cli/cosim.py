@@ -373,8 +373,8 @@ def add_cosim_commands(sub: argparse._SubParsersAction,
     ck.set_defaults(func=_cmd_check)
 
     sw = cmd.add_parser("sweep", help="grid or Monte Carlo over parameters of any system, on "
-                        "Dask", description="Sweep a system's comp.var parameters (config: see "
-                        "analysis/study/sweeps/cosim_example.toml); results.csv, "
+                        "Dask", description="Sweep a system's slave.variable parameters and inputs "
+                        "(config: see docs/cosim.md); results.csv, "
                         "cases/<id>/metrics.json and summary.png in --out; run again to resume.")
     sw.add_argument("config", help="the sweep config (TOML)")
     sw.add_argument("--out", default="out/cosim-sweep", help="output directory")
