@@ -320,3 +320,65 @@ def test_sweep_config_errors_name_the_key(edit, expected, tmp_path):
     with pytest.raises(ConfigError, match=None) as err:
         load_cosim_config(config)
     assert expected in str(err.value)
+
+
+# ------------------------------------------------------------------------------ terminal, pacing
+@pytest.mark.skipif(sys.platform == "win32", reason="needs a pseudo-terminal")
+def test_run_shows_a_progress_bar_on_a_terminal_only(tmp_path):
+    import fcntl
+    import os
+    import pty
+    import struct
+    import subprocess
+    import termios
+
+    cmd = [sys.executable, "-m", "analysis.cli", "cosim", "run", str(fmu_path(2, SOURCE)),
+           "--step", "0.01"]  # 1000 steps of its 10 s
+    main_fd, child = pty.openpty()  # a terminal of 24 x 100 (tqdm draws nothing 0 wide)
+    fcntl.ioctl(child, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))
+    proc = subprocess.Popen([*cmd, "--out", str(tmp_path / "tty")], stdin=subprocess.DEVNULL,
+                            stdout=subprocess.DEVNULL, stderr=child)
+    os.close(child)
+    shown = b""
+    while True:
+        try:
+            chunk = os.read(main_fd, 4096)
+        except OSError:  # the child closed the terminal
+            break
+        if not chunk:
+            break
+        shown += chunk
+    os.close(main_fd)
+    assert proc.wait(timeout=120) == 0, shown.decode(errors="replace")
+    assert b"1000/1000" in shown and b"step" in shown
+    piped = subprocess.run([*cmd, "--out", str(tmp_path / "pipe")], capture_output=True,
+                           text=True, timeout=120)
+    assert piped.returncode == 0 and piped.stderr == "", piped.stderr
+
+
+def test_real_time_paces_the_run(tmp_path):
+    out = tmp_path / "out"
+    assert cosim("run", fmu_path(3, "BouncingBall"), "--stop", 0.4, "--real-time", 1.5,
+                 "--out", out) == 0
+    summary = read_json(out / "result.json")
+    assert summary["real_time_factor"] == 1.5
+    assert summary["timings"]["run_s"] >= 0.4 * 1.5 * 0.98  # 0.6 s of wall clock at least
+
+
+def test_a_broken_ssp_is_refused_by_name_and_leaves_no_folder(pair_ssp, tmp_path, capsys):
+    import zipfile
+
+    not_zip = tmp_path / "text.ssp"
+    not_zip.write_text("no archive")
+    without = tmp_path / "without.ssp"  # the SSD names resources/Dahlquist.fmu, not there
+    with zipfile.ZipFile(pair_ssp) as zin, zipfile.ZipFile(without, "w") as zout:
+        for item in zin.infolist():
+            if not item.filename.endswith("Dahlquist.fmu"):
+                zout.writestr(item, zin.read(item))
+    for path, expected in [(not_zip, "neither an SSP archive (zip) nor an SSD file"),
+                           (without, "'resources/Dahlquist.fmu' not found")]:
+        out = tmp_path / "out"
+        assert cosim("run", path, "--out", out) == 2
+        err = capsys.readouterr().err
+        assert expected in err and str(path) in err, err
+        assert not out.exists()

@@ -14,6 +14,7 @@ import argparse
 import json
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 from cosim.engine.connection_file import parse_connection
@@ -325,7 +326,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 # ------------------------------------------------------------------------------ parser
 def add_cosim_commands(sub: argparse._SubParsersAction,
-                       sweep_flags: callable | None = None) -> argparse.ArgumentParser:
+                       sweep_flags: Callable[[argparse.ArgumentParser], None] | None = None,
+                       ) -> argparse.ArgumentParser:
     """Add ``cosim`` and its subcommands to the ``cablecam`` parser; ``sweep_flags(parser)``
     adds the runner flags ``cablecam sweep`` has (one definition for both sweeps)."""
     kinds = ", ".join(sorted(KINDS))

@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 import tempfile
 import warnings
+import zipfile
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -170,7 +171,7 @@ def _text(exc: BaseException) -> str:
 
 def _ssp(path: Path, kind: str, interface: str) -> LoadedSystem:
     folder = None
-    if kind == "ssp":  # extracted here, so that closing the system removes it again
+    if zipfile.is_zipfile(path):  # extracted here, so that closing the system removes it
         folder = tempfile.TemporaryDirectory(prefix="cablecam-ssp-")
         _extract(path, Path(folder.name))
     try:
