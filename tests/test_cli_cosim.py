@@ -382,3 +382,30 @@ def test_a_broken_ssp_is_refused_by_name_and_leaves_no_folder(pair_ssp, tmp_path
         err = capsys.readouterr().err
         assert expected in err and str(path) in err, err
         assert not out.exists()
+
+
+def test_record_all_takes_locals_and_parameters(pair_ssp, tmp_path):
+    """``--record all``: every variable with a value; Dahlquist's local der(x) is -k x."""
+    out = tmp_path / "out"
+    assert cosim("run", pair_ssp, "--record", "all", "--set", "source.k=0.5", "--out", out) == 0
+    got = read_csv(out / "result.csv")
+    assert {"source.der(x)", "source.k", "ft.Float64_tunable_parameter",
+            "ft.Int64_input"} <= set(got)
+    assert not any(n.startswith(("ft.String", "ft.Binary")) for n in got)
+    np.testing.assert_array_equal(got["source.k"], 0.5)
+    np.testing.assert_allclose(got["source.der(x)"], -0.5 * got["source.x"], rtol=1e-15)
+
+
+def test_a_case_that_cannot_run_is_a_failed_record(tmp_path):
+    from dataclasses import replace
+
+    from analysis.study.cosim_sweep import load_cosim_config, run_cosim_case
+
+    config = tmp_path / "sweep.toml"
+    config.write_text(SWEEP.format(ball=fmu_path(2, "BouncingBall"), sink=fmu_path(3, SINK)))
+    case = load_cosim_config(config).cases()[0]
+    gone = replace(case, options={**case.options, "system": [str(tmp_path / "gone.fmu")]})
+    record = run_cosim_case(gone)
+    assert record["status"] == "failed" and record["metrics"] is None
+    assert "gone.fmu: no such file" in record["error"]
+    assert run_cosim_case(case)["status"] == "ok"

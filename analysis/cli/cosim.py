@@ -96,8 +96,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     finally:
         loaded.close()
     s = run.summary
+    when = ("before the first step" if s["end_time_s"] is None
+            else f"at t = {s['end_time_s']:g} s")
     print(f"{len(s['slaves'])} slave(s), {s['algorithm']}, step {s['step_s']:g} s: "
-          f"{s['status']} at t = {s['end_time_s']} s, {s['rows']} rows of {len(s['record'])} "
+          f"{s['status']} {when}, {s['rows']} rows of {len(s['record'])} "
           f"variable(s); run {s['timings']['run_s']:.2f} s; written to {run.out}")
     if run.error:
         print(f"cablecam cosim run: the run failed: {run.error}", file=sys.stderr)
