@@ -42,15 +42,15 @@ from typing import Any
 
 from analysis.study.cosim_metrics import MetricError, parse_metric
 from analysis.study.cosim_run import RunPlan, plan_run, record_names
-from analysis.study.sweep import _record
+from analysis.study.sweep import case_record
 from analysis.study.sweep_config import (
     DISTRIBUTIONS,
     GRID_FORMS,
     Case,
     ConfigError,
     SweepConfig,
-    _distribution,
-    _grid_values,
+    distribution,
+    grid_values,
     sampler,
 )
 from cosim.engine.connection_file import parse_connection
@@ -238,7 +238,7 @@ def parse_cosim_config(data: dict, base_dir: str | Path = ".",
                                   "list of values")
             for name, raw in axes.items():
                 specs[name] = _parameter(loaded.system, name, f"grid.{name}")
-                cfg.axes[name] = _grid_values(name, raw, specs[name])
+                cfg.axes[name] = grid_values(name, raw, specs[name])
         else:
             table = dict(data["random"])
             cfg.samples, cfg.seed = sampler(table)
@@ -248,7 +248,7 @@ def parse_cosim_config(data: dict, base_dir: str | Path = ".",
                                   "\"ball.e\" = {uniform = [0.5, 0.9]}")
             for name, raw in dists.items():
                 specs[name] = _parameter(loaded.system, name, f"random.{name}")
-                cfg.distributions[name] = _distribution(name, raw, specs[name])
+                cfg.distributions[name] = distribution(name, raw, specs[name])
     finally:
         loaded.close()
     both = [n for n in cfg.parameters if n in cfg.base]
@@ -316,4 +316,4 @@ def run_cosim_case(case: Case, check_path: bool = True) -> dict:
                 error += f" (metric {name}: {exc})"
     except Exception as exc:
         error = f"{type(exc).__name__}: {exc}"
-    return _record(case, error, metrics, time.perf_counter() - started)
+    return case_record(case, error, metrics, time.perf_counter() - started)

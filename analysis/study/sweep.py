@@ -45,8 +45,8 @@ from cosim.engine.archive import atomic_path
 if TYPE_CHECKING:  # the command line imports this module for add_command: keep that light
     from analysis.study.sweep_config import Case, SweepConfig
 
-__all__ = ["ResultsTable", "SweepOutcome", "prepare_loop", "read_results", "run_case",
-           "run_sweep"]
+__all__ = ["ResultsTable", "SweepOutcome", "case_record", "prepare_loop", "read_results",
+           "run_case", "run_sweep"]
 
 OK, FAILED = "ok", "failed"
 Runner = Callable[["Case", bool], dict]
@@ -89,10 +89,11 @@ def run_case(case: Case, check_path: bool = True) -> dict:
             error += f" (and no metrics: {type(exc).__name__}: {exc})"
     except Exception as exc:
         error = f"{type(exc).__name__}: {exc}"
-    return _record(case, error, metrics, time.perf_counter() - start)
+    return case_record(case, error, metrics, time.perf_counter() - start)
 
 
-def _record(case: Case, error: str | None, metrics: dict | None, wall: float) -> dict:
+def case_record(case: Case, error: str | None, metrics: dict | None, wall: float) -> dict:
+    """What a case runner returns (``run_case``'s Returns), from its outcome."""
     return {"case": case.id, "status": OK if error is None else FAILED, "error": error,
             "metrics": metrics, "wall_time_s": wall, "parameters": case.parameters,
             "options": case.options, "worker": f"{platform.node()}:{os.getpid()}"}
@@ -312,7 +313,7 @@ def _dask(cases: list[Case], runner: Runner, check: bool, scheduler: str | None,
                 record = future.result()
             else:  # the task itself died: KilledWorker after too many worker deaths, ...
                 exc = future.exception()
-                record = _record(case, f"{type(exc).__name__}: {exc}", None, math.nan)
+                record = case_record(case, f"{type(exc).__name__}: {exc}", None, math.nan)
             future.release()
             yield record
     finally:

@@ -66,8 +66,8 @@ from cosim.loop.options import (
 )
 from fmus.table import load_table
 
-__all__ = ["Case", "ConfigError", "Parameter", "SweepConfig", "known_parameters",
-           "load_config", "metric_kinds", "parse_config"]
+__all__ = ["Case", "ConfigError", "Parameter", "SweepConfig", "distribution", "grid_values",
+           "known_parameters", "load_config", "metric_kinds", "parse_config", "sampler"]
 
 DISTRIBUTIONS = ("uniform", "normal", "loguniform", "integers", "choice")
 GRID_FORMS = ("linspace", "logspace")
@@ -436,7 +436,9 @@ def _number_list(value: Any, length: int, where: str, what: str) -> list[float]:
     return [float(v) for v in value]
 
 
-def _grid_values(name: str, raw: Any, p: Parameter) -> list:
+def grid_values(name: str, raw: Any, p: Parameter) -> list:
+    """The checked values of ``[grid] name = raw`` (a list, a linspace or a logspace) for the
+    parameter ``p``; ConfigError naming ``grid.name``."""
     where = f"grid.{name}"
     if isinstance(raw, dict):
         (form, args), = raw.items()
@@ -468,7 +470,9 @@ def _grid_values(name: str, raw: Any, p: Parameter) -> list:
     return out
 
 
-def _distribution(name: str, raw: Any, p: Parameter) -> Distribution:
+def distribution(name: str, raw: Any, p: Parameter) -> Distribution:
+    """The checked distribution of ``[random] name = raw`` for the parameter ``p``;
+    ConfigError naming ``random.name``."""
     where = f"random.{name}"
     if not (isinstance(raw, dict) and len(raw) == 1 and next(iter(raw)) in DISTRIBUTIONS):
         raise ConfigError(f"{where} = {raw!r}: give one distribution, e.g. {{uniform = [a, b]}};"
@@ -597,7 +601,7 @@ def parse_config(data: dict, source: str = "") -> SweepConfig:
                               "values, e.g. psi = [0.3, 0.5]")
         for name, raw in axes.items():
             specs[name] = parameter(name, f"grid.{name}", loop)
-            cfg.axes[name] = _grid_values(name, raw, specs[name])
+            cfg.axes[name] = grid_values(name, raw, specs[name])
     else:
         table = dict(data["random"])
         if isinstance(table.get("seed"), dict):
@@ -610,7 +614,7 @@ def parse_config(data: dict, source: str = "") -> SweepConfig:
                               "psi = {uniform = [0.2, 0.6]}")
         for name, raw in dists.items():
             specs[name] = parameter(name, f"random.{name}", loop)
-            cfg.distributions[name] = _distribution(name, raw, specs[name])
+            cfg.distributions[name] = distribution(name, raw, specs[name])
     both = [n for n in cfg.parameters if n in cfg.base]
     if both:
         raise ConfigError(f"{', '.join(both)} in both [base] and [{cfg.mode}]; keep each "
