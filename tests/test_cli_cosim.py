@@ -70,9 +70,9 @@ def test_one_fmu_runs_as_fmpy_and_matches_its_reference(version, model, interfac
     got = read_csv(out / "result.csv")
     assert set(got) == {"time", *(f"{model}.{n}" for n in ref if n != "time")}
     terminated = summary["terminated"]
-    assert_matches_reference(got, ref, model, interface,
+    assert_matches_reference(got, ref, version, model, interface,
                              terminated and (terminated["slave"], terminated["time_s"]),
-                             slave=model, label=f"fmi{version} cosim run")
+                             slave=model, label=" cosim run")
     assert summary["status"] == ("terminated" if model == "Stair" else "ok")
     assert (out / "result.png").stat().st_size > 5000
 
