@@ -17,8 +17,10 @@ from analysis.cli import main
 from analysis.study.sweep import read_results
 from cosim import FmuSlave, Master, System
 from tests.reference_corpus import (
+    ME_TOLERANCE,
     MODELS,
     assert_matches_reference,
+    available,
     experiment,
     fmu_path,
     reference,
@@ -45,23 +47,30 @@ def read_json(path: Path) -> dict:
 
 
 # ------------------------------------------------------------------------------ one FMU
-CASES = [(v, m, "cs") for v in (2, 3) for m in MODELS] + [
-    (v, m, "me") for v in (2, 3) for m in ("BouncingBall", "Dahlquist", "Stair")]
+# FMI 1.0's archives are separate per interface: all of fmi1/cs and fmi1/me; FMI 2.0 and 3.0:
+# every model in Co-Simulation, the models with events or states in Model Exchange
+CASES = ([(v, m, "cs") for v in (1, 2, 3) for m in MODELS]
+         + [(1, m, "me") for m in MODELS if available(1, m, "me")]
+         + [(v, m, "me") for v in (2, 3) for m in ("BouncingBall", "Dahlquist", "Stair")])
 
 
 @pytest.mark.parametrize(("version", "model", "interface"), CASES,
                          ids=[f"fmi{v}-{m}-{i}" for v, m, i in CASES])
 def test_one_fmu_runs_as_fmpy_and_matches_its_reference(version, model, interface, tmp_path):
-    """Stop time and step from the FMU's default experiment (a step only where it has none),
-    every output recorded, as fmpy records a lone FMU."""
-    md_step = experiment(version, model)[1]
+    """Stop time and step from the FMU's default experiment (a step only where it has none and
+    the reference's interval is not the default: FMI 1.0 has no step size there, and its
+    Co-Simulation references use fmpy's automatic output interval, the default step, while
+    its Model Exchange references have a finer one), every output recorded, as fmpy records a
+    lone FMU."""
+    md_step = experiment(version, model, interface)[1]
     from fmpy import read_model_description
 
-    de = read_model_description(str(fmu_path(version, model))).defaultExperiment
-    step = [] if de.stepSize or version == 3 else ["--step", md_step]
+    fmu = fmu_path(version, model, interface)
+    de = read_model_description(str(fmu)).defaultExperiment
+    default = de.stepSize or version == 3 or (version, interface) == (1, "cs")
+    step = [] if default else ["--step", md_step]
     out = tmp_path / "out"
-    assert cosim("run", fmu_path(version, model), "--interface", interface, *step,
-                 "--out", out) == 0
+    assert cosim("run", fmu, "--interface", interface, *step, "--out", out) == 0
     summary = read_json(out / "result.json")
     assert summary["step_s"] == pytest.approx(md_step)
     assert summary["slaves"][model]["fmi_version"] == f"{version}.0"
@@ -73,7 +82,9 @@ def test_one_fmu_runs_as_fmpy_and_matches_its_reference(version, model, interfac
     assert_matches_reference(got, ref, version, model, interface,
                              terminated and (terminated["slave"], terminated["time_s"]),
                              slave=model, label=" cosim run")
-    assert summary["status"] == ("terminated" if model == "Stair" else "ok")
+    # FMI 1.0 Co-Simulation cannot end a run early (no "terminated" status)
+    ends_itself = model == "Stair" and (version, interface) != (1, "cs")
+    assert summary["status"] == ("terminated" if ends_itself else "ok")
     assert (out / "result.png").stat().st_size > 5000
 
 
@@ -186,6 +197,50 @@ def test_fmu_files_with_a_connection_file(tmp_path):
     np.testing.assert_array_equal(got[f"{SINK}.{OUT}"][1:], got[f"{SOURCE}.x"][:-1])
     np.testing.assert_array_equal(got[f"{SINK}.Float64_discrete_output"], 4.0)
     np.testing.assert_array_equal(got[f"{SOURCE}.x"], reference(2, SOURCE, "cs")["x"][:21])
+
+
+def test_fmi1_fmus_info_check_and_run(tmp_path, capsys):
+    """FMI 1.0 FMUs of both interfaces (separate archives) as FMU files: Dahlquist (Model
+    Exchange) driving Feedthrough (Co-Simulation). info and check see them as FMI 2.0's; the
+    run is the reference; rollback is refused, saying why (FMI 1.0 has no FMU state)."""
+    source, sink = fmu_path(1, SOURCE, "me"), fmu_path(1, SINK, "cs")
+    pair = [source, sink, "--connect", f"{SOURCE}.x={SINK}.{IN}"]
+    assert cosim("info", *pair, "--json") == 0
+    info = json.loads(capsys.readouterr().out)
+    assert {n: (s["fmi_version"], s["interface"]) for n, s in info["slaves"].items()} == {
+        SOURCE: ("1.0", "me"), SINK: ("1.0", "cs")}
+    assert info["default_experiment"]["step_s"] is None  # FMI 1.0 has no step size there
+    variables = {v["name"]: v for v in info["slaves"][SOURCE]["variables"]}
+    assert (variables["x"]["causality"], variables["k"]["causality"]) == ("output", "parameter")
+    assert info["connections"] == [f"{SOURCE}.x -> {SINK}.{IN}"]
+    assert info["order"]["gauss-seidel"] == [SINK, SOURCE]  # x is a state
+    assert {r["what"] for r in info["refused"]} == {f"{SINK}.String_input",
+                                                     f"{SINK}.String_output"}
+    assert cosim("info", *pair) == 0
+    assert f"slave {SOURCE}: {SOURCE} (FMI 1.0, ME, {source})" in capsys.readouterr().out
+
+    assert cosim("check", *pair, "--json") == 0
+    findings = json.loads(capsys.readouterr().out)
+    assert all(f["ok"] for f in findings), findings
+    assert [f["what"] for f in findings if f["check"] == "fmpy validate"] == [
+        f"{SOURCE} (Dahlquist.fmu)", f"{SINK} (Feedthrough.fmu)"]
+
+    out = tmp_path / "out"
+    assert cosim("run", *pair, "--stop", 2, "--step", 0.01, "--record",
+                 f"{SOURCE}.x,{SINK}.{OUT}", "--out", out) == 0
+    got = read_csv(out / "result.csv")
+    x_ref = reference(1, SOURCE, "me")
+    assert len(got["time"]) == 201
+    np.testing.assert_allclose(got["time"], x_ref["time"][:201], atol=1e-9)
+    np.testing.assert_allclose(got[f"{SOURCE}.x"], x_ref["x"][:201], rtol=0,
+                               atol=ME_TOLERANCE[SOURCE])
+    np.testing.assert_array_equal(got[f"{SINK}.{OUT}"][1:], got[f"{SOURCE}.x"][:-1])
+
+    refused = tmp_path / "refused"
+    assert cosim("run", *pair, "--rollback", "--out", refused) == 2
+    err = capsys.readouterr().err
+    assert f"'{SOURCE}' (FMI 1.0 has no FMU state" in err, err
+    assert not refused.exists()
 
 
 def test_a_failing_run_writes_the_fmus_last_messages(tmp_path, capsys):

@@ -1,6 +1,7 @@
-"""The generic co-simulation engine: the slave protocol, FMU slaves (FMI 2.0/3.0 Co-Simulation,
-FMI 2.0 Model Exchange with its solvers), systems of slaves with checked connections, the
-master, SSP, runners for other engines (libcosim, Ecos) and the pythonfmu export of any slave.
+"""The generic co-simulation engine: the slave protocol, FMU slaves (FMI 1.0/2.0/3.0
+Co-Simulation and Model Exchange with its solvers), systems of slaves with checked
+connections, the master, SSP, runners for other engines (libcosim, Ecos) and the pythonfmu
+export of any slave.
 
 It knows nothing of cable robots: nothing here imports :mod:`cosim.robot`, :mod:`cosim.control`,
 :mod:`cosim.loop`, :mod:`fmus` or :mod:`analysis` (an import-linter contract).
