@@ -63,7 +63,7 @@ def _pulley(opts: LoopOptions, size: float) -> dict[str, Any]:
 
 
 def _nodes(opts: LoopOptions, size: float) -> dict[str, Any]:
-    return {"N_nodes": int(round(opts.nodes + (30 - opts.nodes) * size))}
+    return {"N_nodes": round(opts.nodes + (30 - opts.nodes) * size)}
 
 
 def _friction(opts: LoopOptions, size: float) -> dict[str, Any]:

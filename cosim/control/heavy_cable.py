@@ -164,7 +164,7 @@ class HeavyCableController(LoopElement):
         cells) once they have arrived, the outputs at rest written."""
         measured = self._measured_start()
         if measured is not None and not (self._started_from is not None and all(
-                np.array_equal(a, b) for a, b in zip(measured, self._started_from))):
+                np.array_equal(a, b) for a, b in zip(measured, self._started_from, strict=True))):
             self._start(*measured)
         return None
 

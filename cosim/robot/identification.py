@@ -103,7 +103,8 @@ def identify_at_rest(nominal: CameraRobot, X: np.ndarray, T_pulley: np.ndarray,
     z = np.array([0.0, nominal.cable_rho, statics.interval(X)[1]])
     scale = np.array([nominal.mass, nominal.cable_rho, max(float(T.mean()), 1.0)])
     it = 0
-    for it in range(1, max_iterations + 1):
+    while it < max_iterations:
+        it += 1
         f = tensions(z)
         J = np.empty((4, 3))
         for j, d in enumerate(_STEPS):
