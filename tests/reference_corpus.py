@@ -89,3 +89,38 @@ def osp_cases_dir() -> Path:
         pytest.skip(f"the OSP cases are not at {path} (crane/OspSystemStructure.xml and its "
                     "FMUs; set CABLECAM_OSP_CASES to their location)")
     return path
+
+
+# ME against fmpy's CVode at rtol 1e-5: the references' own error (the corpus README: within
+# 8.6e-3 of a tight solution for BouncingBall's v, 1.2e-3 for VanDerPol, 5.7e-5 for Dahlquist)
+ME_TOLERANCE = {"BouncingBall": 1e-2, "VanDerPol": 2e-3, "Dahlquist": 1e-4}
+
+
+def assert_matches_reference(result, ref: dict[str, np.ndarray], version: int, model: str,
+                             interface: str, terminated: tuple[str, float] | None,
+                             slave: str = "fmu", label: str = "") -> None:
+    """Assert that a run of one Reference FMU of FMI ``version`` (columns ``<slave>.<name>``,
+    by name: a numpy structured array or a dict of columns) matches the corpus's reference
+    ``ref``: the same rows, exactly in CS, within :data:`ME_TOLERANCE` in ME. Stair ends the
+    run itself at 9 s, before the stop time (10 s), reported as ``terminated``; FMI 1.0
+    Co-Simulation has no way to say so (no "terminated" status): there it counts on, to 11 at
+    10 s, as its reference does."""
+    n = len(ref["time"])
+    if model == "Stair" and (version, interface) != (1, "cs"):
+        assert terminated == (slave, pytest.approx(9.0))
+        assert result["time"][-1] == pytest.approx(9.0)
+        assert result[f"{slave}.counter"][-1] == 10
+        # fmpy's ME runs record no row after the terminating event (FMI 1.0: the one before)
+        n = int(np.count_nonzero(ref["time"] < 9.0 - 1e-9))
+        assert len(result["time"]) > n
+    else:
+        assert terminated is None
+        assert len(result["time"]) == n
+    np.testing.assert_allclose(result["time"][:n], ref["time"][:n], atol=1e-9)
+    tol = ME_TOLERANCE.get(model, 0.0) if interface == "me" else 0.0
+    for name, column in ref.items():
+        if name != "time":
+            np.testing.assert_allclose(result[f"{slave}.{name}"][:n], column[:n], rtol=0,
+                                       atol=tol,
+                                       err_msg=f"fmi{version}{label} {model} {interface}: "
+                                               f"{name}")

@@ -17,13 +17,19 @@ from scipy.integrate import solve_ivp
 
 from cosim import FmuSlave, Master, PySlave, System
 from cosim.engine.fmu_slave import FmuError
-from tests.reference_corpus import INTERFACES, MODELS, available, experiment, fmu_path, reference
+from tests.reference_corpus import (
+    INTERFACES,
+    ME_TOLERANCE,
+    MODELS,
+    assert_matches_reference,
+    available,
+    experiment,
+    fmu_path,
+    reference,
+)
 
 CASES = [(v, m, i) for v in (1, 2, 3) for m in MODELS for i in INTERFACES
          if available(v, m, i)]
-# ME against fmpy's CVode at rtol 1e-5: the references' own error (the corpus README: within
-# 8.6e-3 of a tight solution for BouncingBall's v, 1.2e-3 for VanDerPol, 5.7e-5 for Dahlquist)
-ME_TOLERANCE = {"BouncingBall": 1e-2, "VanDerPol": 2e-3, "Dahlquist": 1e-4}
 
 
 def _run_alone(version: int, model: str, interface: str, **options: object):
@@ -44,25 +50,7 @@ def _run_alone(version: int, model: str, interface: str, **options: object):
                          ids=[f"fmi{v}-{m}-{i}" for v, m, i in CASES])
 def test_reference_fmu_matches_its_reference(version, model, interface):
     result, ref, master, _ = _run_alone(version, model, interface)
-    n = len(ref["time"])
-    # the FMU ends the run at 9 s, before the stop time (10 s); FMI 1.0 Co-Simulation has no
-    # way to say so (no "terminated" status): there it counts on, to 11 at 10 s
-    if model == "Stair" and (version, interface) != (1, "cs"):
-        assert master.terminated == ("fmu", pytest.approx(9.0))
-        assert result["time"][-1] == pytest.approx(9.0)
-        assert result["fmu.counter"][-1] == 10
-        # fmpy's ME runs record no row after the terminating event (FMI 1.0: the one before)
-        n = int(np.count_nonzero(ref["time"] < 9.0 - 1e-9))
-        assert len(result) > n
-    else:
-        assert len(result) == n
-    np.testing.assert_allclose(result["time"][:n], ref["time"][:n], atol=1e-9)
-    tol = ME_TOLERANCE.get(model, 0.0) if interface == "me" else 0.0
-    for name, column in ref.items():
-        if name != "time":
-            np.testing.assert_allclose(result[f"fmu.{name}"][:n], column[:n], rtol=0,
-                                       atol=tol,
-                                       err_msg=f"fmi{version} {model} {interface}: {name}")
+    assert_matches_reference(result, ref, version, model, interface, master.terminated)
 
 
 # ---------------------------------------------------------------- Model Exchange, events

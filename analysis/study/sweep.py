@@ -45,7 +45,8 @@ from cosim.engine.archive import atomic_path
 if TYPE_CHECKING:  # the command line imports this module for add_command: keep that light
     from analysis.study.sweep_config import Case, SweepConfig
 
-__all__ = ["ResultsTable", "SweepOutcome", "read_results", "run_case", "run_sweep"]
+__all__ = ["ResultsTable", "SweepOutcome", "case_record", "prepare_loop", "read_results",
+           "run_case", "run_sweep"]
 
 OK, FAILED = "ok", "failed"
 Runner = Callable[["Case", bool], dict]
@@ -88,10 +89,11 @@ def run_case(case: Case, check_path: bool = True) -> dict:
             error += f" (and no metrics: {type(exc).__name__}: {exc})"
     except Exception as exc:
         error = f"{type(exc).__name__}: {exc}"
-    return _record(case, error, metrics, time.perf_counter() - start)
+    return case_record(case, error, metrics, time.perf_counter() - start)
 
 
-def _record(case: Case, error: str | None, metrics: dict | None, wall: float) -> dict:
+def case_record(case: Case, error: str | None, metrics: dict | None, wall: float) -> dict:
+    """What a case runner returns (``run_case``'s Returns), from its outcome."""
     return {"case": case.id, "status": OK if error is None else FAILED, "error": error,
             "metrics": metrics, "wall_time_s": wall, "parameters": case.parameters,
             "options": case.options, "worker": f"{platform.node()}:{os.getpid()}"}
@@ -266,9 +268,10 @@ def _start_method() -> str:
     return "fork" if sys.platform.startswith("linux") else "spawn"
 
 
-def _warm_up() -> None:
-    """Import what a case runs and parse the plant FMU's model description here, once, for
-    forked workers to inherit."""
+def prepare_loop() -> None:
+    """Before the closed-loop cases run: build the plant FMU once here (workers then find a
+    fresh FMU and only check its digest), import what a case runs and parse the FMU's model
+    description, for forked workers to inherit."""
     import importlib
 
     from cosim.engine.fmu_cache import model_description
@@ -293,7 +296,6 @@ def _dask(cases: list[Case], runner: Runner, check: bool, scheduler: str | None,
     else:
         import dask
 
-        _warm_up()
         # the workers' statistical profiler samples every thread's stack each 10 ms: a few
         # per cent of a core taken from the cases, for a dashboard no sweep opens
         with dask.config.set({"distributed.worker.multiprocessing-method": _start_method(),
@@ -311,7 +313,7 @@ def _dask(cases: list[Case], runner: Runner, check: bool, scheduler: str | None,
                 record = future.result()
             else:  # the task itself died: KilledWorker after too many worker deaths, ...
                 exc = future.exception()
-                record = _record(case, f"{type(exc).__name__}: {exc}", None, math.nan)
+                record = case_record(case, f"{type(exc).__name__}: {exc}", None, math.nan)
             future.release()
             yield record
     finally:
@@ -323,7 +325,8 @@ def _dask(cases: list[Case], runner: Runner, check: bool, scheduler: str | None,
 def run_sweep(config: SweepConfig, out: str | Path, *, scheduler: str | None = None,
               workers: int | None = None, serial: bool = False, max_cases: int | None = None,
               retry_failed: bool = False, progress: bool = True,
-              runner: Runner = run_case) -> SweepOutcome:
+              runner: Runner = run_case,
+              prepare: Callable[[], None] = prepare_loop) -> SweepOutcome:
     """Run the cases of ``config`` not yet finished in ``out`` and write each as it finishes.
 
     Parameters
@@ -347,6 +350,10 @@ def run_sweep(config: SweepConfig, out: str | Path, *, scheduler: str | None = N
     runner : callable
         ``runner(case, check_path) -> record``, the function that runs one case; the default
         :func:`run_case` runs the closed loop. It must be picklable for Dask.
+    prepare : callable
+        Called once here before the first case runs (and before a LocalCluster forks its
+        workers, which inherit what it imported); the default :func:`prepare_loop` builds the
+        plant FMU.
 
     Returns
     -------
@@ -355,7 +362,6 @@ def run_sweep(config: SweepConfig, out: str | Path, *, scheduler: str | None = N
     from tqdm import tqdm
 
     from analysis.study.sweep_figure import summary_figure
-    from fmus import plant_fmu
 
     if serial and scheduler:
         raise ValueError("serial and a scheduler address exclude each other: pick one")
@@ -376,7 +382,7 @@ def run_sweep(config: SweepConfig, out: str | Path, *, scheduler: str | None = N
     counts = {OK: 0, FAILED: 0}
     start = time.perf_counter()
     if todo:
-        plant_fmu()  # build once here: workers then find a fresh FMU and only check its digest
+        prepare()
         bar = tqdm(total=len(cases), initial=len(cases) - len(pending), unit="case",
                    desc="sweep", disable=not progress, dynamic_ncols=True)
         results = (_serial(todo, runner, config.check_path) if serial else

@@ -67,8 +67,8 @@ from cosim.loop.options import (
 )
 from fmus.table import load_table
 
-__all__ = ["Case", "ConfigError", "Parameter", "SweepConfig", "known_parameters",
-           "load_config", "metric_kinds", "parse_config"]
+__all__ = ["Case", "ConfigError", "Parameter", "SweepConfig", "distribution", "grid_values",
+           "known_parameters", "load_config", "metric_kinds", "parse_config", "sampler"]
 
 DISTRIBUTIONS = ("uniform", "normal", "loguniform", "integers", "choice")
 GRID_FORMS = ("linspace", "logspace")
@@ -334,6 +334,11 @@ class SweepConfig:
             out.append((m, key, idx))
         return out
 
+    def resolve(self, point: dict[str, Any], where: str) -> dict:
+        """The full options of the case ``point`` (``LoopOptions.as_dict()``); ConfigError
+        naming ``where``."""
+        return _resolve(self.specs, self.base, point, where)
+
     def cases(self) -> list[Case]:
         """Every run, resolved and checked, without duplicates (first occurrence kept)."""
         if self.mode == "grid":
@@ -354,8 +359,7 @@ class SweepConfig:
             where = "random"
         cases: dict[str, Case] = {}
         for n, point in enumerate(points):
-            options = _resolve(self.specs, self.base, point,
-                               f"{where} case {n + 1} ({_brief(point)})")
+            options = self.resolve(point, f"{where} case {n + 1} ({_brief(point)})")
             cid = case_id(options)
             cases.setdefault(cid, Case(cid, point, options))
         return list(cases.values())
@@ -433,7 +437,9 @@ def _number_list(value: Any, length: int, where: str, what: str) -> list[float]:
     return [float(v) for v in value]
 
 
-def _grid_values(name: str, raw: Any, p: Parameter) -> list:
+def grid_values(name: str, raw: Any, p: Parameter) -> list:
+    """The checked values of ``[grid] name = raw`` (a list, a linspace or a logspace) for the
+    parameter ``p``; ConfigError naming ``grid.name``."""
     where = f"grid.{name}"
     if isinstance(raw, dict):
         (form, args), = raw.items()
@@ -465,7 +471,9 @@ def _grid_values(name: str, raw: Any, p: Parameter) -> list:
     return out
 
 
-def _distribution(name: str, raw: Any, p: Parameter) -> Distribution:
+def distribution(name: str, raw: Any, p: Parameter) -> Distribution:
+    """The checked distribution of ``[random] name = raw`` for the parameter ``p``;
+    ConfigError naming ``random.name``."""
     where = f"random.{name}"
     if not (isinstance(raw, dict) and len(raw) == 1 and next(iter(raw)) in DISTRIBUTIONS):
         raise ConfigError(f"{where} = {raw!r}: give one distribution, e.g. {{uniform = [a, b]}};"
@@ -530,6 +538,18 @@ def _metrics(raw: Any) -> list[str]:
     return list(raw)
 
 
+def sampler(table: dict) -> tuple[int, int]:
+    """``samples`` and ``seed`` taken out of a ``[random]`` table, checked; ConfigError."""
+    samples, seed = table.pop("samples", None), table.pop("seed", None)
+    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
+        raise ConfigError(f"random.samples = {samples!r}: give the number of samples, a "
+                          "whole number >= 1")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ConfigError(f"random.seed = {seed!r}: give a whole number >= 0 (the same "
+                          "seed draws the same cases)")
+    return samples, seed
+
+
 def parse_config(data: dict, source: str = "") -> SweepConfig:
     """Check a parsed TOML config and return it as a :class:`SweepConfig`.
 
@@ -582,27 +602,20 @@ def parse_config(data: dict, source: str = "") -> SweepConfig:
                               "values, e.g. psi = [0.3, 0.5]")
         for name, raw in axes.items():
             specs[name] = parameter(name, f"grid.{name}", loop)
-            cfg.axes[name] = _grid_values(name, raw, specs[name])
+            cfg.axes[name] = grid_values(name, raw, specs[name])
     else:
         table = dict(data["random"])
-        samples, seed = table.pop("samples", None), table.pop("seed", None)
-        if isinstance(seed, dict):
+        if isinstance(table.get("seed"), dict):
             raise ConfigError("random.seed is the sampler's seed (a whole number); draw the "
                               "loop's noise seed as noise_seed = {integers = [0, 999]}")
-        if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
-            raise ConfigError(f"random.samples = {samples!r}: give the number of samples, a "
-                              "whole number >= 1")
-        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise ConfigError(f"random.seed = {seed!r}: give a whole number >= 0 (the same "
-                              "seed draws the same cases)")
-        cfg.samples, cfg.seed = samples, seed
+        cfg.samples, cfg.seed = sampler(table)
         dists = _flatten(table, loop)
         if not dists:
             raise ConfigError("[random] has no parameter: give at least one, e.g. "
                               "psi = {uniform = [0.2, 0.6]}")
         for name, raw in dists.items():
             specs[name] = parameter(name, f"random.{name}", loop)
-            cfg.distributions[name] = _distribution(name, raw, specs[name])
+            cfg.distributions[name] = distribution(name, raw, specs[name])
     both = [n for n in cfg.parameters if n in cfg.base]
     if both:
         raise ConfigError(f"{', '.join(both)} in both [base] and [{cfg.mode}]; keep each "
