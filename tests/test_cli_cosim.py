@@ -254,18 +254,10 @@ def test_a_failing_run_writes_the_fmus_last_messages(tmp_path, capsys):
     assert "the run failed" in capsys.readouterr().err
 
 
-def _osp_file(tmp_path: Path) -> Path:
-    path = tmp_path / "OspSystemStructure.xml"
-    path.write_text('<OspSystemStructure xmlns="http://opensimulationplatform.com/MSMI/OSPSystem'
-                    'Structure" version="0.1"><Simulators/></OspSystemStructure>')
-    return path
-
-
 @pytest.mark.parametrize("case", ["not an FMU", "missing FMU", "unknown kind", "--set name",
                                   "--set value", "--record", "--connect", "--connect type",
-                                  "--rates", "OSP unavailable", "bad stop time"])
-def test_refused_inputs_name_the_error_and_leave_no_folder(case, tmp_path, capsys,
-                                                           monkeypatch):
+                                  "--rates", "bad stop time"])
+def test_refused_inputs_name_the_error_and_leave_no_folder(case, tmp_path, capsys):
     fake = tmp_path / "fake.fmu"
     fake.write_text("not a zip archive")
     a, b = fmu_path(2, SOURCE), fmu_path(3, SINK)
@@ -284,13 +276,9 @@ def test_refused_inputs_name_the_error_and_leave_no_folder(case, tmp_path, capsy
         "--connect type": ([a, b, "--connect", "Dahlquist.x=Feedthrough.Int32_input"],
                            "Dahlquist.x is Real but Feedthrough.Int32_input is Integer"),
         "--rates": ([a, "--rates", "Dahlquistt=2"], "--rates names no slave Dahlquistt"),
-        "OSP unavailable": ([_osp_file(tmp_path)], "OSP system structures are not available "
-                            "in this build"),
         "bad stop time": ([fmu_path(2, SINK),
                            "--stop", "-1"], "must come after the start time"),
     }[case]
-    if case == "OSP unavailable":  # whatever this build has: the import fails
-        monkeypatch.setitem(sys.modules, "cosim.engine.osp", None)
     out = tmp_path / "out" / "run"
     assert cosim("run", *argv, "--out", out) == 2
     err = capsys.readouterr().err

@@ -87,6 +87,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     started = time.perf_counter()
     loaded = _load(args, _assignments(args.set, "--set"))
+    for warning in loaded.warnings:
+        print(f"cablecam cosim run: warning: {warning}", file=sys.stderr)
     try:
         plan = plan_run(loaded, stop=args.stop, step=args.step, algorithm=args.algorithm,
                         rates=_rates(args.rates), record=args.record, rollback=args.rollback,
@@ -174,7 +176,8 @@ def system_info(args: argparse.Namespace) -> dict:
                 "parameters": {f"{s}.{k}": v if isinstance(v, int | float | bool | str)
                                else str(v) for s, vals in loaded.system.values.items()
                                for k, v in vals.items()},
-                "order": _order(loaded.system), "refused": refused}
+                "order": _order(loaded.system), "warnings": loaded.warnings,
+                "refused": refused}
     finally:
         loaded.close()
     return info
@@ -210,6 +213,8 @@ def _print_info(info: dict) -> None:
         print("Gauss-Seidel order: " + (" -> ".join(order["gauss-seidel"])
                                         if order["gauss-seidel"] else
                                         f"none ({order['algebraic_loop']}; jacobi runs it)"))
+        for warning in info["warnings"]:
+            print(f"warning: {warning}")
     print("refused:" + ("" if info["refused"] else " nothing"))
     for r in info["refused"]:
         print(f"  {r['what']}: {r['why']}")
@@ -281,8 +286,14 @@ def system_check(args: argparse.Namespace) -> list[dict]:
             order = gauss_seidel_order(loaded.system)
             add("algebraic loops", f"Gauss-Seidel order {' -> '.join(order)}", [])
         except AlgebraicLoopError as exc:
-            add("algebraic loops", "Gauss-Seidel", [f"{exc} (jacobi runs it, with a step "
-                                                    "of delay on each connection)"])
+            if loaded.algorithm == "jacobi":  # the system's own scheme needs no order
+                add("algebraic loops", f"none for {loaded.kind.upper()}'s jacobi (a "
+                    f"Gauss-Seidel order has none: {exc})", [])
+            else:
+                add("algebraic loops", "Gauss-Seidel", [f"{exc} (jacobi runs it, with a step "
+                                                        "of delay on each connection)"])
+        if loaded.kind == "osp":
+            add("OSP step sizes", "whole multiples of BaseStepSize", loaded.warnings)
     finally:
         loaded.close()
     return findings

@@ -21,13 +21,15 @@ from pathlib import Path
 import numpy as np
 
 from analysis.study.cosim_figure import result_figure
+from cosim.engine.functions import FunctionSlave
 from cosim.engine.loading import LoadedSystem, SystemFileError, default_step
-from cosim.engine.master import ALGORITHMS, Master, SimulationError
+from cosim.engine.master import ALGORITHMS, AlgebraicLoopError, Master, SimulationError
+from cosim.engine.osp import function_rates
 from cosim.engine.result_csv import write_csv
 from cosim.engine.system import System
 
-__all__ = ["RECORDABLE", "CosimRun", "RunPlan", "check_writable", "plan_run", "record_names",
-           "run_system", "slave_summary"]
+__all__ = ["RECORDABLE", "CosimRun", "RunPlan", "check_writable", "plan_master", "plan_run",
+           "record_names", "run_system", "slave_summary"]
 
 #: port types the master's recorder can keep (String and Binary cannot)
 RECORDABLE = ("Real", "Integer", "Boolean")
@@ -85,11 +87,13 @@ class RunPlan:
     record: list[str]
     rollback: bool = False
     real_time_factor: float | None = None
+    stop_time_defined: bool = True
 
     def master(self, system: System) -> Master:
         """The master of this plan (refuses a bad step, rate or an algebraic loop)."""
         return Master(system, self.step, algorithm=self.algorithm, rates=self.rates,
-                      rollback=self.rollback, real_time_factor=self.real_time_factor)
+                      rollback=self.rollback, real_time_factor=self.real_time_factor,
+                      stop_time_defined=self.stop_time_defined)
 
 
 def plan_run(loaded: LoadedSystem, *, stop: float | None = None, step: float | None = None,
@@ -116,8 +120,29 @@ def plan_run(loaded: LoadedSystem, *, stop: float | None = None, step: float | N
     if unknown:
         raise SystemFileError(f"--rates names no slave {', '.join(unknown)} (slaves: "
                               f"{', '.join(loaded.system.slaves)})")
+    if loaded.kind == "osp" and rates:  # a function's rate follows its targets', as libcosim's
+        given = {n: r for n, r in all_rates.items()
+                 if n in rates or not isinstance(loaded.system.slaves[n], FunctionSlave)}
+        all_rates = function_rates(loaded.system, given)
     return RunPlan(loaded.start, stop, step, algorithm, all_rates,
-                   record_names(loaded.system, record), rollback, real_time_factor)
+                   record_names(loaded.system, record), rollback, real_time_factor,
+                   loaded.stop_time_defined)
+
+
+def plan_master(loaded: LoadedSystem, plan: RunPlan) -> Master:
+    """``plan.master(loaded.system)``; an algebraic loop that only the algorithm asked for
+    has (Gauss-Seidel on an OSP file, which runs as Jacobi) is refused saying so."""
+    try:
+        return plan.master(loaded.system)
+    except AlgebraicLoopError as exc:
+        if loaded.algorithm is None or loaded.algorithm == plan.algorithm:
+            raise
+        raise AlgebraicLoopError(
+            f"{plan.algorithm} cannot run this system: {exc}. The {loaded.kind.upper()} file "
+            f"runs as {loaded.algorithm}" + (" (libcosim's fixedStep: every slave steps from "
+                                             "the last communication point's values), which "
+                                             "needs no order; leave out the algorithm"
+                                             if loaded.kind == "osp" else "")) from None
 
 
 def check_writable(out: Path) -> None:
@@ -188,7 +213,7 @@ def run_system(loaded: LoadedSystem, plan: RunPlan, out: str | Path, *,
     out = Path(out)
     check_writable(out)
     system = loaded.system
-    master = plan.master(system)
+    master = plan_master(loaded, plan)
     error, messages, failing = None, {}, None
     started = time.perf_counter()
     try:
@@ -208,13 +233,14 @@ def run_system(loaded: LoadedSystem, plan: RunPlan, out: str | Path, *,
     summary = {
         "status": status, "error": error, "failing_slave": failing, "messages": messages,
         "system": {"kind": loaded.kind, "sources": [str(s) for s in loaded.sources],
-                   "notes": loaded.notes},
+                   "notes": loaded.notes, "warnings": loaded.warnings},
         "slaves": slave_summary(loaded),
         "connections": [str(c) for c in system.connections],
         "parameters": {f"{s}.{k}": _plain(v) for s, vals in system.values.items()
                        for k, v in vals.items()},
         "algorithm": plan.algorithm, "order": master.order, "step_s": plan.step,
-        "start_s": plan.start, "stop_s": plan.stop, "rates": master.rates,
+        "start_s": plan.start, "stop_s": plan.stop, "stop_time_defined": plan.stop_time_defined,
+        "rates": master.rates,
         "rollback": plan.rollback, "rollbacks": master.rollbacks,
         "init_sweeps": master.init_sweeps,
         "terminated": (None if master.terminated is None else

@@ -41,7 +41,7 @@ from pathlib import Path
 from typing import Any
 
 from analysis.study.cosim_metrics import MetricError, parse_metric
-from analysis.study.cosim_run import RunPlan, plan_run, record_names
+from analysis.study.cosim_run import RunPlan, plan_master, plan_run, record_names
 from analysis.study.sweep import case_record
 from analysis.study.sweep_config import (
     DISTRIBUTIONS,
@@ -214,13 +214,16 @@ def parse_cosim_config(data: dict, base_dir: str | Path = ".",
                             algorithm=data.get("algorithm"), rates=data.get("rates"),
                             record=record_names(loaded.system, record) if record else
                             "outputs")
-        except (SystemFileError, ValueError, TypeError) as exc:
-            raise ConfigError(f"run: {exc}") from None
+            plan_master(loaded, plan)  # an algebraic loop, a bad rate: before any case
+        except (SystemFileError, ValueError, TypeError, KeyError) as exc:
+            raise ConfigError(f"run: {exc.args[0] if isinstance(exc, KeyError) else exc}"
+                              ) from None
         run = {"system": system, "connection_file": conn_file,
                "connect": [list(p) for p in pairs], "interface": data.get("interface", "auto"),
                "plan": {"start": plan.start, "stop": plan.stop, "step": plan.step,
                         "algorithm": plan.algorithm, "rates": plan.rates,
-                        "record": plan.record}}
+                        "record": plan.record,
+                        "stop_time_defined": plan.stop_time_defined}}
         flat_base = _flatten(data.get("base", {}), loaded.system)
         specs = {n: _parameter(loaded.system, n, f"base.{n}") for n in flat_base}
         base = {n: specs[n].coerce(v, f"base.{n}") for n, v in flat_base.items()}

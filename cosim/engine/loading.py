@@ -8,7 +8,9 @@ study can run it without knowing where it came from.
 Default experiment:
 
 - SSP/SSD: ``DefaultExperiment`` (start, stop) and the step from the cablecam annotation;
-- OSP: ``StartTime``, ``EndTime``, ``BaseStepSize``, the simulators' ``stepSize`` as rates;
+- OSP (:mod:`cosim.engine.osp`): ``StartTime``, ``EndTime``, ``BaseStepSize``, the
+  simulators' ``stepSize`` as rates (the functions' derived from them), Jacobi as libcosim's
+  ``fixedStep``;
 - FMUs: each model description's ``DefaultExperiment``; the step is its ``stepSize`` (the
   output interval the model's author chose), else the FMI 3.0 ``fixedInternalStepSize``, else
   none (then :func:`default_step` gives fmpy's automatic output interval). Several FMUs: the
@@ -27,6 +29,7 @@ from pathlib import Path
 
 from cosim.engine.connection_file import read_connection_file
 from cosim.engine.fmu_slave import FmuError, FmuSlave
+from cosim.engine.osp import OspWarning, read_osp_system_structure
 from cosim.engine.slave import Port
 from cosim.engine.ssp import SSD_NAME, SspWarning, _extract
 from cosim.engine.system import System
@@ -35,9 +38,6 @@ __all__ = ["LoadedSystem", "SystemFileError", "coerce_value", "connect_all", "de
            "load_system", "set_values", "system_kind"]
 
 KINDS = {".ssp": "ssp", ".ssd": "ssd", ".xml": "osp", ".fmu": "fmu"}
-# libcosim's fixedStep algorithm steps every simulator on values of the last communication
-# point: our Jacobi scheme
-_OSP_ALGORITHMS = {"fixedStep": "jacobi", "fixedstep": "jacobi"}
 _TRUE, _FALSE = ("true", "1", "yes", "on"), ("false", "0", "no", "off")
 
 
@@ -64,9 +64,15 @@ class LoadedSystem:
     rates : dict
         Slave -> multiple of the base step (OSP ``stepSize``).
     algorithm : str or None
-        The master algorithm the file asks for (OSP), else None.
+        The master algorithm the file asks for (OSP: ``jacobi``, libcosim's ``fixedStep``),
+        else None.
     notes : list of str
         What was left out while loading (SSP warnings), for ``info``.
+    warnings : list of str
+        What the file's own tool warns about and runs anyway (OSP: a ``stepSize`` that is no
+        whole multiple of ``BaseStepSize``, rounded down as libcosim does).
+    stop_time_defined : bool
+        Whether the FMUs are told the stop time (False for OSP: libcosim tells them none).
     """
 
     system: System
@@ -78,6 +84,8 @@ class LoadedSystem:
     rates: dict[str, int] = field(default_factory=dict)
     algorithm: str | None = None
     notes: list[str] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+    stop_time_defined: bool = True
     _folder: tempfile.TemporaryDirectory | None = field(default=None, repr=False)
 
     def close(self) -> None:
@@ -141,7 +149,7 @@ def load_system(paths: Sequence[str | Path], *, connections: Iterable[tuple[str,
         if kind in ("ssp", "ssd"):
             loaded = _ssp(files[0], kind, interface)
         elif kind == "osp":
-            loaded = _osp(files[0])
+            loaded = _osp(files[0], interface)
         else:
             loaded = _fmus(files, interface)
     except SystemFileError:
@@ -190,17 +198,13 @@ def _ssp(path: Path, kind: str, interface: str) -> LoadedSystem:
                         _folder=folder)
 
 
-def _osp(path: Path) -> LoadedSystem:
-    try:
-        from cosim.engine.osp import read_osp_system_structure
-    except ImportError:
-        raise SystemFileError(f"{path}: OSP system structures are not available in this "
-                              "build") from None
-    osp = read_osp_system_structure(path)
-    algorithm = _OSP_ALGORITHMS.get(osp.algorithm, osp.algorithm) if osp.algorithm else None
-    return LoadedSystem(osp.system, "osp", [path], float(osp.start or 0.0),
-                        None if osp.stop is None else float(osp.stop), osp.step,
-                        dict(osp.rates or {}), algorithm)
+def _osp(path: Path, interface: str) -> LoadedSystem:
+    with warnings.catch_warnings():  # the same messages are in osp.notes
+        warnings.simplefilter("ignore", OspWarning)
+        osp = read_osp_system_structure(path, interface=interface)
+    return LoadedSystem(osp.system, "osp", [osp.path], osp.start, osp.stop, osp.step,
+                        dict(osp.rates), osp.master_algorithm, warnings=list(osp.notes),
+                        stop_time_defined=False)
 
 
 def _slave_name(path: Path, taken: Mapping[str, object]) -> str:

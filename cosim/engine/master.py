@@ -574,13 +574,19 @@ class Master:
         seconds (1.0: real time, 2.0: half speed); None runs as fast as it can. After a run,
         ``overruns`` counts the steps that made it fall behind and ``behind_s`` the time lost
         (module docstring).
+    stop_time_defined : bool
+        Tell the slaves the run's stop time when they enter initialization (FMI's
+        ``stopTimeDefined``; default). False tells them none, as libcosim does (OSP files): an
+        FMU that refuses to step past its stop time then also takes a last step that ends an
+        ulp beyond it (the step's start is ``start + k * step``).
     """
 
     def __init__(self, system: System, step: float, algorithm: str = "gauss-seidel",
                  rates: Mapping[str, int] | None = None, order: Sequence[str] | None = None,
                  rollback: bool = False, max_halvings: int = 4, init_tolerance: float = 1e-10,
                  max_init_sweeps: int = 100, messages: int = 10,
-                 real_time_factor: float | None = None) -> None:
+                 real_time_factor: float | None = None,
+                 stop_time_defined: bool = True) -> None:
         if not (np.isfinite(step) and step > 0):
             raise ValueError(f"communication step {step!r} must be a positive number")
         if algorithm not in ALGORITHMS:
@@ -624,6 +630,7 @@ class Master:
         self.frame = math.lcm(*self.rates.values())
         self.init_tolerance, self.max_init_sweeps = float(init_tolerance), int(max_init_sweeps)
         self.messages = messages
+        self.stop_time_defined = bool(stop_time_defined)
         self.rollbacks = 0
         self.init_sweeps = 0
         self.real_time_factor = None if real_time_factor is None else float(real_time_factor)
@@ -771,7 +778,8 @@ class Master:
         self._restart()
         for name in self.order:
             self._failing = name
-            slaves[name].enter_initialization(start_time, stop_time)
+            slaves[name].enter_initialization(
+                start_time, stop_time if self.stop_time_defined else None)
             slaves[name].started = True  # (a slave of the bare protocol does not say it)
         self._failing = ""
         transfers = {name: _Transfer(self.system, name) for name in self.order}

@@ -38,7 +38,10 @@ rates a connection carried only where both its ends are due, as libcosim does
 magnitude (the times and steps handed to the FMUs differ in the last bits: libcosim computes
 them from integer nanoseconds), the Reference-FMU case of ``tests/test_osp.py`` to the last
 bit. Gauss-Seidel is no order for the crane: its FMUs declare no output dependencies, so its
-loop through the Sum is algebraic. Where rates differ, libcosim's observers show a
+loop through the Sum is algebraic. As libcosim (which sets its slaves up with no stop time),
+:meth:`OspSystemStructure.master` tells the FMUs no stop time: the crane's FMUs refuse a step
+that ends past theirs, and a last step from ``start + k * step`` can end an ulp beyond it.
+Where rates differ, libcosim's observers show a
 slave's outputs only once its long step is finished, our recorder its outputs as soon as it
 stepped: compare the two at the points where every slave is due (multiples of
 ``lcm(rates)``).
@@ -64,7 +67,7 @@ from cosim.engine.suggest import did_you_mean
 from cosim.engine.system import System
 
 __all__ = ["NAMESPACE", "OspError", "OspSourceNotFound", "OspSystemStructure", "OspWarning",
-           "read_osp_system_structure", "write_osp_system_structure"]
+           "function_rates", "read_osp_system_structure", "write_osp_system_structure"]
 
 NAMESPACE = "http://opensimulationplatform.com/MSMI/OSPSystemStructure"
 _TOP = ("StartTime", "EndTime", "BaseStepSize", "Algorithm", "Simulators", "Functions",
@@ -142,7 +145,9 @@ class OspSystemStructure:
 
     def master(self, algorithm: str | None = None, **options: object) -> Master:
         """A :class:`~cosim.engine.master.Master` with the file's base step and rates
-        (``algorithm`` default: :attr:`master_algorithm`; ``options`` go to the Master)."""
+        (``algorithm`` default: :attr:`master_algorithm`; ``options`` go to the Master). As
+        libcosim, it tells the FMUs no stop time (``stop_time_defined=False`` unless given)."""
+        options.setdefault("stop_time_defined", False)
         return Master(self.system, self.step, algorithm=algorithm or self.master_algorithm,
                       rates=self.rates, **options)
 
@@ -424,12 +429,22 @@ def read_osp_system_structure(path: str | Path, strict: bool = False,
     except BaseException:
         system.close()  # the FMUs loaded so far
         raise
-    for name in functions:
-        targets = [rates[c.target] for c in system.connections if c.source == name]
-        rates[name] = math.lcm(*targets) if targets else 1
-    rates = {n: rates[n] for n in system.slaves}
+    rates = function_rates(system, rates)
     return OspSystemStructure(system, base_ns / 1e9, _ns(start) / 1e9, stop, rates, algorithm,
                               reader.path, sources, notes)
+
+
+def function_rates(system: System, rates: Mapping[str, int]) -> dict[str, int]:
+    """``rates`` (simulators' rates in base steps, 1 when not given) with every function
+    slave's rate libcosim derives: the least common multiple of the rates of the slaves its
+    output drives (1 when it drives none). A rate given for a function in ``rates`` is kept.
+    In the order of ``system.slaves``."""
+    out = {n: int(rates.get(n, 1)) for n in system.slaves}
+    for name, slave in system.slaves.items():
+        if isinstance(slave, FunctionSlave) and name not in rates:
+            targets = [out[c.target] for c in system.connections if c.source == name]
+            out[name] = math.lcm(*targets) if targets else 1
+    return out
 
 
 def _read_connections(reader: _Reader, el: etree._Element | None, system: System,
