@@ -403,7 +403,8 @@ def test_controller_at_rest_commands_the_static_tensions():
 def test_controller_step_is_its_pd_law_and_the_feedforward_kernel():
     """The controller's one-call step on its value array: the PD acceleration
     A_d + Kp (X_d - X) + Kd (V_d - V) in plain floats, then the feed-forward kernel from the
-    last chord tensions, whose result it keeps; a restored state continues the same way."""
+    last chord tensions, whose result it keeps (the first from the load cells: a loop without
+    an initialization exchange); a restored state continues the same way."""
     ctrl = FeedForwardController(bandwidth=5.0)  # Table 1's heavy cables
     ctrl.initialize(0.0)
     kernel = FeedForwardKernel(ctrl.robot, ctrl.Kw, cable_weight=True)
@@ -412,7 +413,7 @@ def test_controller_step_is_its_pd_law_and_the_feedforward_kernel():
     for n in range(40):
         values = {"X_d": ctrl.robot.start + rng.uniform(-2, 2, 3), "V_d": rng.uniform(-1, 1, 3),
                   "A_d": rng.uniform(-2, 2, 3), "phi": rng.uniform(-9, 9, 4),
-                  "omega": rng.uniform(-20, 20, 4)}
+                  "omega": rng.uniform(-20, 20, 4), "T_meas": rng.uniform(100, 600, 4)}
         values["X"] = values["X_d"] + rng.uniform(-0.1, 0.1, 3)
         values["V"] = values["V_d"] + rng.uniform(-0.1, 0.1, 3)
         inputs.append(np.concatenate([values[stem] for stem in ctrl.inputs]))
@@ -422,6 +423,9 @@ def test_controller_step_is_its_pd_law_and_the_feedforward_kernel():
         ctrl.do_step(n * 1e-3, 1e-3)
         outputs.append(ctrl.output_values.copy())
         X, V = values["X"].tolist(), values["V"].tolist()
+        if n == 0:
+            T_prev = (values["T_meas"] - ctrl.robot.cable_weight_offsets(ctrl.robot.start)
+                      ).tolist()
         a = [ad + ctrl.Kp * (xd - x) + ctrl.Kd * (vd - v) for ad, xd, x, vd, v in zip(
             values["A_d"].tolist(), values["X_d"].tolist(), X, values["V_d"].tolist(), V,
             strict=True)]

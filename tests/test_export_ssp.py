@@ -198,7 +198,9 @@ def _paper_wiring() -> set[tuple[str, str, str, str]]:
         wires.add(("plant", f"motor[{i}].omega", "obs", f"omega[{i}]"))
         wires.add(("ctrl", f"tau[{i}]", "obs", f"tau1[{i}]"))
         wires.add(("ctrl", f"T_cmd[{i}]", "obs", f"T_cmd[{i}]"))
-        # the load cells, which the observer reads only with load = "measured"
+        # the load cells: the controller starts from them at rest, the observer reads them
+        # only with load = "measured"
+        wires.add(("plant", f"cable[{i}].T_pulley", "ctrl", f"T_meas[{i}]"))
         wires.add(("plant", f"cable[{i}].T_pulley", "obs", f"T_meas[{i}]"))
         wires.add(("obs", f"tau[{i}]", "plant", f"motor[{i}].tau"))
     return wires

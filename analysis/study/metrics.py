@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from cosim.loop.assembly import LoopRun
+from fmus.table import load_table
 
 __all__ = ["loop_metrics", "tracking_error"]
 
@@ -19,6 +20,27 @@ def tracking_error(result: np.ndarray, believed: bool = False) -> np.ndarray:
     plant's."""
     X = _stack(result, "ctrl.X_est[{}]" if believed else "plant.platform.r[{}]", 3)
     return np.linalg.norm(X - _stack(result, "traj.X_d[{}]", 3), axis=1)
+
+
+def plant_and_model(run: LoopRun) -> dict[str, dict]:
+    """The plant's parameters beside the controller's nominal model's, by FMU name, where the
+    two differ or the controller estimates them (``estimated``: the controller's payload and
+    cable density at the end of the run, when it reports them)."""
+    opts = run.options
+    model = opts.context().robot.fmu_parameters()
+    model["N_nodes"] = opts.param("ctrl.nodes", opts.nodes)
+    given = opts.plant_values()
+    table = load_table().by_name()
+    plant = {n: given.get(n, table[n].start) for n in model}
+    names = [n for n in model if plant[n] != model[n] or n in ("platform.m", "cable.rho")]
+    out = {"plant": {n: plant[n] for n in names}, "model": {n: model[n] for n in names}}
+    r = run.result
+    estimated = {name: float(r[column][-1]) for name, column in (
+        ("platform.m", "ctrl.m_hat"), ("cable.rho", "ctrl.rho_hat"))
+        if len(r) and column in r.dtype.names}
+    if estimated:
+        out["estimated"] = estimated
+    return out
 
 
 def loop_metrics(run: LoopRun) -> dict:
@@ -57,6 +79,7 @@ def loop_metrics(run: LoopRun) -> dict:
     sat = _stack(r, "plant.motor[{}].saturated", 4).astype(bool)
     return {
         **what,
+        "plant_and_model": plant_and_model(run),
         "turning_point_times_s": corners.tolist(),
         "turning_point_errors_m": turning,
         "final_error_m": float(e[-1]),

@@ -25,6 +25,7 @@ from cosim.control.element import LoopContext, LoopElement
 from cosim.control.estimation import WinchEstimator
 from cosim.control.filters import DiscreteFilter, q_filter, tustin
 from cosim.control.parameters import Schema, parameter
+from cosim.robot.cable_statics import CableStatics
 from cosim.robot.kernels import doubles
 from cosim.robot.pose import FeedForwardKernel
 
@@ -47,13 +48,13 @@ class FeedForwardController(LoopElement):
     ``T_cmd[i]`` (commanded pulley-end tensions, for the observer), ``X_est[k]`` (the position
     the controller uses), ``T_null[i]`` (the straight-cable null vector there, for an observer's
     projection), ``T_model[i]`` (= ``T_cmd``: its model expects what it commands). The initial
-    tension choice is the plant's holding tensions (the
-    context's equilibrium), so the internal tension does not jump at t = 0.
+    tension choice is what the load cells (``T_meas[i]``) read at rest at the start, so the
+    internal tension does not jump at t = 0.
     """
 
     role = "controller"
     inputs = {"X_d": "X_d", "V_d": "V_d", "A_d": "A_d", "X": "X", "V": "V",
-              "phi": "motor.phi", "omega": "motor.omega"}
+              "phi": "motor.phi", "omega": "motor.omega", "T_meas": "cable.T_pulley"}
     outputs = {"tau": "tau", "T_cmd": "T_cmd", "X_est": "X_est", "T_null": "T_null",
                "T_model": "T_model"}
 
@@ -80,11 +81,10 @@ class FeedForwardController(LoopElement):
         self.Kp, self.Kd = critical_gains(p.bandwidth)
         self.Kw = float(p.winch_damping)
         self.estimator = None
-        if p.measure == "winch":
-            if self.context.equilibrium is None:
-                raise ValueError("measure='winch' needs the plant's initial lengths (the "
-                                 "context's equilibrium L0)")
-            self.estimator = WinchEstimator(robot, self.context.equilibrium.array("L0"))
+        if p.measure == "winch":  # the lengths at the start: the nominal heavy chains'
+            L0 = (CableStatics(robot).solve(robot.start).L0 if robot.cable_rho > 0
+                  else robot.inverse_kinematics(robot.start)[0])
+            self.estimator = WinchEstimator(robot, L0)
         self._state = doubles(5)  # the last chord tensions, started (0 or 1)
         self.T_prev = None
         self.platform_psi, self.h = (p.platform_psi or None), self.context.step
@@ -101,10 +101,13 @@ class FeedForwardController(LoopElement):
         self._state[:] = [0.0] * 5 if value is None else [*map(float, value), 1.0]
 
     def setup(self, start_time: float) -> None:
-        eq = self.context.equilibrium
         r = self.robot
-        # at rest at the start, before the first step
+        # at rest at the start, before the first step (the load cells refine the torques in
+        # initialization: initial_outputs)
         self.write({"X_est": r.start, "T_null": r.null_vector(r.start)})
+        if r.cable_rho > 0:
+            rest = CableStatics(r).solve(r.start)
+            self.write({"tau": rest.tau_hold, "T_cmd": rest.T_pulley, "T_model": rest.T_pulley})
         # the rest of eq. 10 for one pose: the cable force (with the cables' inertia and
         # weight), its tension distribution closest to the last step's, the drive torques
         self._kernel = FeedForwardKernel(r, self.Kw, self.cable_weight)
@@ -112,11 +115,6 @@ class FeedForwardController(LoopElement):
         self.T_prev = None
         if self.estimator is not None:
             self.estimator.reset()
-        if eq is not None:  # start from the plant's holding tensions
-            self.T_prev = (eq.array("tau_hold") / r.lever - (
-                r.cable_weight_offsets(r.start) if self.cable_weight else 0.0)).tolist()
-            self.write({"tau": eq.array("tau_hold"), "T_cmd": eq.array("tau_hold") / r.lever,
-                        "T_model": eq.array("tau_hold") / r.lever})
         self._dob = None
         if self.platform_psi:
             num, den = q_filter(self.platform_psi)
@@ -139,7 +137,21 @@ class FeedForwardController(LoopElement):
             self._compiled_step = self._kernel.on_values((self.Kp, self.Kd), layout,
                                                          self._reals, self._state)
 
+    def initial_outputs(self, t: float) -> None:
+        """At rest at the start: the tensions the load cells read as the first choice (the
+        internal tension does not jump), their drum loads as the torques."""
+        T = self.input("T_meas")
+        if not (np.all(T > 0) and np.all(np.isfinite(T))):
+            return None  # the plant's outputs have not arrived yet
+        r = self.robot
+        self.T_prev = (T - (r.cable_weight_offsets(r.start) if self.cable_weight else 0.0)
+                       ).tolist()
+        self.write({"tau": r.lever * T, "T_cmd": T, "T_model": T})
+        return None
+
     def step(self, t: float, h: float) -> dict[str, list[float]] | None:
+        if not self._state[4]:  # a master without an initialization exchange: the loads now
+            self.initial_outputs(t)
         if self._compiled_step is not None:
             self._compiled_step()
             return None

@@ -167,8 +167,12 @@ class DisturbanceObserver(LoopElement):
             doubles(24, [*self._drive[:], *r.pulleys.ravel().tolist()], "the drive data"),
             self._layout, self._q.coefficients, self._q.state, self._qgn.coefficients,
             self._qgn.state, address(self._reals), self._state)
-        if self.context.equilibrium is not None:  # at rest, before the first step
-            self.write({"tau": self.context.equilibrium.array("tau_hold")})
+
+    def initial_outputs(self, t: float) -> None:
+        """At rest, before the first step: the controller's torques as they are (no
+        disturbance seen yet)."""
+        self.write({"tau": self.input("tau1")})
+        return None
 
     def _kernel_layout(self) -> list[int] | None:
         """The ports pk_observer_element reads and writes (``PK_OBS_*`` of kernels.h), or None
@@ -307,5 +311,6 @@ class HeavyCableObserver(DisturbanceObserver):
 
     def null_vector(self) -> np.ndarray:
         n = self.input("null")
-        norm = math.sqrt(n @ n)
+        a, b, c, d = n.tolist()  # summed in order, as the compiled step (not numpy's SIMD dot)
+        norm = math.sqrt(a * a + b * b + c * c + d * d)
         return n / norm if norm > 0 else super().null_vector()

@@ -153,6 +153,9 @@ class WrappedSlaveFmu(Fmi2Slave):
         self._params = {p.name: p.default for p in self.PARAMETERS}
         self._start_time = 0.0
         self._dirty = True
+        # in initialization mode (setup_experiment to its exit), new inputs recompute the
+        # outputs at the start (PySlave.update_initial_outputs), as our master's exchange does
+        self._initializing, self._inputs_changed = False, False
         self._slave = self._build()  # defaults: gives the ports and the start values
         for p in self.PARAMETERS:
             self.register_variable(_VARIABLE[p.type](
@@ -192,6 +195,7 @@ class WrappedSlaveFmu(Fmi2Slave):
     def _input_setter(self, name: str) -> Callable[[float], None]:
         def setter(value: float) -> None:
             self._slave.values[name] = float(value)
+            self._inputs_changed = True
         return setter
 
     def _output_getter(self, name: str) -> Callable[[], float]:
@@ -202,6 +206,12 @@ class WrappedSlaveFmu(Fmi2Slave):
                 except Exception as exc:  # keep the last good outputs; reported at the step
                     self._dirty = False
                     self._fail("invalid parameters", exc)
+            if self._initializing and self._inputs_changed:  # outputs at the start from them
+                self._inputs_changed = False
+                try:
+                    self._slave.update_initial_outputs()
+                except Exception as exc:  # reported at the step
+                    self._fail("initial outputs failed", exc)
             return self._slave.values[name]
         return getter
 
@@ -252,10 +262,15 @@ class WrappedSlaveFmu(Fmi2Slave):
                          tolerance: float | None = None) -> None:
         self._start_time = float(start_time)
         self._dirty = True
+        self._initializing, self._inputs_changed = True, True
 
     def exit_initialization_mode(self) -> None:
         try:
             self._slave = self._build()  # the final parameters, at the start time
+            # the outputs at the start from the inputs set in initialization (as our master's
+            # exchange: a controller starts from what it measures at rest)
+            self._slave.update_initial_outputs()
+            self._initializing = False
             self._error = None
         except Exception as exc:
             self._fail("initialization failed", exc)

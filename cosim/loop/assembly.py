@@ -71,7 +71,8 @@ RECORD_PLANT = [n for n in RECORD_PLANT_ALL if re.sub(r"\[\d+\]", "", n) in _REA
 RECORD_TRAJECTORY = ("X_d", "V_d", "A_d")
 """The trajectory outputs a run records by default."""
 
-RECORD_ELEMENTS = (("ctrl", "X_est"), ("obs", "d_hat"), ("obs", "tau2"))
+RECORD_ELEMENTS = (("ctrl", "X_est"), ("ctrl", "m_hat"), ("ctrl", "rho_hat"), ("obs", "d_hat"),
+                   ("obs", "tau2"))
 """(slot, output) of the element outputs a run records by default, where the loop has them;
 the torque command (``Loop.command``) is recorded too."""
 

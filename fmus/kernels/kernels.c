@@ -235,7 +235,9 @@ PK_API void pk_observer_element(const double config[24], const int layout[PK_OBS
         double norm = 0.0;
         if (layout[PK_OBS_NULL] >= 0) {
             const double *n = values + layout[PK_OBS_NULL];
-            norm = sqrt(fma(n[3], n[3], fma(n[2], n[2], fma(n[1], n[1], n[0] * n[0]))));
+            /* summed in order without fused multiply-adds, as the Python hook does (numpy's
+             * n @ n rounds as the CPU's SIMD kernel does: not the same on every machine) */
+            norm = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2] + n[3] * n[3]);
             if (norm > 0)
                 for (int i = 0; i < 4; i++) h[i] = n[i] / norm;
         }
