@@ -35,6 +35,27 @@ triangle (quintic, 10 nodes, 1 ms), without the observer: 2.5 mm mean error with
 cables, 1.3 mm with the 3 mm rope; with the default observer (the heavy-cable one) 2.5 mm and
 1.2 mm (the closing note of issue 13 has the table).
 
+**What it knows and what it measures.** Its model is the nominal robot (Table 1 with the
+loop's cable density); it never sees the plant's parameters or its solved equilibrium. At the
+start, at rest, it reads the tracker and the load cells (``T_meas``, the pulley tensions) and
+(``identify = 'rest'``) estimates the payload (platform mass) and the cable density from them
+through the heavy-cable statics (:func:`cosim.robot.identification.identify_at_rest`: four
+tensions, three unknowns with the internal tension); its statics and cable model are then
+those of the estimated robot, started at the measured pose. A fit the model cannot explain
+(the density beyond 0.5-2x nominal, residuals above 1 % of the tension) keeps the nominal
+model. Measured on the paper's triangle, the plant 20 % heavier: 2.6 mm mean error, against
+396 mm with ``identify = 'off'`` (a lighter or heavier cable by 10 %: 2.5 mm against 210 mm).
+The outputs ``m_hat`` and ``rho_hat`` say what the model works with.
+
+**The tracker feedback** (``position_gain``, ``position_integral``, ``velocity_gain``; off by
+default, :class:`~cosim.control.tracker_feedback.TrackerFeedback`) corrects the winch angle
+references by the length Jacobian times a PID of the tracker's error, for what no estimate at
+rest reveals (a mast surveyed off, the cable's discretization): with 1.5, 0.02 1/s and 0.015 s
+a pulley 5 cm off costs 11 mm instead of 27 mm. It is a platform loop across the swinging
+cables: its sampled loop is stable with 3 nodes per cable, but with the plant's 10 nodes it
+moves undamped transverse cable modes (8-22 rad/s) to growth rates of up to 4e-3 1/s (docs:
+``control-defaults.md``), which is why it is not the default.
+
 The reference must be planned with its acceleration: a velocity jump (``planner = "none"``)
 would ask the cables for an infinite force, and the run stops there with an error that says so.
 
