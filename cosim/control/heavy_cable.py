@@ -182,6 +182,7 @@ class HeavyCableController(LoopElement):
         self.model = self.robot  # the nominal model until the start's estimate
         self.estimate: RestEstimate | None = None
         self._start_time = 0.0
+        self._plain = False
         # the measurements the model was started from (None: the nominal start)
         self._started_from: tuple[np.ndarray, np.ndarray] | None = None
         self.Kp, self.Kd = critical_gains(p.bandwidth) if p.bandwidth > 0 else (0.0, 0.0)
@@ -247,6 +248,9 @@ class HeavyCableController(LoopElement):
         self._mass = model.mass + p.cable_inertia * model.cable_rho * first.L0.sum()
         self._correction = np.zeros(3)
         self.feedback = TrackerFeedback(p.position_gain, p.position_integral, p.velocity_gain)
+        # the step is the kernel's call alone (no winch estimate, no tracker feedback)
+        self._plain = (p.dynamics == "dynamic" and p.measure == "tracker"
+                       and not self.feedback.active)
         self._X = start.copy()
         if p.dynamics == "dynamic":
             self.terminate()
@@ -328,6 +332,10 @@ class HeavyCableController(LoopElement):
         return sol
 
     def step(self, t: float, h: float) -> dict[str, np.ndarray] | None:
+        if self._plain and self._started_from is not None:  # the hot path: one call
+            if not self._kernel.step(h):
+                self._refuse_jump()
+            return None
         if self._started_from is None:  # a loop without an initialization exchange
             measured = self._measured_start()
             if measured is not None:
@@ -374,12 +382,8 @@ class HeavyCableController(LoopElement):
         if self.params.measure == "winch":  # the estimate is warm-started at lambda now
             self._lam = kernel.lam
             X = self._estimate(self.input("phi"), -self._mass * self.input("A_d"))
-        if not kernel.step(h):  # a velocity jump asks the cables for an infinite force
-            raise ValueError(
-                f"the reference's velocity jumps by {float(np.linalg.norm(kernel.jump)):.3g} "
-                "m/s at this step: the dynamic feed-forward needs a path planned with its "
-                "acceleration (a transition planner, e.g. quintic), or use dynamics = "
-                "'static' or the paper's controller")
+        if not kernel.step(h):
+            self._refuse_jump()
         if X is not None:
             self.output_values[self.output_slice("X_est")] = X
         if self.feedback.active:  # the tracker's error through the winch servos
@@ -390,6 +394,14 @@ class HeavyCableController(LoopElement):
             self.output_values[self.output_slice("tau")] -= (
                 self.Kp_w * dL + self.Kd_w * dL_dot) / self.model.lever
         return None
+
+    def _refuse_jump(self) -> None:
+        """A velocity jump asks the cables for an infinite force: the run stops, saying so."""
+        raise ValueError(
+            f"the reference's velocity jumps by {float(np.linalg.norm(self._kernel.jump)):.3g} "
+            "m/s at this step: the dynamic feed-forward needs a path planned with its "
+            "acceleration (a transition planner, e.g. quintic), or use dynamics = 'static' or "
+            "the paper's controller")
 
     def terminate(self) -> None:
         if self.dynamics is not None:
