@@ -15,7 +15,9 @@ different FMUs must never use the same name. The class name is also the FMU's mo
 and file name (``<out_dir>/MassSpring2.fmu``).
 
 Building is cached by content: next to each FMU a ``.sha256`` file records the hash of the slave
-source, the exporter and its version; an existing FMU with a matching hash is reused as is.
+source, the exporter and its version (and of the binary patch); an existing FMU with a matching
+hash is reused as is. The exporters' binary is patched as in ``cosim.engine.fmu_export``
+(``cosim/engine/pythonfmu_binary.py``: it touches freed memory at process exit).
 
 What the exporters do not write themselves is added by the slave's ``to_xml`` override (the
 exporters call ``instance.to_xml()`` to produce modelDescription.xml):
@@ -36,6 +38,8 @@ import sys
 import tempfile
 import zipfile
 from pathlib import Path
+
+from cosim.engine.pythonfmu_binary import PATCH_VERSION, patch_fmu
 
 __all__ = ["gain_fmu", "mass_spring_fmu"]
 
@@ -345,6 +349,7 @@ def _build(out_dir: str | Path, module: str, source: str, fmi_version: int) -> P
     options = _OPTIONS[fmi_version]
     digest = hashlib.sha256("\n".join([
         exporter, importlib.metadata.version(exporter), repr(sorted(options.items())), source,
+        PATCH_VERSION,
     ]).encode()).hexdigest()
     if _built.setdefault(module, digest) != digest:
         raise ValueError(f"an FMU with module name {module!r} but other content was already "
@@ -372,6 +377,8 @@ def _build(out_dir: str | Path, module: str, source: str, fmi_version: int) -> P
             # forget it, so that the FMU, once loaded, imports its own copy from its resources.
             sys.path[:] = path_before
             sys.modules.pop(module, None)
+        # the exporters' binary touches freed memory at exit (cosim/engine/pythonfmu_binary.py)
+        patch_fmu(built)
         _check_archive(built, module, exporter)
         built.replace(fmu)  # atomic: a concurrent reader never sees a half-written FMU
     stamp.write_text(digest + "\n")

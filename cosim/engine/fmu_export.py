@@ -34,6 +34,9 @@ FMI details that matter to masters:
   which is refused). pythonfmu forwards messages
   only with logging on: :class:`~cosim.engine.fmu_slave.FmuSlave` turns it on for its FMUs.
 
+pythonfmu's binary is patched in every FMU built here: it resets its Python state a second time
+at process exit, in freed memory (``cosim/engine/pythonfmu_binary.py``).
+
 ``modules`` (module name -> file) puts Python files into the FMU's resources, which pythonfmu
 puts on ``sys.path``: a plug-in loaded from a file path (a module name only the exporting
 process knows) travels with the FMU so.
@@ -60,6 +63,7 @@ from xml.etree.ElementTree import Element
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
+from cosim.engine.pythonfmu_binary import patch_fmu
 from cosim.engine.slave import PySlave
 
 __all__ = [
@@ -380,6 +384,7 @@ def _build(out_dir: Path, name: str, source: str, modules: Mapping[str, Path] = 
             # FMU imports its own copy from its resources
             sys.path[:] = path_before
             sys.modules.pop(name, None)
+        patch_fmu(built)  # pythonfmu's binary touches freed memory at process exit
         _check_archive(built, name, list(modules))
         fmu = out_dir / f"{name}.fmu"
         built.replace(fmu)  # atomic: a concurrent reader never sees half an FMU
