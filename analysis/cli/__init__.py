@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from analysis.cli.argtypes import positive_float, positive_int
 from analysis.cli.cosim import add_cosim_commands
 from analysis.cli.flags import add_loop_flags, options_from_args
 from analysis.study.statics import equilibrium_report, format_report
@@ -35,16 +36,6 @@ def _vector(text: str) -> tuple[float, float, float]:
         raise argparse.ArgumentTypeError(f"{text!r} is not a position x,y,z in metres "
                                          "(three numbers separated by commas, e.g. 10,10,5)")
     return parts[0], parts[1], parts[2]
-
-
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = float("nan")
-    if not (np.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a positive number")
-    return value
 
 
 def _cmd_fmu(args: argparse.Namespace) -> int:
@@ -275,7 +266,7 @@ def build_parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
                     "slave.variable names, separated by commas, besides the default (e.g. "
                     "plant.cable[1].sag,ctrl.tau[1])")
     rn.add_argument("--real-time", dest="real_time", nargs="?", const=1.0, default=None,
-                    type=_positive_float, metavar="FACTOR",
+                    type=positive_float, metavar="FACTOR",
                     help="pace the run to the wall clock, FACTOR wall seconds per simulated "
                     "second (default 1: real time); metrics.json counts the overruns")
     rn.set_defaults(func=_cmd_run)
@@ -352,16 +343,6 @@ if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number >= 1")
-    return value
-
-
 def _add_sweep(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     sw = sub.add_parser(
         "sweep", help="parameter sweep or Monte Carlo of the closed loop on Dask",
@@ -382,7 +363,7 @@ def _sweep_runner_flags(sw: argparse.ArgumentParser) -> None:
                        help="a running Dask scheduler, e.g. tcp://10.0.0.5:8786 (default: a "
                        "LocalCluster on this machine)")
     where.add_argument("--serial", action="store_true", help="no Dask: one case after another")
-    sw.add_argument("--workers", type=_positive_int, default=None,
+    sw.add_argument("--workers", type=positive_int, default=None,
                     help="worker processes of the LocalCluster (default: the CPU count)")
     sw.add_argument("--max-cases", type=int, default=None, metavar="K",
                     help="run at most K of the remaining cases now (resume later)")

@@ -17,6 +17,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+from analysis.cli.argtypes import positive_float
 from cosim.engine.connection_file import parse_connection
 from cosim.engine.loading import KINDS, LoadedSystem, SystemFileError, load_system, system_kind
 
@@ -50,16 +51,6 @@ def _rates(items: list[str] | None) -> dict[str, int]:
                                   "(the slave steps every N base steps)")
         out[name.strip()] = rate
     return out
-
-
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = float("nan")
-    if not value > 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a positive number")
-    return value
 
 
 def _load(args: argparse.Namespace, parameters: dict | None = None) -> LoadedSystem:
@@ -354,7 +345,7 @@ def add_cosim_commands(sub: argparse._SubParsersAction,
     _system_flags(rn)
     rn.add_argument("--stop", type=float, default=None, metavar="T",
                     help="stop time in s (default: the system's default experiment)")
-    rn.add_argument("--step", type=_positive, default=None, metavar="H",
+    rn.add_argument("--step", type=positive_float, default=None, metavar="H",
                     help="base communication step in s (default: the system's, else fmpy's "
                     "automatic output interval)")
     rn.add_argument("--algorithm", choices=["gauss-seidel", "jacobi"], default=None,
@@ -369,7 +360,7 @@ def add_cosim_commands(sub: argparse._SubParsersAction,
     rn.add_argument("--rollback", action="store_true",
                     help="retry a failed step as two halves (needs FMU state get/set)")
     rn.add_argument("--real-time", dest="real_time", nargs="?", const=1.0, default=None,
-                    type=_positive, metavar="FACTOR",
+                    type=positive_float, metavar="FACTOR",
                     help="pace the run to the wall clock, FACTOR wall seconds per simulated "
                     "second (default 1)")
     rn.add_argument("--out", default="out/cosim", help="output directory (default out/cosim)")

@@ -8,6 +8,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+from analysis.cli.argtypes import positive_int
 from analysis.cli.flags import add_loop_flags, options_from_args
 
 __all__ = ["add_command", "parse_paths", "parse_sizes"]
@@ -35,16 +36,6 @@ def parse_sizes(text: str) -> tuple[float, ...]:
                          "of the named set's mismatch sizes, e.g. 0.25,0.5,1") from None
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number >= 1")
-    return value
-
-
 def add_command(sub: argparse._SubParsersAction, argv: Sequence[str] = ()
                 ) -> argparse.ArgumentParser:
     """Add ``robustness`` to the subcommands ``sub`` (its loop flags from ``argv``)."""
@@ -67,7 +58,7 @@ def add_command(sub: argparse._SubParsersAction, argv: Sequence[str] = ()
     rb.add_argument("--sizes", default=",".join(f"{s:g}" for s in SIZES), metavar="S,...",
                     help="mismatch sizes of the error-against-size figure, fractions of the "
                     "named set's (default %(default)s; 1 is the named set)")
-    rb.add_argument("--workers", type=_positive_int, default=None,
+    rb.add_argument("--workers", type=positive_int, default=None,
                     help="cases run at a time, each in a process of its own (default: the "
                     "CPU count)")
     rb.add_argument("--out", default="out/robustness", help="output directory")
