@@ -19,9 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.cli.argtypes import positive_float, positive_int
+from analysis.cli.argtypes import positive_float
 from analysis.cli.cosim import add_cosim_commands
 from analysis.cli.flags import add_loop_flags, options_from_args
+from analysis.cli.sweep import run_sweep_command, sweep_runner_flags
 from analysis.study.statics import equilibrium_report, format_report
 from cosim.engine.fmu_slave import FmuError
 from fmus import BuildError, plant_fmu, plant_source_fmu
@@ -311,7 +312,7 @@ def build_parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
     ex.set_defaults(func=_cmd_export_ssp)
 
     _add_sweep(sub)
-    add_cosim_commands(sub, sweep_flags=_sweep_runner_flags)
+    add_cosim_commands(sub)
     from analysis.cli.robustness import add_command as add_robustness
 
     add_robustness(sub, argv)
@@ -351,47 +352,14 @@ def _add_sweep(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "cases/<id>/metrics.json and summary.png in --out. Run it again to resume.")
     sw.add_argument("config", help="the sweep config (TOML)")
     sw.add_argument("--out", default="out/sweep", help="output directory (default out/sweep)")
-    _sweep_runner_flags(sw)
+    sweep_runner_flags(sw)
     sw.set_defaults(func=_cmd_sweep)
     return sw
-
-
-def _sweep_runner_flags(sw: argparse.ArgumentParser) -> None:
-    """Where and how much a sweep runs: the flags of ``sweep`` and ``cosim sweep``."""
-    where = sw.add_mutually_exclusive_group()
-    where.add_argument("--scheduler", metavar="ADDRESS",
-                       help="a running Dask scheduler, e.g. tcp://10.0.0.5:8786 (default: a "
-                       "LocalCluster on this machine)")
-    where.add_argument("--serial", action="store_true", help="no Dask: one case after another")
-    sw.add_argument("--workers", type=positive_int, default=None,
-                    help="worker processes of the LocalCluster (default: the CPU count)")
-    sw.add_argument("--max-cases", type=int, default=None, metavar="K",
-                    help="run at most K of the remaining cases now (resume later)")
-    sw.add_argument("--retry-failed", action="store_true",
-                    help="run the cases recorded as failed again")
-    sw.add_argument("--no-progress", dest="progress", action="store_false",
-                    help="no progress bar")
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
     """The ``cablecam sweep`` command: 0 when the sweep ran (failed cases are results too), 130
     when interrupted (what finished is kept; the same command resumes)."""
-    from analysis.study.sweep import run_sweep
     from analysis.study.sweep_config import load_config
 
-    config = load_config(args.config)
-    try:
-        outcome = run_sweep(config, args.out, scheduler=args.scheduler, workers=args.workers,
-                            serial=args.serial, max_cases=args.max_cases,
-                            retry_failed=args.retry_failed, progress=args.progress)
-    except OSError as exc:
-        raise ValueError(f"output directory {args.out}: {exc.strerror or exc}") from exc
-    except KeyboardInterrupt:
-        print(f"cablecam sweep: interrupted; finished cases are in {args.out}/results.csv, "
-              "run the same command again to resume")
-        return 130
-    print(f"{outcome.total} cases: {outcome.skipped} done before, {outcome.ran} run now "
-          f"({outcome.ok} ok, {outcome.failed} failed), {outcome.remaining} left; "
-          f"{outcome.wall_time_s:.1f} s; results in {outcome.out / 'results.csv'}"
-          + (f", figure {outcome.figure}" if outcome.figure else ""))
-    return 0
+    return run_sweep_command(args, load_config(args.config), "sweep")

@@ -14,10 +14,10 @@ import argparse
 import json
 import sys
 import time
-from collections.abc import Callable
 from pathlib import Path
 
 from analysis.cli.argtypes import positive_float
+from analysis.cli.sweep import run_sweep_command, sweep_runner_flags
 from cosim.engine.connection_file import parse_connection
 from cosim.engine.loading import KINDS, LoadedSystem, SystemFileError, load_system, system_kind
 
@@ -307,33 +307,16 @@ def _cmd_check(args: argparse.Namespace) -> int:
 # ------------------------------------------------------------------------------ sweep
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from analysis.study.cosim_sweep import load_cosim_config, run_cosim_case
-    from analysis.study.sweep import run_sweep
 
     config = load_cosim_config(args.config)
-    try:
-        outcome = run_sweep(config, args.out, scheduler=args.scheduler, workers=args.workers,
-                            serial=args.serial, max_cases=args.max_cases,
-                            retry_failed=args.retry_failed, progress=args.progress,
-                            runner=run_cosim_case, prepare=config.prepare)
-    except OSError as exc:
-        raise ValueError(f"output directory {args.out}: {exc.strerror or exc}") from exc
-    except KeyboardInterrupt:
-        print(f"cablecam cosim sweep: interrupted; finished cases are in {args.out}/results.csv,"
-              " run the same command again to resume")
-        return 130
-    print(f"{outcome.total} cases: {outcome.skipped} done before, {outcome.ran} run now "
-          f"({outcome.ok} ok, {outcome.failed} failed), {outcome.remaining} left; "
-          f"{outcome.wall_time_s:.1f} s; results in {outcome.out / 'results.csv'}"
-          + (f", figure {outcome.figure}" if outcome.figure else ""))
-    return 0
+    return run_sweep_command(args, config, "cosim sweep", runner=run_cosim_case,
+                             prepare=config.prepare)
 
 
 # ------------------------------------------------------------------------------ parser
-def add_cosim_commands(sub: argparse._SubParsersAction,
-                       sweep_flags: Callable[[argparse.ArgumentParser], None] | None = None,
-                       ) -> argparse.ArgumentParser:
-    """Add ``cosim`` and its subcommands to the ``cablecam`` parser; ``sweep_flags(parser)``
-    adds the runner flags ``cablecam sweep`` has (one definition for both sweeps)."""
+def add_cosim_commands(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Add ``cosim`` and its subcommands to the ``cablecam`` parser (``cosim sweep`` with the
+    runner flags of ``cablecam sweep``)."""
     kinds = ", ".join(sorted(KINDS))
     co = sub.add_parser("cosim", help="run, inspect, check or sweep any system of FMUs (SSP, "
                         "OSP system structure, FMU files)",
@@ -384,7 +367,6 @@ def add_cosim_commands(sub: argparse._SubParsersAction,
                         "cases/<id>/metrics.json and summary.png in --out; run again to resume.")
     sw.add_argument("config", help="the sweep config (TOML)")
     sw.add_argument("--out", default="out/cosim-sweep", help="output directory")
-    if sweep_flags is not None:
-        sweep_flags(sw)
+    sweep_runner_flags(sw)
     sw.set_defaults(func=_cmd_sweep)
     return co
