@@ -35,7 +35,6 @@ values, metrics).
 from __future__ import annotations
 
 import time
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -51,6 +50,7 @@ from analysis.study.sweep_config import (
     SweepConfig,
     distribution,
     grid_values,
+    read_config_file,
     sampler,
 )
 from cosim.engine.connection_file import parse_connection
@@ -269,20 +269,8 @@ def parse_cosim_config(data: dict, base_dir: str | Path = ".",
 def load_cosim_config(path: str | Path) -> CosimSweepConfig:
     """Read and check a ``cosim sweep`` config file (see the module docstring)."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise ConfigError(f"sweep config {path} does not exist") from None
-    except OSError as exc:
-        raise ConfigError(f"sweep config {path} cannot be read: {exc.strerror}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"sweep config {path} is not valid TOML: {exc}") from None
-    try:
-        return parse_cosim_config(data, path.parent, source=text)
-    except ConfigError as exc:
-        raise ConfigError(f"{path}: {exc}") from None
+    return read_config_file(
+        path, lambda data, text: parse_cosim_config(data, path.parent, source=text))
 
 
 def run_cosim_case(case: Case, check_path: bool = True) -> dict:

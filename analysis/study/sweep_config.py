@@ -49,10 +49,11 @@ import json
 import math
 import re
 import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -68,7 +69,10 @@ from cosim.loop.options import (
 from fmus.table import load_table
 
 __all__ = ["Case", "ConfigError", "Parameter", "SweepConfig", "distribution", "grid_values",
-           "known_parameters", "load_config", "metric_kinds", "parse_config", "sampler"]
+           "known_parameters", "load_config", "metric_kinds", "parse_config",
+           "read_config_file", "sampler"]
+
+C = TypeVar("C", bound="SweepConfig")  # what read_config_file's parse returns
 
 DISTRIBUTIONS = ("uniform", "normal", "loguniform", "integers", "choice")
 GRID_FORMS = ("linspace", "logspace")
@@ -638,6 +642,12 @@ def parse_config(data: dict, source: str = "") -> SweepConfig:
 
 def load_config(path: str | Path) -> SweepConfig:
     """Read and check a sweep config file (see the module docstring)."""
+    return read_config_file(path, lambda data, text: parse_config(data, source=text))
+
+
+def read_config_file(path: str | Path, parse: Callable[[dict, str], C]) -> C:
+    """``parse(data, text)`` of the sweep config file ``path`` (its TOML and its text); every
+    ConfigError names the file (missing, unreadable, not TOML, or what ``parse`` refuses)."""
     path = Path(path)
     try:
         text = path.read_text()
@@ -650,6 +660,6 @@ def load_config(path: str | Path) -> SweepConfig:
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"sweep config {path} is not valid TOML: {exc}") from None
     try:
-        return parse_config(data, source=text)
+        return parse(data, text)
     except ConfigError as exc:
         raise ConfigError(f"{path}: {exc}") from None
