@@ -25,6 +25,7 @@ from tests.reference_corpus import (
     fmu_path,
     reference,
 )
+from tests.terminal import run_on_terminal
 from tests.test_reference_fmus import _without_resources
 
 SOURCE, SINK = "Dahlquist", "Feedthrough"
@@ -368,31 +369,12 @@ def test_sweep_config_errors_name_the_key(edit, expected, tmp_path):
 # ------------------------------------------------------------------------------ terminal, pacing
 @pytest.mark.skipif(sys.platform == "win32", reason="needs a pseudo-terminal")
 def test_run_shows_a_progress_bar_on_a_terminal_only(tmp_path):
-    import fcntl
-    import os
-    import pty
-    import struct
     import subprocess
-    import termios
 
     cmd = [sys.executable, "-m", "analysis.cli", "cosim", "run", str(fmu_path(2, SOURCE)),
            "--step", "0.01"]  # 1000 steps of its 10 s
-    main_fd, child = pty.openpty()  # a terminal of 24 x 100 (tqdm draws nothing 0 wide)
-    fcntl.ioctl(child, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))
-    proc = subprocess.Popen([*cmd, "--out", str(tmp_path / "tty")], stdin=subprocess.DEVNULL,
-                            stdout=subprocess.DEVNULL, stderr=child)
-    os.close(child)
-    shown = b""
-    while True:
-        try:
-            chunk = os.read(main_fd, 4096)
-        except OSError:  # the child closed the terminal
-            break
-        if not chunk:
-            break
-        shown += chunk
-    os.close(main_fd)
-    assert proc.wait(timeout=120) == 0, shown.decode(errors="replace")
+    code, shown = run_on_terminal([*cmd, "--out", str(tmp_path / "tty")])
+    assert code == 0, shown.decode(errors="replace")
     assert b"1000/1000" in shown and b"step" in shown
     piped = subprocess.run([*cmd, "--out", str(tmp_path / "pipe")], capture_output=True,
                            text=True, timeout=120)

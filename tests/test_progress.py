@@ -9,35 +9,18 @@ import sys
 
 import pytest
 
+from tests.terminal import run_on_terminal
+
 ARGS = ["run", "--controller", "paper", "--observer", "dob", "--nodes", "0",
         "--cable-density", "0.0456", "--waypoints", "10,10,5;10.5,10,5", "--durations", "1"]
 
 
 @pytest.mark.skipif(sys.platform == "win32", reason="needs a pseudo-terminal")
 def test_run_shows_a_progress_bar_on_a_terminal_only(tmp_path):
-    import fcntl
-    import pty
-    import struct
-    import termios
-
     cmd = [sys.executable, "-m", "analysis.cli", *ARGS]
     env = dict(os.environ)
-    main, child = pty.openpty()  # a terminal of 24 x 100 (tqdm draws nothing 0 wide)
-    fcntl.ioctl(child, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))
-    proc = subprocess.Popen([*cmd, "--out", str(tmp_path / "tty")], stdin=subprocess.DEVNULL,
-                            stdout=subprocess.DEVNULL, stderr=child, env=env)
-    os.close(child)
-    shown = b""
-    while True:
-        try:
-            chunk = os.read(main, 4096)
-        except OSError:  # the child closed the terminal
-            break
-        if not chunk:
-            break
-        shown += chunk
-    os.close(main)
-    assert proc.wait(timeout=120) == 0, shown.decode(errors="replace")
+    code, shown = run_on_terminal([*cmd, "--out", str(tmp_path / "tty")], env=env)
+    assert code == 0, shown.decode(errors="replace")
     assert b"1000/1000" in shown and b"step" in shown
     piped = subprocess.run([*cmd, "--out", str(tmp_path / "pipe")], capture_output=True,
                            text=True, timeout=120, env=env)

@@ -10,7 +10,6 @@ import json
 import multiprocessing as mp
 import os
 import signal
-import subprocess
 import sys
 
 import numpy as np
@@ -33,6 +32,7 @@ from cosim import Plant
 from cosim.loop.assembly import run_closed_loop
 from cosim.loop.options import LoopOptions
 from fmus.table import load_table
+from tests.terminal import run_on_terminal
 
 TABLE = load_table().by_name()
 START = {name: var.start for name, var in TABLE.items()}
@@ -252,26 +252,7 @@ def test_reproduce_has_the_robustness_section():
 
 @pytest.mark.skipif(sys.platform == "win32", reason="needs a pseudo-terminal")
 def test_the_command_shows_a_progress_bar_on_a_terminal(tmp_path):
-    import fcntl
-    import pty
-    import struct
-    import termios
-
-    main_fd, child = pty.openpty()  # a terminal of 24 x 100 (tqdm draws nothing 0 wide)
-    fcntl.ioctl(child, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))
-    proc = subprocess.Popen([sys.executable, "-m", "analysis.cli", "robustness", *SHORT,
-                             "--sizes", "1", "--out", str(tmp_path)], stdin=subprocess.DEVNULL,
-                            stdout=subprocess.DEVNULL, stderr=child)
-    os.close(child)
-    shown = b""
-    while True:
-        try:
-            chunk = os.read(main_fd, 4096)
-        except OSError:  # the child closed the terminal
-            break
-        if not chunk:
-            break
-        shown += chunk
-    os.close(main_fd)
-    assert proc.wait(timeout=120) == 0, shown.decode(errors="replace")
+    code, shown = run_on_terminal([sys.executable, "-m", "analysis.cli", "robustness", *SHORT,
+                                   "--sizes", "1", "--out", str(tmp_path)])
+    assert code == 0, shown.decode(errors="replace")
     assert b"robustness" in shown and b"12/12" in shown and b"run" in shown
