@@ -12,6 +12,7 @@ read as the FMU ending the simulation).
 
 from __future__ import annotations
 
+import inspect
 import os
 import subprocess
 import sys
@@ -28,37 +29,14 @@ from cosim.engine.ssp import read_ssp
 from cosim.loop import LoopOptions, build_closed_loop
 from cosim.loop.element_fmu import element_fmu
 from cosim.loop.ssp_export import closed_loop_ssp
+from tests.test_plugin_elements import SHORT, PlainPD
 
 ROOT = Path(__file__).resolve().parents[1]
-SHORT = {"waypoints": [[10.0, 10.0, 5.0], [11.5, 10.0, 5.5]], "durations": [2.0],
-         "cable_density": 0.0456, "nodes": 2}
 RECORD = [f"plant.platform.r[{k}]" for k in (1, 2, 3)] + [f"ctrl.tau[{i}]" for i in range(1, 5)]
 
-PLAIN_PD = '''
-from cosim.control import LoopElement, Schema, parameter
-
-
-class PlainPD(LoopElement):
-    """A PD on the platform with gravity compensation and winch damping."""
-
-    role = "controller"
-    inputs = {"X": "X", "V": "V", "X_d": "X_d", "V_d": "V_d", "A_d": "A_d",
-              "omega": "motor.omega"}
-    outputs = {"tau": "tau"}
-
-    class Parameters(Schema):
-        kp: float = parameter(36.0, "position gain", "1/s2", gt=0)
-        kd: float = parameter(12.0, "velocity gain", "1/s", ge=0)
-        kw: float = parameter(0.02, "winch damping", "N.m.s/rad", ge=0)
-
-    def step(self, t, h):
-        r, p, X, V = self.robot, self.params, self.input("X"), self.input("V")
-        a = self.input("A_d") + p.kp * (self.input("X_d") - X) + p.kd * (self.input("V_d") - V)
-        T = r.distribute_tensions(X, r.required_wrench(a), method="centred",
-                                  raise_on_infeasible=False).tensions
-        _, L_dot, _ = r.cable_kinematics(X, V, a)
-        return {"tau": r.lever * T + p.kw * (-L_dot / r.lever - self.input("omega"))}
-'''
+# the plug-in file: test_plugin_elements' PD, as the source of a file of its own
+PLAIN_PD = ("from cosim.control import LoopElement, Schema, parameter\n\n\n"
+            + inspect.getsource(PlainPD))
 
 BOOM = '''
 import os
