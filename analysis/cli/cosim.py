@@ -14,9 +14,10 @@ import argparse
 import json
 import sys
 import time
-from collections.abc import Callable
 from pathlib import Path
 
+from analysis.cli.argtypes import positive_float
+from analysis.cli.sweep import run_sweep_command, sweep_runner_flags
 from cosim.engine.connection_file import parse_connection
 from cosim.engine.loading import KINDS, LoadedSystem, SystemFileError, load_system, system_kind
 
@@ -50,16 +51,6 @@ def _rates(items: list[str] | None) -> dict[str, int]:
                                   "(the slave steps every N base steps)")
         out[name.strip()] = rate
     return out
-
-
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = float("nan")
-    if not value > 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a positive number")
-    return value
 
 
 def _load(args: argparse.Namespace, parameters: dict | None = None) -> LoadedSystem:
@@ -316,33 +307,16 @@ def _cmd_check(args: argparse.Namespace) -> int:
 # ------------------------------------------------------------------------------ sweep
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from analysis.study.cosim_sweep import load_cosim_config, run_cosim_case
-    from analysis.study.sweep import run_sweep
 
     config = load_cosim_config(args.config)
-    try:
-        outcome = run_sweep(config, args.out, scheduler=args.scheduler, workers=args.workers,
-                            serial=args.serial, max_cases=args.max_cases,
-                            retry_failed=args.retry_failed, progress=args.progress,
-                            runner=run_cosim_case, prepare=config.prepare)
-    except OSError as exc:
-        raise ValueError(f"output directory {args.out}: {exc.strerror or exc}") from exc
-    except KeyboardInterrupt:
-        print(f"cablecam cosim sweep: interrupted; finished cases are in {args.out}/results.csv,"
-              " run the same command again to resume")
-        return 130
-    print(f"{outcome.total} cases: {outcome.skipped} done before, {outcome.ran} run now "
-          f"({outcome.ok} ok, {outcome.failed} failed), {outcome.remaining} left; "
-          f"{outcome.wall_time_s:.1f} s; results in {outcome.out / 'results.csv'}"
-          + (f", figure {outcome.figure}" if outcome.figure else ""))
-    return 0
+    return run_sweep_command(args, config, "cosim sweep", runner=run_cosim_case,
+                             prepare=config.prepare)
 
 
 # ------------------------------------------------------------------------------ parser
-def add_cosim_commands(sub: argparse._SubParsersAction,
-                       sweep_flags: Callable[[argparse.ArgumentParser], None] | None = None,
-                       ) -> argparse.ArgumentParser:
-    """Add ``cosim`` and its subcommands to the ``cablecam`` parser; ``sweep_flags(parser)``
-    adds the runner flags ``cablecam sweep`` has (one definition for both sweeps)."""
+def add_cosim_commands(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Add ``cosim`` and its subcommands to the ``cablecam`` parser (``cosim sweep`` with the
+    runner flags of ``cablecam sweep``)."""
     kinds = ", ".join(sorted(KINDS))
     co = sub.add_parser("cosim", help="run, inspect, check or sweep any system of FMUs (SSP, "
                         "OSP system structure, FMU files)",
@@ -354,7 +328,7 @@ def add_cosim_commands(sub: argparse._SubParsersAction,
     _system_flags(rn)
     rn.add_argument("--stop", type=float, default=None, metavar="T",
                     help="stop time in s (default: the system's default experiment)")
-    rn.add_argument("--step", type=_positive, default=None, metavar="H",
+    rn.add_argument("--step", type=positive_float, default=None, metavar="H",
                     help="base communication step in s (default: the system's, else fmpy's "
                     "automatic output interval)")
     rn.add_argument("--algorithm", choices=["gauss-seidel", "jacobi"], default=None,
@@ -369,7 +343,7 @@ def add_cosim_commands(sub: argparse._SubParsersAction,
     rn.add_argument("--rollback", action="store_true",
                     help="retry a failed step as two halves (needs FMU state get/set)")
     rn.add_argument("--real-time", dest="real_time", nargs="?", const=1.0, default=None,
-                    type=_positive, metavar="FACTOR",
+                    type=positive_float, metavar="FACTOR",
                     help="pace the run to the wall clock, FACTOR wall seconds per simulated "
                     "second (default 1)")
     rn.add_argument("--out", default="out/cosim", help="output directory (default out/cosim)")
@@ -393,7 +367,6 @@ def add_cosim_commands(sub: argparse._SubParsersAction,
                         "cases/<id>/metrics.json and summary.png in --out; run again to resume.")
     sw.add_argument("config", help="the sweep config (TOML)")
     sw.add_argument("--out", default="out/cosim-sweep", help="output directory")
-    if sweep_flags is not None:
-        sweep_flags(sw)
+    sweep_runner_flags(sw)
     sw.set_defaults(func=_cmd_sweep)
     return co
