@@ -184,6 +184,7 @@ def test_a_failing_case_is_a_failed_row_and_the_study_goes_on(tmp_path):
     assert "| - | - |" in row and "failed: " in row and "no static equilibrium" in row
     assert "\n" not in row.split("|")[-2]  # a long multi-line error fits one cell
     assert (tmp_path / "robustness.png").exists()
+    assert (tmp_path / "identification.png").exists()
 
 
 def _crash_heavy(options: dict) -> dict:
