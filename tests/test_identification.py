@@ -15,7 +15,12 @@ from analysis.study.metrics import loop_metrics
 from cosim import Plant
 from cosim.loop import LoopOptions, run_closed_loop
 from cosim.robot import CameraRobot
-from cosim.robot.identification import DENSITY_RANGE, identify_at_rest
+from cosim.robot.identification import (
+    DENSITY_PRIOR,
+    DENSITY_RANGE,
+    LOAD_CELL_NOISE,
+    identify_at_rest,
+)
 
 LIGHT, TABLE1 = 0.0456, 0.456
 
@@ -62,6 +67,61 @@ def test_what_the_model_cannot_explain_shows_in_the_residual(rho):
     assert not est.trusted(T)
 
 
+HIGH_START = [15.0, 15.0, 10.0]  # the robustness set's 'high' path starts here
+
+
+@pytest.mark.parametrize("rho, pose", [(LIGHT, HIGH_START), (TABLE1, [10.0, 10.0, 5.0])])
+def test_the_estimates_standard_deviations_are_the_load_cells_noise_through_the_fit(rho, pose):
+    """The standard deviations the fit reports against a second method: the spread of the
+    fits of 150 tension sets with the load cells' noise drawn at random (within 25 %: the
+    sample's own spread is 6 %). With the 3 mm rope the density is barely determined
+    (measured 9 % at the high start), with Table 1's cables to 0.1 %."""
+    nominal = CameraRobot.paper().replace(cable_rho=rho)
+    T = _at_rest(rho, pose, {"platform.m": 28.0})
+    est = identify_at_rest(nominal, np.array(pose), T)
+    rng = np.random.default_rng(1)
+    fits = np.array([[e.mass, e.cable_rho] for e in (
+        identify_at_rest(nominal, np.array(pose), T + rng.normal(0, LOAD_CELL_NOISE, 4))
+        for _ in range(150))])
+    assert fits.std(axis=0, ddof=1) == pytest.approx([est.mass_std, est.rho_std], rel=0.25)
+    assert (est.rho_std / rho > 0.05) == (rho == LIGHT)
+
+
+def test_the_prior_weighs_the_density_by_the_precisions():
+    """With the density's prior the estimate is the precision-weighted mean of the fit's own
+    (its mean and standard deviation without the prior) and the nominal density, and its
+    standard deviation sqrt(1 / (1 / s_fit^2 + 1 / s_prior^2)), as for a linear Gaussian
+    model (the fit is nearly linear here; within 2 % of the shrinkage): the rope's density,
+    10 % off at the high start, is believed 5.7 % off, where the fit alone is 8.5 % unsure."""
+    rho = LIGHT
+    nominal = CameraRobot.paper().replace(cable_rho=rho)
+    T = _at_rest(rho, HIGH_START, {"cable.rho": rho * 1.1})
+    fit = identify_at_rest(nominal, np.array(HIGH_START), T)
+    est = identify_at_rest(nominal, np.array(HIGH_START), T, density_prior=DENSITY_PRIOR)
+    prior = DENSITY_PRIOR * rho
+    weight = prior ** 2 / (prior ** 2 + fit.rho_std ** 2)
+    assert est.cable_rho - rho == pytest.approx(weight * (fit.cable_rho - rho), rel=0.02)
+    assert est.rho_std == pytest.approx((fit.rho_std ** -2 + prior ** -2) ** -0.5, rel=0.02)
+    assert 0.4 < weight < 0.7
+
+
+def test_the_prior_keeps_a_mast_surveyed_off_from_biasing_the_rope():
+    """A pulley 5 cm off at the rope's high start biases the fit alone to a density 13 % low,
+    the estimate with the prior to 7 %; on that path the default controller then holds the
+    limits (measured 3.1 / 11.6 mm against 4.7 / 17.3 mm with the fit alone)."""
+    nominal = CameraRobot.paper().replace(cable_rho=LIGHT)
+    T = _at_rest(LIGHT, HIGH_START, {"pulley[1].r[1]": 0.05})
+    fit = identify_at_rest(nominal, np.array(HIGH_START), T)
+    est = identify_at_rest(nominal, np.array(HIGH_START), T, density_prior=DENSITY_PRIOR)
+    assert abs(est.cable_rho / LIGHT - 1) < 0.6 * abs(fit.cable_rho / LIGHT - 1)
+    path = {"waypoints": [[15.0, 15.0, 10.0], [28.0, 10.0, 6.0], [25.0, 24.0, 4.0],
+                          [15.0, 15.0, 10.0]], "durations": [7.0, 7.0, 6.0],
+            "cable_density": LIGHT, "plant_parameters": {"pulley[1].r[1]": 0.05}}
+    errors = {prior: loop_metrics(run_closed_loop(LoopOptions(
+        **path, params={"density_prior": prior})))["max_error_m"] for prior in (0.0, 0.1)}
+    assert errors[0.1] < 0.015 < errors[0.0]
+
+
 def test_bad_tensions_are_refused_by_name():
     nominal = CameraRobot.paper()
     with pytest.raises(ValueError, match="four finite positive numbers"):
@@ -90,7 +150,10 @@ def test_the_default_controller_holds_its_accuracy_with_another_payload_or_cable
     record = m["plant_and_model"]
     assert record["plant"][name] == value
     assert record["model"][name] == {"platform.m": 25.0, "cable.rho": rho}[name]
-    assert record["estimated"][name] == pytest.approx(value, rel=1e-6)
+    # the density is weighed against its prior: the rope's believed 9.5 % off, not 10 %, Table
+    # 1's cables' 9.999 %
+    tight = {"platform.m": 1e-6, "cable.rho": 0.01 if rho == LIGHT else 1e-4}[name]
+    assert record["estimated"][name] == pytest.approx(value, rel=tight)
 
 
 def test_without_the_identification_the_payload_error_shows():

@@ -39,11 +39,11 @@ loop's cable density); it never sees the plant's parameters or its solved equili
 start, at rest, it reads the tracker and the load cells (``T_meas``, the pulley tensions) and
 (``identify = 'rest'``) estimates the payload (platform mass) and the cable density from them
 through the heavy-cable statics (:func:`cosim.robot.identification.identify_at_rest`: four
-tensions, three unknowns with the internal tension); its statics and cable model are then
-those of the estimated robot, started at the measured pose. A fit the model cannot explain
-(the density beyond 0.5-2x nominal, residuals above 1 % of the tension) keeps the nominal
-model. Measured on the paper's triangle, the plant 20 % heavier: 2.6 mm mean error, against
-396 mm with ``identify = 'off'`` (a lighter or heavier cable by 10 %: 2.5 mm against 210 mm).
+tensions, three unknowns with the internal tension, the density weighed against its prior,
+``density_prior``, for the light rope whose weight the tensions barely show); its statics and
+cable model are then those of the estimated robot, started at the measured pose. A fit the
+model cannot explain (the density beyond 0.5-2x nominal, residuals above 1 % of the tension)
+keeps the nominal model (what the estimate buys is measured in ``docs/control-defaults.md``).
 The outputs ``m_hat`` and ``rho_hat`` say what the model works with.
 
 **The tracker feedback** (``position_gain``, ``position_integral``, ``velocity_gain``; on by
@@ -81,7 +81,12 @@ from cosim.control.parameters import Schema, parameter
 from cosim.control.tracker_feedback import FEEDBACK_GAINS, default_gains
 from cosim.robot.cable_dynamics import CableDynamics, ControlStep
 from cosim.robot.cable_statics import CableStatics, RegulatedTensions, StaticsSolution
-from cosim.robot.identification import RestEstimate, identify_at_rest
+from cosim.robot.identification import (
+    DENSITY_PRIOR,
+    LOAD_CELL_NOISE,
+    RestEstimate,
+    identify_at_rest,
+)
 
 __all__ = ["HeavyCableController"]
 
@@ -164,6 +169,12 @@ class HeavyCableController(LoopElement):
             "rest", "estimate the payload (platform mass) and the cable density at the start, "
             "at rest, from the load cells and the tracker through the heavy-cable statics "
             "('rest'), or keep the nominal ones ('off')")
+        density_prior: float = parameter(
+            DENSITY_PRIOR, "the estimate at rest: the cable density's prior standard deviation "
+            "relative to the nominal one (0: none, the load cells alone decide)", ge=0)
+        load_cell_noise: float = parameter(
+            LOAD_CELL_NOISE, "the estimate at rest: the load cells' standard deviation, the "
+            "tensions' weight against the density's prior", "N", gt=0)
         substeps: int = parameter(
             0, "sub-steps of the cable model per step ('dynamic'; 0: as many as its stiffest "
             "segment needs)", ge=0, le=1000)
@@ -240,7 +251,9 @@ class HeavyCableController(LoopElement):
         self.estimate = None
         model = self.robot
         if p.identify == "rest" and T_meas is not None and model.cable_rho > 0:
-            self.estimate = identify_at_rest(model, start, T_meas, max(p.nodes, 1))
+            self.estimate = identify_at_rest(model, start, T_meas, max(p.nodes, 1),
+                                             density_prior=p.density_prior,
+                                             tension_noise=p.load_cell_noise)
             # a model that cannot explain the load cells keeps its nominal payload and cable
             if self.estimate.trusted(T_meas):
                 model = self.estimate.robot(model)

@@ -11,6 +11,17 @@ weight and the cables' weight load the pulleys differently (a cable's own weight
 length and hangs from its pulley only), which is what separates m from rho: the fit is exact
 on a plant that is the model with other m and rho (tested), and it stays within 0.6 % in m and
 4 % in rho when a pulley is 5 cm off, which the model cannot explain (its residual says so).
+
+How well the tensions determine each unknown differs by orders of magnitude: Table 1's cables
+weigh twice the platform and the fit pins their density, but the 3 mm rope's weight moves the
+four tensions by a fraction of a newton for 10 % of density, less than a pulley 5 cm off does.
+So the fit can weigh the tensions against what the installation knows beforehand: with
+``density_prior`` (the density's standard deviation, relative) and ``tension_noise`` (the load
+cells', N) it is the maximum a posteriori estimate, a Gauss-Newton fit of the tensions divided
+by their noise and of the density's deviation from the nominal divided by its prior; the
+payload and the internal tension have no prior (the operator knows the payload least). The
+estimate's standard deviations (:attr:`RestEstimate.mass_std`, :attr:`RestEstimate.rho_std`)
+come from the same linearization: what the load cells' noise (and the prior) leave uncertain.
 """
 
 from __future__ import annotations
@@ -22,7 +33,8 @@ import numpy as np
 from cosim.robot.cable_statics import CableStatics
 from cosim.robot.camera_robot import CameraRobot
 
-__all__ = ["DENSITY_RANGE", "RESIDUAL_TOLERANCE", "RestEstimate", "identify_at_rest"]
+__all__ = ["DENSITY_PRIOR", "DENSITY_RANGE", "LOAD_CELL_NOISE", "RESIDUAL_TOLERANCE",
+           "RestEstimate", "identify_at_rest"]
 
 _STEPS = (1e-3, 1e-5, 1e-2)
 """Finite-difference steps of the fit's unknowns (kg, kg/m at a density of ``_RHO_STEP_AT``
@@ -34,6 +46,14 @@ DENSITY_RANGE = (0.5, 2.0)
 to a few percent, and a fit far outside (a plant with massless cables fits 1e-12 kg/m) would
 give the controller's cable model no mass to work with."""
 
+DENSITY_PRIOR = 0.10
+"""The cable density's prior standard deviation relative to the nominal one (the heavy-cable
+controller's default): a rope's weight per metre is known to a few percent, 10 % is the
+robustness set's largest density mismatch."""
+
+LOAD_CELL_NOISE = 0.1
+"""N: the load cells' standard deviation (a 0.05 % class cell on a 200 N range), the weight of
+the tensions against the prior."""
 
 RESIDUAL_TOLERANCE = 0.01
 """A fit whose largest tension residual exceeds this share of the mean tension does not
@@ -57,6 +77,11 @@ class RestEstimate:
     """Gauss-Newton steps taken"""
     clamped: bool = False
     """the density fit left :data:`DENSITY_RANGE` and was held at its bound"""
+    mass_std: float = float("nan")
+    """the mass's standard deviation under the load cells' noise and the prior (kg)"""
+    rho_std: float = float("nan")
+    """the density's standard deviation under the load cells' noise and the prior (kg/m; 0
+    when it was held at its bound)"""
 
     def trusted(self, T_pulley: np.ndarray, tolerance: float = RESIDUAL_TOLERANCE) -> bool:
         """Whether the fit explains the measured tensions: within :data:`DENSITY_RANGE` and
@@ -70,7 +95,9 @@ class RestEstimate:
 
 def identify_at_rest(nominal: CameraRobot, X: np.ndarray, T_pulley: np.ndarray,
                      n_nodes: int = 10, density_range: tuple[float, float] = DENSITY_RANGE,
-                     tolerance: float = 1e-9, max_iterations: int = 12) -> RestEstimate:
+                     tolerance: float = 1e-9, max_iterations: int = 12,
+                     density_prior: float = 0.0, tension_noise: float = LOAD_CELL_NOISE
+                     ) -> RestEstimate:
     """Platform mass and cable density from the pulley tensions of the robot at rest at ``X``.
 
     Parameters
@@ -90,6 +117,12 @@ def identify_at_rest(nominal: CameraRobot, X: np.ndarray, T_pulley: np.ndarray,
         Relative change of the unknowns at which the fit stops.
     max_iterations : int
         Gauss-Newton steps at most (per fit).
+    density_prior : float
+        The density's prior standard deviation relative to the nominal one (0: none, the
+        least-squares fit of the tensions alone).
+    tension_noise : float
+        The load cells' standard deviation (N): the tensions' weight against the prior, and
+        the scale of the estimate's standard deviations.
 
     Returns
     -------
@@ -98,7 +131,8 @@ def identify_at_rest(nominal: CameraRobot, X: np.ndarray, T_pulley: np.ndarray,
     Raises
     ------
     ValueError
-        Tensions that are not four finite positive numbers, or a model without cable mass.
+        Tensions that are not four finite positive numbers, a model without cable mass, or a
+        prior or noise that is negative (or a noise of 0).
     """
     T = np.asarray(T_pulley, dtype=float)
     X = np.asarray(X, dtype=float)
@@ -108,6 +142,9 @@ def identify_at_rest(nominal: CameraRobot, X: np.ndarray, T_pulley: np.ndarray,
     if not nominal.cable_rho > 0 or n_nodes < 1:
         raise ValueError("identify_at_rest estimates a heavy cable's density: it needs a "
                          "model with cable density > 0 and at least one node")
+    if not (density_prior >= 0 and tension_noise > 0):
+        raise ValueError(f"density_prior must be >= 0 and tension_noise > 0, got "
+                         f"{density_prior!r} and {tension_noise!r} N")
     g, rho0 = nominal.gravity, nominal.cable_rho
     lo, hi = (f * rho0 for f in density_range)
     statics = CableStatics(nominal, n_nodes)
@@ -122,16 +159,27 @@ def identify_at_rest(nominal: CameraRobot, X: np.ndarray, T_pulley: np.ndarray,
     scale = np.array([nominal.mass, rho0, max(float(T.mean()), 1.0)])
     steps = np.array(_STEPS) * np.array([1.0, rho0 / _RHO_STEP_AT, 1.0])
 
+    def system(z: np.ndarray, free: list[int]) -> tuple[np.ndarray, np.ndarray]:
+        """The fit's weighted linearization at z: rows of the tensions (divided by their
+        noise) and of the density's prior, columns of the free unknowns."""
+        f = tensions(z)
+        J = np.empty((4, len(free)))
+        for col, j in enumerate(free):
+            dz = np.zeros(3)
+            dz[j] = steps[j]
+            J[:, col] = (tensions(z + dz) - f) / steps[j]
+        A, b = J / tension_noise, (T - f) / tension_noise
+        if density_prior > 0 and 1 in free:
+            row = np.zeros((1, len(free)))
+            row[0, free.index(1)] = 1.0 / (density_prior * rho0)
+            A, b = np.vstack([A, row]), np.r_[b, (rho0 - z[1]) / (density_prior * rho0)]
+        return A, b
+
     def fit(z: np.ndarray, free: list[int]) -> tuple[np.ndarray, int]:
         for iterations in range(1, max_iterations + 1):
-            f = tensions(z)
-            J = np.empty((4, len(free)))
-            for col, j in enumerate(free):
-                dz = np.zeros(3)
-                dz[j] = steps[j]
-                J[:, col] = (tensions(z + dz) - f) / steps[j]
+            A, b = system(z, free)
             step = np.zeros(3)
-            step[free] = np.linalg.lstsq(J * scale[free], T - f, rcond=None)[0] * scale[free]
+            step[free] = np.linalg.lstsq(A * scale[free], b, rcond=None)[0] * scale[free]
             z = z + step
             if free == [0, 1, 2] and not lo * 0.5 < z[1] < hi * 2.0:
                 return z, iterations  # far outside: no use iterating there
@@ -146,5 +194,9 @@ def identify_at_rest(nominal: CameraRobot, X: np.ndarray, T_pulley: np.ndarray,
         z, more = fit(np.array([0.0, z[1], statics.interval(X)[1]]), [0, 2])
         iterations += more
     residual = float(np.abs(T - tensions(z)).max())
+    free = [0, 2] if clamped else [0, 1, 2]
+    A = system(z, free)[0] * scale[free]
+    std = np.zeros(3)  # the posterior covariance of the linearized fit, (A^T A)^-1
+    std[free] = np.sqrt(np.diag(np.linalg.pinv(A.T @ A))) * scale[free]
     return RestEstimate(nominal.mass + float(z[0]), float(z[1]), float(z[2]), residual,
-                        iterations, clamped)
+                        iterations, clamped, float(std[0]), float(std[1]))
