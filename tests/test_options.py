@@ -15,7 +15,8 @@ from cosim.control.feedforward import FeedForwardController
 from cosim.control.observer import DisturbanceObserver, default_psi
 from cosim.control.parameters import parameter_infos
 from cosim.loop import LoopOptions
-from cosim.loop.options import loop_parameters, plant_owner
+from cosim.loop.options import loop_parameters
+from cosim.loop.plant_parameters import plant_owner
 from fmus.table import load_table
 
 TABLE = load_table().by_name()

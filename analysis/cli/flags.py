@@ -18,12 +18,8 @@ from collections.abc import Sequence
 from typing import Any
 
 from cosim.control.parameters import ParameterError, ParameterInfo, describe, parse_text
-from cosim.loop.options import (
-    SHORTHANDS,
-    LoopOptions,
-    element_plan,
-    parse_plant_value,
-)
+from cosim.loop.options import SHORTHANDS, LoopOptions, element_plan
+from cosim.loop.plant_parameters import parse_plant_value
 
 __all__ = ["add_loop_flags", "add_plant_flags", "element_data", "options_from_args"]
 

@@ -38,7 +38,8 @@ from cosim.control.parameters import ParameterError
 from cosim.engine.fmu_cache import model_description
 from cosim.engine.suggest import did_you_mean
 from cosim.loop.assembly import run_closed_loop
-from cosim.loop.options import PLANT_PINNED, LoopOptions, plant_owner
+from cosim.loop.options import LoopOptions
+from cosim.loop.plant_parameters import PLANT_PINNED, plant_owner, plant_scalars
 from fmus import plant_fmu
 from fmus.table import load_table
 
@@ -52,7 +53,7 @@ _TABLE = load_table().by_name()
 def _nominal(opts: LoopOptions, name: str) -> float:
     """The model's value of plant parameter ``name`` (``motor[*].A``: its first index): the
     loop option that sets it in plant and model alike, else the variable table's start."""
-    scalar = name.replace("[*]", "[1]")
+    scalar = plant_scalars(name)[0]
     option = plant_owner(scalar)
     if option is not None and option not in PLANT_PINNED:
         return float(getattr(opts, option))

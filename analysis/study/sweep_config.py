@@ -59,14 +59,15 @@ import numpy as np
 
 from cosim.control.parameters import ParameterError, ParameterInfo, check_value, parameter_infos
 from cosim.engine.suggest import did_you_mean
-from cosim.loop.options import (
-    PLANT_PINNED,
-    LoopOptions,
+from cosim.loop.options import LoopOptions, element_plan
+from cosim.loop.plant_parameters import (
     check_plant_parameters,
-    element_plan,
-    plant_owner,
+    free_parameters,
+    plant_patterns,
+    plant_scalars,
+    value_kind,
+    value_text,
 )
-from fmus.table import load_table
 
 __all__ = ["Case", "ConfigError", "Parameter", "SweepConfig", "distribution", "grid_values",
            "known_parameters", "load_config", "metric_kinds", "parse_config",
@@ -128,9 +129,7 @@ class Parameter:
         """What a valid value looks like, for error messages."""
         if self.info is not None:
             return self.info.expected()
-        var = load_table().by_name()[self.plant_names[0]]
-        kind = {"Real": "a number", "Integer": "a whole number", "Boolean": "true or false"}
-        return kind[var.type] + (f" in {var.unit}" if var.unit else "")
+        return value_text(self.plant_names[0])
 
     def coerce(self, value: Any, where: str) -> Any:
         """``value`` as the canonical JSON-friendly value the schema accepts; ConfigError naming
@@ -162,29 +161,6 @@ def _plain(value: Any) -> Any:
     return value
 
 
-@lru_cache(maxsize=1)
-def _plant_scalars() -> dict[str, Any]:
-    """Plant parameter name -> table variable, without the ones a loop option pins."""
-    return {v.name: v for v in load_table().variables
-            if v.causality == "parameter" and plant_owner(v.name) not in PLANT_PINNED}
-
-
-@lru_cache(maxsize=1)
-def _plant_patterns() -> tuple[str, ...]:
-    """Group patterns of the plant parameters with ``*`` for each index: ``motor[*].A``."""
-    scalars = _plant_scalars()
-    seen = []
-    for g in load_table().groups:
-        pattern = re.sub(r"\{[a-z]\}", "*", g.pattern)
-        if pattern not in seen and any(_wildcard(pattern).fullmatch(n) for n in scalars):
-            seen.append(pattern)
-    return tuple(seen)
-
-
-def _wildcard(pattern: str) -> re.Pattern:
-    return re.compile(re.escape(pattern).replace(r"\*", r"\d+"))
-
-
 def _parameters(base: dict[str, Any]) -> dict[str, Parameter]:
     """Every sweepable name for a loop whose elements ``base`` decides: loop options, element
     parameters (qualified, plus bare names and aliases that are unique), ``noise_seed`` and
@@ -212,7 +188,7 @@ def _parameters(base: dict[str, Any]) -> dict[str, Parameter]:
 def known_parameters(base: dict[str, Any] | None = None) -> list[str]:
     """Names a config may sweep: loop options, element parameters, ``speed`` and the plant
     parameter patterns."""
-    return [*_parameters(base or {}), *_plant_patterns()]
+    return [*_parameters(base or {}), *plant_patterns()]
 
 
 def parameter(name: str, where: str, base: dict[str, Any] | None = None) -> Parameter:
@@ -221,23 +197,18 @@ def parameter(name: str, where: str, base: dict[str, Any] | None = None) -> Para
     known = _parameters(base or {})
     if name in known:
         return known[name]
-    owner = plant_owner(name)
-    if owner in PLANT_PINNED:
-        raise ConfigError(f"{where}: {name} is set by the loop option {owner!r} (one value for "
-                          "the loop); use that instead")
-    scalars = _plant_scalars()
-    matched = tuple(n for n in scalars if _wildcard(name).fullmatch(n)) if "*" in name else (
-        (name,) if name in scalars else ())
+    try:
+        matched = tuple(plant_scalars(name))
+    except ParameterError as exc:  # one a loop option pins
+        raise ConfigError(f"{where}: {str(exc).removeprefix('plant parameter ')}") from None
     if matched:
-        kinds = {"Real": "float", "Integer": "int", "Boolean": "bool"}
-        return Parameter(name, "plant", name, kinds[scalars[matched[0]].type],
-                         plant_names=matched)
-    names = list(dict.fromkeys([*known, *scalars, *_plant_patterns()]))
+        return Parameter(name, "plant", name, value_kind(matched[0]), plant_names=matched)
+    names = list(dict.fromkeys([*known, *free_parameters(), *plant_patterns()]))
     raise ConfigError(
         f"{where}: unknown parameter {name!r}{did_you_mean(name, names)} Known: loop options "
         f"and element parameters {', '.join(n for n in known if n not in ('speed', 'noise_seed'))}"
         "; noise_seed (= seed, the name to use in [random]); speed (a time-scale factor on the "
-        f"durations); plant parameters {', '.join(_plant_patterns())} (* = every index, or give "
+        f"durations); plant parameters {', '.join(plant_patterns())} (* = every index, or give "
         "one, e.g. motor[1].A; quote dotted names in TOML: \"platform.m\" = 30)")
 
 

@@ -10,15 +10,15 @@ by their bare name or alias when that is unique in the loop (``psi``, ``dob``)::
     LoopOptions(cable_density=0.0456, psi=0.3)            # obs.psi
     LoopOptions(controller="mypkg.control:PlainPD", observer=None, params={"ctrl.kp": 30.0})
 
-Plant FMU parameters (``plant_parameters``) are checked against the FMU's own variable table;
-they change the plant only, so they are a model mismatch for the controller's nominal model.
+Plant FMU parameters (``plant_parameters``) are checked against the FMU's own variable table
+(:mod:`cosim.loop.plant_parameters`); they change the plant only, so they are a model mismatch
+for the controller's nominal model.
 A bad value raises :class:`~cosim.control.ParameterError` naming the option, its range and the
 value.
 """
 
 from __future__ import annotations
 
-import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Annotated, Any, Literal
@@ -51,46 +51,25 @@ from cosim.control.parameters import (
 )
 from cosim.engine.suggest import did_you_mean
 from cosim.loop.codec import parse_numbers, parse_points
+from cosim.loop.plant_parameters import PLANT_OWNED, check_plant_parameters, owned_values
 from cosim.loop.wiring import route
 from cosim.robot.trajectory import PLANNERS, paper_triangle
 from fmus.table import load_table
-from fmus.table import names as scalar_names
 
 __all__ = [
     "DEFAULT_CONTROLLER",
     "DEFAULT_OBSERVER",
-    "PLANT_OWNED",
-    "PLANT_PINNED",
     "ElementSetup",
     "LoopOptions",
-    "check_plant_parameters",
     "element_plan",
     "loop_parameters",
-    "parse_plant_value",
-    "plant_owner",
 ]
 
-DEFAULT_CONTROLLER = "cosim.control.heavy_cable:HeavyCableController"
-DEFAULT_OBSERVER = "cosim.control.observer:HeavyCableObserver"
-_GUST, _NOISE, _TORQUE = (f"cosim.control.disturbances:{n}"
-                          for n in ("Gust", "SpeedNoise", "TorqueDisturbance"))
+DEFAULT_CONTROLLER = BUILTIN["heavy"]
+DEFAULT_OBSERVER = BUILTIN["heavy-dob"]
 #: the loop options that add a disturbance element, and the element parameter each sets
-SHORTHANDS = {"gust": (_GUST, "amplitude"), "noise": (_NOISE, "sigma"),
-              "torque_disturbance": (_TORQUE, "amplitude")}
-
-PLANT_OWNED = {"N_nodes": "nodes", "cable.rho": "cable_density", "cable.c": "cable_damping",
-               "platform.r_start": "waypoints", "motor[*].tau_coulomb": "drive_friction"}
-"""Plant FMU parameters a loop option sets (one value for all their scalars). A key owns that
-name and its elements (``platform.r_start`` owns ``platform.r_start[2]``); a ``[*]`` in it
-stands for every index (``motor[*].tau_coulomb`` owns ``motor[3].tau_coulomb`` and nothing else
-of ``motor[3]``). :func:`plant_owner` answers for a name. The option's value is the plant's
-default: ``plant_parameters`` may set any of them again for the plant alone (a model mismatch:
-``cable_density`` sets the plant and the nominal model, ``cable.rho`` the plant only), except
-those of :data:`PLANT_PINNED`."""
-
-PLANT_PINNED = frozenset({"waypoints"})
-"""Loop options whose plant parameters ``plant_parameters`` cannot set: the plant starts where
-the path starts."""
+SHORTHANDS = {"gust": (BUILTIN["gust"], "amplitude"), "noise": (BUILTIN["speed-noise"], "sigma"),
+              "torque_disturbance": (BUILTIN["torque-step"], "amplitude")}
 
 _WAYPOINTS, _DURATIONS = paper_triangle()
 _TABLE = load_table().by_name()
@@ -190,7 +169,7 @@ class LoopOptions(Schema):
         {}, "element parameters by name: slot.name (obs.psi) or a unique bare name (psi)",
         strict=False)
     plant_parameters: Annotated[dict[str, Any], AfterValidator(
-        lambda values: check_plant_parameters(values))] = parameter(  # (defined below)
+        check_plant_parameters)] = parameter(
         {}, "plant FMU parameters by FMU name, motor[*].A for every index (the plant only: "
         "a model mismatch; cable.rho, N_nodes, cable.c and motor[*].tau_coulomb too, over "
         "their loop options)", strict=False)
@@ -281,16 +260,9 @@ class LoopOptions(Schema):
     def plant_values(self) -> dict[str, Any]:
         """The plant FMU's start values of this loop: the options it owns (``PLANT_OWNED``),
         then ``plant_parameters`` with wildcards expanded."""
-        values: dict[str, Any] = {}
-        for name, option in PLANT_OWNED.items():
-            if option == "waypoints":  # the plant starts at the first waypoint
-                values.update(zip(scalar_names(f"{name}[{{k}}]"), map(float, self.waypoints[0]),
-                                  strict=True))
-                continue
-            for scalar in ([n for n in _TABLE if _wildcard(name).fullmatch(n)] if "*" in name
-                           else [name]):
-                values[scalar] = (int if _TABLE[scalar].type == "Integer" else float)(
-                    getattr(self, option))
+        owned = {option: getattr(self, option) for option in PLANT_OWNED.values()}
+        owned["waypoints"] = self.waypoints[0]  # the plant starts at the first waypoint
+        values = owned_values(owned)
         values.update(self.plant_parameters)
         return values
 
@@ -413,92 +385,3 @@ def loop_parameters(opts: LoopOptions) -> dict[str, ParameterInfo]:
             if name not in s.owned:
                 out[info.qualified] = info
     return out
-
-
-def _wildcard(name: str) -> re.Pattern:
-    """``motor[*].A`` as a pattern matching ``motor[1].A`` .. ``motor[4].A``."""
-    return re.compile(re.escape(name).replace(r"\[\*\]", r"\[\d+\]"))
-
-
-def plant_owner(name: str) -> str | None:
-    """The loop option that sets the plant parameter ``name`` (a scalar name, a vector's name
-    or a pattern with ``*`` indices), or None (see :data:`PLANT_OWNED`)."""
-    index = r"\[(?:\d+|\*)\]"
-    for key, option in PLANT_OWNED.items():
-        if re.fullmatch(re.escape(key).replace(r"\[\*\]", index) + f"(?:{index})?", name):
-            return option
-    return None
-
-
-def check_plant_parameters(values: Mapping[str, Any]) -> dict[str, Any]:
-    """Plant FMU parameter values checked against the FMU's variable table (a name with ``*``
-    as an index, ``motor[*].A``, sets every index); returns them by scalar name.
-
-    Raises
-    ------
-    ParameterError
-        An unknown name (with close matches), one a loop option pins (:data:`PLANT_PINNED`),
-        a wrong type or a value outside the variable's range.
-    """
-    params = {n: v for n, v in _TABLE.items() if v.causality == "parameter"}
-    out: dict[str, Any] = {}
-    for name, value in dict(values).items():
-        if "*" in name:
-            matched = [n for n in params if _wildcard(name).fullmatch(n)]
-        else:
-            matched = [name] if name in params else []
-        owner = plant_owner(name)
-        if owner in PLANT_PINNED:
-            raise ParameterError(f"plant parameter {name} is set by the loop option {owner!r} "
-                                 "(one value for the loop); use that instead")
-        if not matched:
-            raise ParameterError(
-                f"unknown plant parameter {name!r}{did_you_mean(name, params)} (plant "
-                "parameters are the FMU's, e.g. platform.m, cable.E, motor[2].A or motor[*].A "
-                "for all four)")
-        for scalar in matched:
-            out[scalar] = _plant_value(params[scalar], value, name)
-    return out
-
-
-def _plant_value(var: Any, value: Any, name: str) -> Any:
-    kinds = {"Real": (float, "a number"), "Integer": (int, "a whole number"),
-             "Boolean": (bool, "true or false")}
-    cast, text = kinds[var.type]
-    ok = (isinstance(value, bool) if var.type == "Boolean" else
-          isinstance(value, int) and not isinstance(value, bool) if var.type == "Integer" else
-          isinstance(value, int | float) and not isinstance(value, bool) and np.isfinite(value))
-    unit = f" {var.unit}" if var.unit else ""
-    lo = "" if var.min is None else f">= {var.min:g}"
-    hi = "" if var.max is None else f"<= {var.max:g}"
-    rng = " and ".join(p for p in (lo, hi) if p)
-    if not ok:
-        raise ParameterError(f"plant parameter {name} = {value!r} is not valid: it takes {text}"
-                             f"{f' ({rng}{unit})' if rng else ''}: {var.description}")
-    if (var.min is not None and value < var.min) or (var.max is not None and value > var.max):
-        raise ParameterError(f"plant parameter {name} = {value!r} is outside its range "
-                             f"({rng}{unit}): {var.description}")
-    return cast(value)
-
-
-def parse_plant_value(name: str, text: str) -> Any:
-    """A command-line ``--set NAME=TEXT`` value as the plant variable's type."""
-    var = _TABLE.get(name) or next((v for n, v in _TABLE.items()
-                                    if "*" in name and _wildcard(name).fullmatch(n)), None)
-    text = text.strip()
-    if var is not None and var.type == "Boolean":
-        if text.lower() in ("true", "1", "yes", "on"):
-            return True
-        if text.lower() in ("false", "0", "no", "off"):
-            return False
-        return text
-    if var is not None and var.type == "Integer":
-        try:
-            return int(text)
-        except ValueError:
-            return text
-    try:
-        return float(text)
-    except ValueError:
-        return text
-
