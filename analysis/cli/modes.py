@@ -12,11 +12,13 @@ import numpy as np
 
 from analysis.cli.argtypes import position, positive_int
 from analysis.cli.flags import add_plant_flags, options_from_args
+from cosim.loop.plant_parameters import PLANT_OWNED, PLANT_PINNED
 
 __all__ = ["add_command"]
 
-PLANT_OPTIONS = ("nodes", "cable_density", "cable_damping", "drive_friction")
-"""The loop options the command takes: those that set the plant (the pose is ``--pose``)."""
+PLANT_OPTIONS = tuple(o for o in PLANT_OWNED.values() if o not in PLANT_PINNED)
+"""The loop options the command takes: those that set the plant (the pose, which the path's
+start sets in a loop, is ``--pose``)."""
 TABLE_ROWS = 20  # modes printed
 SHAPES = 6  # mode shapes drawn
 PATH_MODES = 12  # lowest modes per pose of the path figure

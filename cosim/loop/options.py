@@ -51,7 +51,12 @@ from cosim.control.parameters import (
 )
 from cosim.engine.suggest import did_you_mean
 from cosim.loop.codec import parse_numbers, parse_points
-from cosim.loop.plant_parameters import PLANT_OWNED, check_plant_parameters, owned_values
+from cosim.loop.plant_parameters import (
+    PLANT_OWNED,
+    PLANT_PINNED,
+    check_plant_parameters,
+    owned_values,
+)
 from cosim.loop.wiring import route
 from cosim.robot.trajectory import PLANNERS, paper_triangle
 from fmus.table import load_table
@@ -171,7 +176,8 @@ class LoopOptions(Schema):
     plant_parameters: Annotated[dict[str, Any], AfterValidator(
         check_plant_parameters)] = parameter(
         {}, "plant FMU parameters by FMU name, motor[*].A for every index (the plant only: "
-        "a model mismatch; cable.rho, N_nodes, cable.c and motor[*].tau_coulomb too, over "
+        "a model mismatch; "
+        f"{', '.join(k for k, o in PLANT_OWNED.items() if o not in PLANT_PINNED)} too, over "
         "their loop options)", strict=False)
 
     _setups: tuple[ElementSetup, ...] = PrivateAttr(default=())

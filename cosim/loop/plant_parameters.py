@@ -10,7 +10,7 @@ ask this module, so a name means the same everywhere.
 from __future__ import annotations
 
 import re
-from collections.abc import Mapping
+from collections.abc import Collection, Mapping
 from functools import cache
 from typing import Any
 
@@ -61,7 +61,7 @@ def _regex(name: str, index: str = _INDEX) -> str:
     return re.escape(name).replace(r"\[\*\]", index)
 
 
-def _matches(name: str, pool: Mapping[str, Variable]) -> list[str]:
+def _matches(name: str, pool: Collection[str]) -> list[str]:
     """The names of ``pool`` that ``name`` (a scalar or a pattern with ``[*]``) stands for."""
     if "*" not in name:
         return [name] if name in pool else []
@@ -110,7 +110,7 @@ def owned_values(options: Mapping[str, Any]) -> dict[str, Any]:
         value = options[PLANT_OWNED[key]]
         each = value if isinstance(value, tuple | list) else [value] * len(scalars)
         for scalar, v in zip(scalars, each, strict=True):
-            values[scalar] = (int if _TABLE[scalar].type == "Integer" else float)(v)
+            values[scalar] = _KINDS[_TABLE[scalar].type][0](v)
     return values
 
 
@@ -124,7 +124,7 @@ def free_parameters() -> tuple[str, ...]:
 @cache
 def plant_patterns() -> tuple[str, ...]:
     """Group patterns of the free plant parameters with ``*`` for each index: ``motor[*].A``."""
-    free = dict.fromkeys(free_parameters())
+    free = free_parameters()
     seen: list[str] = []
     for g in load_table().groups:
         pattern = re.sub(r"\{[a-z]\}", "*", g.pattern)
