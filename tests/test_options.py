@@ -16,7 +16,13 @@ from cosim.control.observer import DisturbanceObserver, default_psi
 from cosim.control.parameters import parameter_infos
 from cosim.loop import LoopOptions
 from cosim.loop.options import loop_parameters
-from cosim.loop.plant_parameters import plant_owner
+from cosim.loop.plant_parameters import (
+    free_parameters,
+    parse_plant_value,
+    plant_owner,
+    plant_patterns,
+    plant_scalars,
+)
 from fmus.table import load_table
 
 TABLE = load_table().by_name()
@@ -180,6 +186,21 @@ class _Echo(LoopElement):
     def step(self, t, h):
         return {"tau": self.params.gain * self.input("tau_in")}
 
+
+
+def test_a_plant_name_means_the_same_to_options_sweeps_and_the_command_line():
+    """One module matches plant names: ``[*]`` is every index, a pinned one is refused, the
+    patterns a sweep lists are those of the free parameters, ``--set`` parses by the type."""
+    assert plant_scalars("motor[*].A") == [f"motor[{i}].A" for i in range(1, 5)]
+    assert plant_scalars("platform.m") == ["platform.m"]
+    assert plant_scalars("motor[1].tau") == [] == plant_scalars("motor[*]")  # an input; no name
+    with pytest.raises(ParameterError, match="set by the loop option 'waypoints'"):
+        plant_scalars("platform.r_start[*]")
+    assert "platform.r_start[1]" not in free_parameters() and "cable.rho" in free_parameters()
+    assert "motor[*].A" in plant_patterns() and "platform.m" in plant_patterns()
+    assert not any(p.startswith("platform.r_start") for p in plant_patterns())
+    assert parse_plant_value("N_nodes", " 3") == 3 and parse_plant_value("N_nodes", "3.5") == "3.5"
+    assert parse_plant_value("motor[*].A", "1e-3") == 1e-3
 
 def test_the_signal_routing_is_checked_before_anything_runs():
     spec = f"{__name__}:_Echo"

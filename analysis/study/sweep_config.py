@@ -34,11 +34,11 @@ elements by their name in the loop (``obs.psi``, ``ctrl.bandwidth``, or the bare
 when unique: ``psi``, ``bandwidth``, ``dob``; a plug-in controller named in ``[base]`` brings its
 own), ``speed`` (a time-scale factor: every duration is divided by it and rounded to a whole
 number of communication steps), and the plant FMU's parameters by their names in its variable
-table (``platform.m``, ``cable.E``, ``motor[2].A``; ``motor[*].A`` sets all four). A plant
-parameter changes the plant only: the controller keeps its nominal model, so it is a model
-mismatch. Values are checked against the schema (type, range) and every case is resolved to its
-full options up front; its id is a hash of those, so the same run always has the same id
-whatever the file that asked for it.
+table (:mod:`cosim.loop.plant_parameters`: ``platform.m``, ``cable.E``, ``motor[2].A``;
+``motor[*].A`` sets all four). A plant parameter changes the plant only: the controller keeps
+its nominal model, so it is a model mismatch. Values are checked against the schema (type,
+range) and every case is resolved to its full options up front; its id is a hash of those, so
+the same run always has the same id whatever the file that asked for it.
 """
 
 from __future__ import annotations
