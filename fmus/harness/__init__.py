@@ -11,9 +11,13 @@ package builds
   (freed, foreign and NULL handles) and ``threads T LOOPS``. It is compiled against the
   ``variables.h``/``variables.c`` generated for the same FMU, so variable names, value
   references and ranges have one source.
-- ``fmi3_host`` (``*3.c``), the same for the FMI 3.0 build (``fmi_version=3``): ``fuzz``, ``run``
+- ``fmi3_host``, the same program for the FMI 3.0 build (``fmi_version=3``): ``fuzz``, ``run``
   and ``registry`` with the same JSON summaries (FMI 3.0 has no allocator callbacks: leaks are
   the sanitizers' and valgrind's to find; the registry's lock is FMI 2.0's ``threads`` run).
+
+Both are one source (``host.c``, ``fuzz.c``, ``run.c``, ``main.c``) over a small FMI-version
+adapter (``host.h``) that ``fmi2.c`` and ``fmi3.c`` implement; each version's random calls of the
+fuzz campaign are ``fmi2_fuzz.c`` and ``fmi3_fuzz.c``.
 
 :func:`fuzz`, :func:`valgrind` and :func:`run_host` run it and parse the JSON line it prints.
 ``benchmarks/fuzz_fmu.py`` runs the large fuzz campaign.
@@ -52,9 +56,9 @@ __all__ = [
 ]
 
 HERE = Path(__file__).parent
-HOST_SOURCES = {2: ("host.c", "fuzz.c", "run.c", "main.c", "rng.c"),
-                3: ("host3.c", "fuzz3.c", "run3.c", "main3.c", "rng.c")}
-HOST_HEADERS = {2: ("host.h", "rng.h"), 3: ("host3.h", "rng.h")}
+HOST_SOURCES = {v: ("host.c", "fuzz.c", "run.c", "main.c", "rng.c", f"fmi{v}.c", f"fmi{v}_fuzz.c")
+                for v in (2, 3)}
+HOST_HEADERS = {v: ("host.h", "fuzz.h", "rng.h", f"fmi{v}.h") for v in (2, 3)}
 # float-cast-overflow is not part of gcc's "undefined" group; -fno-sanitize-recover makes every
 # finding fatal, so a report can never scroll by unnoticed.
 SANITIZE_FLAGS = ("-fsanitize=address,undefined", "-fsanitize=float-cast-overflow",

@@ -1,7 +1,8 @@
-/* fmi2_host infrastructure: loading the FMU, the logger, the tracked allocator, random numbers. */
+/* The host's version-free infrastructure: statuses, logging, loading symbols, the tracked
+ * allocator. */
 #define _POSIX_C_SOURCE 200809L
 #include <dlfcn.h>
-#include <stdarg.h>
+#include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -24,139 +25,61 @@
 #define UNPOISON(p, n) ((void)(p), (void)(n))
 #endif
 
-#define HOST_FN_NAME(name) "fmi2" #name,
-const char *const FN_NAMES[FN_COUNT] = {FMI2_FUNCTIONS(HOST_FN_NAME)};
-#undef HOST_FN_NAME
-
-/* ------------------------------------------------------------------ loading */
-
-void api_load(Api *api, const char *library) {
-    memset(api, 0, sizeof *api);
-    api->library = dlopen(library, RTLD_NOW | RTLD_LOCAL);
-    if (!api->library) {
-        fprintf(stderr, "fmi2_host: cannot load %s: %s\n", library, dlerror());
-        exit(2);
-    }
-    /* dlsym returns an object pointer; copying its bytes is the portable way to a function
-     * pointer (a cast is not ISO C) */
-#define HOST_FN_LOAD(name)                                                                     \
-    {                                                                                          \
-        void *sym = dlsym(api->library, "fmi2" #name);                                        \
-        if (!sym) {                                                                            \
-            fprintf(stderr, "fmi2_host: %s does not export fmi2" #name "\n", library);         \
-            exit(2);                                                                           \
-        }                                                                                      \
-        memcpy(&api->name, &sym, sizeof sym);                                                  \
-    }
-    FMI2_FUNCTIONS(HOST_FN_LOAD)
-#undef HOST_FN_LOAD
-}
-
-void api_close(Api *api) {
-    if (api->library) dlclose(api->library);
-    api->library = NULL;
-}
-
-const char *status_name(fmi2Status s) {
-    switch (s) {
-        case fmi2OK: return "ok";
-        case fmi2Warning: return "warning";
-        case fmi2Discard: return "discard";
-        case fmi2Error: return "error";
-        case fmi2Fatal: return "fatal";
-        case fmi2Pending: return "pending";
+const char *status_name(int status) {
+    switch (status) {
+        case ST_OK: return "ok";
+        case ST_WARNING: return "warning";
+        case ST_DISCARD: return "discard";
+        case ST_ERROR: return "error";
+        case ST_FATAL: return "fatal";
+        case ST_PENDING: return FMI.version == 2 ? "pending" : "other";
         default: return "other";
     }
 }
 
-int dead_call(const Api *api, int fn, void *h, fmi2FMUstate state) {
-    static unsigned char junk[4096];
-    fmi2Real v[4] = {0};
-    fmi2ValueReference vr[2] = {0, 1};
-    fmi2Integer iv[2] = {0};
-    fmi2Boolean bv[2] = {0}, b1 = 0, b2 = 0;
-    fmi2String sv[2] = {NULL, NULL};
-    fmi2FMUstate out = NULL, keep = state;
-    fmi2EventInfo info;
-    fmi2Status other;
-    size_t size = 0;
-    switch (fn) {
-        case FN_FreeInstance: api->FreeInstance(h); return 0;
-        case FN_SetDebugLogging: return api->SetDebugLogging(h, fmi2True, 0, NULL);
-        case FN_SetupExperiment: return api->SetupExperiment(h, 0, 0.0, 0.0, 0, 1.0);
-        case FN_EnterInitializationMode: return api->EnterInitializationMode(h);
-        case FN_ExitInitializationMode: return api->ExitInitializationMode(h);
-        case FN_Terminate: return api->Terminate(h);
-        case FN_Reset: return api->Reset(h);
-        case FN_GetReal: return api->GetReal(h, vr, 2, v);
-        case FN_GetInteger: return api->GetInteger(h, vr, 1, iv);
-        case FN_GetBoolean: return api->GetBoolean(h, vr, 2, bv);
-        case FN_GetString: return api->GetString(h, vr, 0, sv);
-        case FN_SetReal: return api->SetReal(h, vr, 2, v);
-        case FN_SetInteger: return api->SetInteger(h, vr, 1, iv);
-        case FN_SetBoolean: return api->SetBoolean(h, vr, 0, bv);
-        case FN_SetString: return api->SetString(h, vr, 0, sv);
-        case FN_GetFMUstate: return api->GetFMUstate(h, &out);
-        case FN_SetFMUstate: return api->SetFMUstate(h, state);
-        case FN_FreeFMUstate: return api->FreeFMUstate(h, &keep);
-        case FN_SerializedFMUstateSize: return api->SerializedFMUstateSize(h, state, &size);
-        case FN_SerializeFMUstate:
-            return api->SerializeFMUstate(h, state, (fmi2Byte *)junk, sizeof junk);
-        case FN_DeSerializeFMUstate:
-            return api->DeSerializeFMUstate(h, (const fmi2Byte *)junk, sizeof junk, &out);
-        case FN_GetDirectionalDerivative:
-            return api->GetDirectionalDerivative(h, vr, 1, vr, 1, v, v + 1);
-        case FN_EnterEventMode: return api->EnterEventMode(h);
-        case FN_NewDiscreteStates: return api->NewDiscreteStates(h, &info);
-        case FN_EnterContinuousTimeMode: return api->EnterContinuousTimeMode(h);
-        case FN_CompletedIntegratorStep: return api->CompletedIntegratorStep(h, fmi2True, &b1, &b2);
-        case FN_SetTime: return api->SetTime(h, 1.0);
-        case FN_SetContinuousStates: return api->SetContinuousStates(h, v, 0);
-        case FN_GetDerivatives: return api->GetDerivatives(h, v, 0);
-        case FN_GetEventIndicators: return api->GetEventIndicators(h, v, 0);
-        case FN_GetContinuousStates: return api->GetContinuousStates(h, v, 0);
-        case FN_GetNominalsOfContinuousStates: return api->GetNominalsOfContinuousStates(h, v, 0);
-        case FN_SetRealInputDerivatives: return api->SetRealInputDerivatives(h, vr, 1, iv, v);
-        case FN_GetRealOutputDerivatives: return api->GetRealOutputDerivatives(h, vr, 1, iv, v);
-        case FN_DoStep: return api->DoStep(h, 0.0, 1e-3, fmi2True);
-        case FN_CancelStep: return api->CancelStep(h);
-        case FN_GetStatus: return api->GetStatus(h, fmi2DoStepStatus, &other);
-        case FN_GetRealStatus: return api->GetRealStatus(h, fmi2LastSuccessfulTime, v);
-        case FN_GetIntegerStatus: return api->GetIntegerStatus(h, fmi2LastSuccessfulTime, iv);
-        case FN_GetBooleanStatus: return api->GetBooleanStatus(h, fmi2Terminated, bv);
-        case FN_GetStringStatus: return api->GetStringStatus(h, fmi2PendingStatus, sv);
-        default: return -1; /* GetTypesPlatform, GetVersion take no component */
+static void *library;
+static const char *library_path;
+
+void host_open(const char *path) {
+    library = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    library_path = path;
+    if (!library) {
+        fprintf(stderr, "%s: cannot load %s: %s\n", FMI.host, path, dlerror());
+        exit(2);
     }
 }
 
-/* ------------------------------------------------------------------ logger */
+void host_symbol(const char *name, void *dst, size_t size) {
+    void *sym = dlsym(library, name);
+    if (!sym || size != sizeof sym) {
+        fprintf(stderr, "%s: %s does not export %s\n", FMI.host, library_path, name);
+        exit(2);
+    }
+    /* dlsym returns an object pointer; copying its bytes is the portable way to a function
+     * pointer (a cast is not ISO C) */
+    memcpy(dst, &sym, sizeof sym);
+}
+
+void host_close(void) {
+    if (library) dlclose(library);
+    library = NULL;
+}
+
+/* ------------------------------------------------------------------ logging */
 
 long host_logger_calls;
 
-void host_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
-                 fmi2String category, fmi2String message, ...) {
-    LogEnv *e = (LogEnv *)env;
-    host_logger_calls++;
-    if (!e) return;
+void log_count(LogEnv *e, int status, const char *text) {
     e->messages++;
-    if (status >= fmi2Error) e->errors++;
-    if (!name || !category || !message || strcmp(name, e->name) != 0) {
-        e->bad_calls++;
-        return;
-    }
-    /* the message is a printf format: the FMU passes no arguments, so it must hold no
-     * conversions; format it as a host would (this reads every byte under the sanitizers) */
-    if (strchr(message, '%')) {
-        e->bad_calls++;
-        snprintf(e->last, sizeof e->last, "%s", message);
-        return;
-    }
-    va_list ap;
-    va_start(ap, message);
-    vsnprintf(e->last, sizeof e->last, message, ap);
-    va_end(ap);
-    if (getenv("FMI2_HOST_LOG"))
-        fprintf(stderr, "  [%s] %s: %s\n", status_name(status), name, e->last);
+    if (status >= ST_ERROR) e->errors++;
+    if (text) snprintf(e->last, sizeof e->last, "%s", text); /* reads every byte (sanitizers) */
+}
+
+void log_show(int status, const char *who, const char *text, int loud) {
+    char variable[32];
+    snprintf(variable, sizeof variable, "%s_HOST_LOG", FMI.version == 2 ? "FMI2" : "FMI3");
+    if ((loud && status >= ST_WARNING) || getenv(variable))
+        fprintf(stderr, "  [%s] %s: %s\n", status_name(status), who, text);
 }
 
 /* ------------------------------------------------------------------ tracked allocator */
@@ -191,7 +114,7 @@ void *alloc_tracked(size_t nobj, size_t size) {
         cap_blocks = cap_blocks ? 2 * cap_blocks : 64;
         Block *grown = (Block *)realloc(blocks, (size_t)cap_blocks * sizeof *blocks);
         if (!grown) {
-            fprintf(stderr, "fmi2_host: out of memory\n");
+            fprintf(stderr, "%s: out of memory\n", FMI.host);
             exit(2);
         }
         blocks = grown;
@@ -219,7 +142,6 @@ void alloc_free_tracked(void *p) {
 }
 
 long alloc_live_blocks(void) { return n_live; }
-long alloc_total_blocks(void) { return n_blocks; }
 long alloc_problems(void) { return n_problems; }
 const char *alloc_last_problem(void) { return last_problem; }
 
@@ -230,4 +152,30 @@ void alloc_release_all(void) {
     }
     n_blocks = 0;
     n_live = 0;
+}
+
+/* ------------------------------------------------------------------ kept blocks (threads) */
+
+static pthread_mutex_t keep_lock = PTHREAD_MUTEX_INITIALIZER;
+static void **kept;
+static size_t n_kept, cap_kept;
+
+void alloc_keep(void *p) {
+    if (!p) return;
+    pthread_mutex_lock(&keep_lock);
+    if (n_kept == cap_kept) {
+        cap_kept = cap_kept ? 2 * cap_kept : 256;
+        void **grown = (void **)realloc(kept, cap_kept * sizeof *kept);
+        if (!grown) abort();
+        kept = grown;
+    }
+    kept[n_kept++] = p;
+    pthread_mutex_unlock(&keep_lock);
+}
+
+void alloc_release_kept(void) {
+    for (size_t n = 0; n < n_kept; n++) free(kept[n]);
+    free(kept);
+    kept = NULL;
+    n_kept = cap_kept = 0;
 }

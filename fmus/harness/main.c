@@ -1,10 +1,10 @@
-/* fmi2_host: command line.
+/* The host's command line (fmi2_host, fmi3_host: one source, the version is the adapter's).
  *
- *   fmi2_host LIBRARY fuzz SEED CASES [FIRST_CASE] [trace]
- *   fmi2_host LIBRARY run STEPS REPEAT
- *   fmi2_host LIBRARY registry
+ *   fmiN_host LIBRARY fuzz SEED CASES [FIRST_CASE] [trace]
+ *   fmiN_host LIBRARY run STEPS REPEAT
+ *   fmiN_host LIBRARY registry
  *   fmi2_host LIBRARY threads THREADS LOOPS
- *   fmi2_host LIBRARY selftest-asan | selftest-ubsan
+ *   fmiN_host LIBRARY selftest-asan | selftest-ubsan
  *
  * LIBRARY is the FMU's binaries/<platform>/CablePlatform.so; the host is compiled against the
  * variables.h / variables.c of the same build. Each mode prints one JSON line on stdout; the
@@ -24,19 +24,23 @@ static long number(const char *text, const char *what) {
     errno = 0;
     const long long v = strtoll(text, &end, 10);
     if (errno || !end || *end || v < 0 || v > LONG_MAX) {
-        fprintf(stderr, "fmi2_host: %s must be a non-negative integer, not '%s'\n", what, text);
+        fprintf(stderr, "%s: %s must be a non-negative integer, not '%s'\n", FMI.host, what,
+                text);
         exit(2);
     }
     return (long)v;
 }
 
 static int usage(void) {
+    const char *h = FMI.host;
     fprintf(stderr,
-            "usage: fmi2_host LIBRARY fuzz SEED CASES [FIRST_CASE] [trace]\n"
-            "       fmi2_host LIBRARY run STEPS REPEAT\n"
-            "       fmi2_host LIBRARY registry\n"
-            "       fmi2_host LIBRARY threads THREADS LOOPS\n"
-            "       fmi2_host LIBRARY selftest-asan|selftest-ubsan\n");
+            "usage: %s LIBRARY fuzz SEED CASES [FIRST_CASE] [trace]\n"
+            "       %s LIBRARY run STEPS REPEAT\n"
+            "       %s LIBRARY registry\n"
+            "%s%s%s"
+            "       %s LIBRARY selftest-asan|selftest-ubsan\n",
+            h, h, h, FMI.tracks_memory ? "       " : "", FMI.tracks_memory ? h : "",
+            FMI.tracks_memory ? " LIBRARY threads THREADS LOOPS\n" : "", h);
     return 2;
 }
 
@@ -61,29 +65,28 @@ int main(int argc, char **argv) {
     if (argc < 3) return usage();
     const char *mode = argv[2];
     if (strncmp(mode, "selftest-", 9) == 0) return selftest(mode);
-    Api api;
     int rc;
     if (strcmp(mode, "fuzz") == 0 && (argc == 5 || argc == 6 || argc == 7)) {
         const long seed = number(argv[3], "SEED"), cases = number(argv[4], "CASES");
         const long first = argc >= 6 ? number(argv[5], "FIRST_CASE") : 0;
         const int trace = argc == 7 && strcmp(argv[6], "trace") == 0;
-        api_load(&api, argv[1]);
-        rc = mode_fuzz(&api, (uint64_t)seed, first, cases, trace);
+        fmi_load(argv[1]);
+        rc = mode_fuzz((uint64_t)seed, first, cases, trace);
     } else if (strcmp(mode, "run") == 0 && argc == 5) {
         const long steps = number(argv[3], "STEPS"), repeat = number(argv[4], "REPEAT");
-        api_load(&api, argv[1]);
-        rc = mode_run(&api, steps, repeat);
+        fmi_load(argv[1]);
+        rc = mode_run(steps, repeat);
     } else if (strcmp(mode, "registry") == 0 && argc == 3) {
-        api_load(&api, argv[1]);
-        rc = mode_registry(&api);
-    } else if (strcmp(mode, "threads") == 0 && argc == 5) {
+        fmi_load(argv[1]);
+        rc = mode_registry();
+    } else if (strcmp(mode, "threads") == 0 && argc == 5 && FMI.tracks_memory) {
         const long threads = number(argv[3], "THREADS"), loops = number(argv[4], "LOOPS");
-        api_load(&api, argv[1]);
-        rc = mode_threads(&api, (int)(threads > 64 ? 65 : threads), loops);
+        fmi_load(argv[1]);
+        rc = mode_threads((int)(threads > 64 ? 65 : threads), loops);
     } else {
         return usage();
     }
     fflush(stdout);
-    api_close(&api);
+    host_close();
     return rc;
 }
