@@ -369,162 +369,185 @@ static void act_roundtrip(Fuzz *x, int k) {
     }
 }
 
-/* The next call of a well-behaved host. */
-static void act_happy(Fuzz *x, int k) {
+/* Instantiated: set up, the base node count, the parameters set before initialization, then
+ * initialization mode. */
+static void happy_instantiated(Fuzz *x, int k) {
+    Slot *s = &x->slot[k];
+    Rng *r = &x->rng;
+    if (!s->setup_done) {
+        const double t0 = rng_chance(r, 0.7) ? 0.0 : 10.0 * rng_uniform(r);
+        begin(x, s);
+        if (!record(x, FN_SetupExperiment, s,
+                    api.SetupExperiment(s->c, fmi2False, 0.0, t0, fmi2False, 0.0), 0,
+                    "valid")) {
+            s->time = t0;
+        }
+        s->setup_done = 1;
+        return;
+    }
+    if (!s->base_applied) {
+        const fmi2ValueReference vr = VR_N_NODES;
+        const fmi2Integer n = o.base_nodes;
+        s->base_applied = 1;
+        begin(x, s);
+        char text[32];
+        snprintf(text, sizeof text, "N_nodes = %d (base)", n);
+        record(x, FN_SetInteger, s, api.SetInteger(s->c, &vr, 1, &n), 0, text);
+        return;
+    }
+    for (int n = 0; n < o.n_param; n++)
+        if (!o.param[n].done && !o.param[n].in_init) {
+            o.param[n].done = 1;
+            apply_param(x, s, &o.param[n]);
+            return;
+        }
+    begin(x, s);
+    if (!record(x, FN_EnterInitializationMode, s, api.EnterInitializationMode(s->c), 0,
+                "valid"))
+        s->phase = P_INIT;
+}
+
+/* Initialization mode: the remaining parameters, then exit. */
+static void happy_init(Fuzz *x, int k) {
+    Slot *s = &x->slot[k];
+    for (int n = 0; n < o.n_param; n++)
+        if (!o.param[n].done) {
+            o.param[n].done = 1;
+            apply_param(x, s, &o.param[n]);
+            return;
+        }
+    begin(x, s);
+    if (!record(x, FN_ExitInitializationMode, s, api.ExitInitializationMode(s->c), 0,
+                "valid")) {
+        s->phase = type_of(s) == fmi2CoSimulation ? P_STEP : P_EVENT;
+        stats.inits_ok++;
+    }
+}
+
+/* Step mode: the holding torques read once, torques near them, steps of 1 or 10 ms. */
+static void happy_step(Fuzz *x, int k) {
     Slot *s = &x->slot[k];
     Rng *r = &x->rng;
     char what[96];
-    if (!s->c) {
-        act_instantiate(x, k, 0);
+    if (!s->have_hold || rng_chance(r, 0.2)) {
+        fmi2ValueReference vr[N_CABLES];
+        fmi2Real tau[N_CABLES];
+        for (int i = 0; i < N_CABLES; i++) {
+            vr[i] = s->have_hold ? VR_MOTOR_TAU(i) : VR_MOTOR_TAU_HOLD(i);
+            tau[i] = s->tau_hold[i] * (1.0 + 0.02 * (rng_uniform(r) - 0.5));
+        }
+        begin(x, s);
+        if (!s->have_hold) {
+            if (!record(x, FN_GetReal, s, api.GetReal(s->c, vr, N_CABLES, s->tau_hold),
+                        0, "holding torques"))
+                s->have_hold = 1;
+        } else {
+            record(x, FN_SetReal, s, api.SetReal(s->c, vr, N_CABLES, tau), 0, "torques");
+        }
         return;
     }
-    if (rng_chance(r, 0.04)) {
-        act_roundtrip(x, k);
-        return;
+    const double h = rng_chance(r, 0.9) ? 1e-3 : 1e-2;
+    snprintf(what, sizeof what, "t = %g, h = %g", s->time, h);
+    begin(x, s);
+    if (!record(x, FN_DoStep, s, api.DoStep(s->c, s->time, h, fmi2True), 0, what)) {
+        s->time += h;
+        stats.steps_ok++;
     }
-    switch (s->phase) {
-        case P_INST:
-            if (!s->setup_done) {
-                const double t0 = rng_chance(r, 0.7) ? 0.0 : 10.0 * rng_uniform(r);
-                begin(x, s);
-                if (!record(x, FN_SetupExperiment, s,
-                            api.SetupExperiment(s->c, fmi2False, 0.0, t0, fmi2False, 0.0), 0,
-                            "valid")) {
-                    s->time = t0;
-                }
-                s->setup_done = 1;
-                return;
-            }
-            if (!s->base_applied) {
-                const fmi2ValueReference vr = VR_N_NODES;
-                const fmi2Integer n = o.base_nodes;
-                s->base_applied = 1;
-                begin(x, s);
-                char text[32];
-                snprintf(text, sizeof text, "N_nodes = %d (base)", n);
-                record(x, FN_SetInteger, s, api.SetInteger(s->c, &vr, 1, &n), 0, text);
-                return;
-            }
-            for (int n = 0; n < o.n_param; n++)
-                if (!o.param[n].done && !o.param[n].in_init) {
-                    o.param[n].done = 1;
-                    apply_param(x, s, &o.param[n]);
-                    return;
-                }
-            begin(x, s);
-            if (!record(x, FN_EnterInitializationMode, s, api.EnterInitializationMode(s->c), 0,
-                        "valid"))
-                s->phase = P_INIT;
+}
+
+/* Event mode: new discrete states, or on to continuous-time mode. */
+static void happy_event(Fuzz *x, int k) {
+    Slot *s = &x->slot[k];
+    Rng *r = &x->rng;
+    fmi2EventInfo info;
+    begin(x, s);
+    if (rng_chance(r, 0.5)) {
+        record(x, FN_NewDiscreteStates, s, api.NewDiscreteStates(s->c, &info), 0, "valid");
+    } else if (!record(x, FN_EnterContinuousTimeMode, s,
+                       api.EnterContinuousTimeMode(s->c), 0, "valid")) {
+        s->phase = P_CONT;
+        s->me_stage = 0;
+    }
+}
+
+/* Continuous-time mode, one call at a time of an explicit Euler step: x, dx, time,
+ * x + h dx, completed. */
+static void happy_continuous(Fuzz *x, int k) {
+    Slot *s = &x->slot[k];
+    const double h = 1e-5;
+    fmi2Boolean enter = 0, term = 0;
+    const int stage = s->me_stage;
+    s->me_stage = (s->me_stage + 1) % 5;
+    begin(x, s);
+    switch (stage) {
+        case 0:
+            record(x, FN_GetContinuousStates, s,
+                   api.GetContinuousStates(s->c, s->x, N_STATES), 0, "valid");
             return;
-        case P_INIT:
-            for (int n = 0; n < o.n_param; n++)
-                if (!o.param[n].done) {
-                    o.param[n].done = 1;
-                    apply_param(x, s, &o.param[n]);
-                    return;
-                }
-            begin(x, s);
-            if (!record(x, FN_ExitInitializationMode, s, api.ExitInitializationMode(s->c), 0,
-                        "valid")) {
-                s->phase = type_of(s) == fmi2CoSimulation ? P_STEP : P_EVENT;
-                stats.inits_ok++;
-            }
+        case 1:
+            record(x, FN_GetDerivatives, s, api.GetDerivatives(s->c, s->dx, N_STATES),
+                   0, "valid");
             return;
-        case P_STEP:
-            if (!s->have_hold || rng_chance(r, 0.2)) {
-                fmi2ValueReference vr[N_CABLES];
-                fmi2Real tau[N_CABLES];
-                for (int i = 0; i < N_CABLES; i++) {
-                    vr[i] = s->have_hold ? VR_MOTOR_TAU(i) : VR_MOTOR_TAU_HOLD(i);
-                    tau[i] = s->tau_hold[i] * (1.0 + 0.02 * (rng_uniform(r) - 0.5));
-                }
-                begin(x, s);
-                if (!s->have_hold) {
-                    if (!record(x, FN_GetReal, s, api.GetReal(s->c, vr, N_CABLES, s->tau_hold),
-                                0, "holding torques"))
-                        s->have_hold = 1;
-                } else {
-                    record(x, FN_SetReal, s, api.SetReal(s->c, vr, N_CABLES, tau), 0, "torques");
-                }
-                return;
-            }
-            {
-                const double h = rng_chance(r, 0.9) ? 1e-3 : 1e-2;
-                snprintf(what, sizeof what, "t = %g, h = %g", s->time, h);
-                begin(x, s);
-                if (!record(x, FN_DoStep, s, api.DoStep(s->c, s->time, h, fmi2True), 0, what)) {
-                    s->time += h;
-                    stats.steps_ok++;
-                }
-            }
+        case 2:
+            if (!record(x, FN_SetTime, s, api.SetTime(s->c, s->time + h), 0, "valid"))
+                s->time += h;
             return;
-        case P_EVENT: {
-            fmi2EventInfo info;
-            begin(x, s);
-            if (rng_chance(r, 0.5)) {
-                record(x, FN_NewDiscreteStates, s, api.NewDiscreteStates(s->c, &info), 0, "valid");
-            } else if (!record(x, FN_EnterContinuousTimeMode, s,
-                               api.EnterContinuousTimeMode(s->c), 0, "valid")) {
-                s->phase = P_CONT;
-                s->me_stage = 0;
-            }
-            return;
-        }
-        case P_CONT: { /* explicit Euler: x, dx, time, x + h dx, completed */
-            const double h = 1e-5;
-            fmi2Boolean enter = 0, term = 0;
-            const int stage = s->me_stage;
-            s->me_stage = (s->me_stage + 1) % 5;
-            begin(x, s);
-            switch (stage) {
-                case 0:
-                    record(x, FN_GetContinuousStates, s,
-                           api.GetContinuousStates(s->c, s->x, N_STATES), 0, "valid");
-                    return;
-                case 1:
-                    record(x, FN_GetDerivatives, s, api.GetDerivatives(s->c, s->dx, N_STATES),
-                           0, "valid");
-                    return;
-                case 2:
-                    if (!record(x, FN_SetTime, s, api.SetTime(s->c, s->time + h), 0, "valid"))
-                        s->time += h;
-                    return;
-                case 3:
-                    for (int n = 0; n < N_STATES; n++) s->x[n] += h * s->dx[n];
-                    record(x, FN_SetContinuousStates, s,
-                           api.SetContinuousStates(s->c, s->x, N_STATES), 0, "euler");
-                    return;
-                default:
-                    if (!record(x, FN_CompletedIntegratorStep, s,
-                                api.CompletedIntegratorStep(s->c, fmi2True, &enter, &term), 0,
-                                "valid"))
-                        stats.me_steps_ok++;
-                    return;
-            }
-        }
-        case P_TERM:
-        case P_ERROR:
-            if (rng_chance(r, 0.15)) {
-                fuzz_free(x, k);
-                return;
-            }
-            begin(x, s);
-            if (s->phase == P_ERROR && rng_chance(r, 0.2)) {
-                if (!record(x, FN_Terminate, s, api.Terminate(s->c), 0, "from error"))
-                    s->phase = P_TERM;
-                return;
-            }
-            if (!record(x, FN_Reset, s, api.Reset(s->c), 0, "valid")) {
-                s->phase = P_INST;
-                s->time = 0.0;
-                s->setup_done = s->base_applied = s->have_hold = 0;
-            }
+        case 3:
+            for (int n = 0; n < N_STATES; n++) s->x[n] += h * s->dx[n];
+            record(x, FN_SetContinuousStates, s,
+                   api.SetContinuousStates(s->c, s->x, N_STATES), 0, "euler");
             return;
         default:
+            if (!record(x, FN_CompletedIntegratorStep, s,
+                        api.CompletedIntegratorStep(s->c, fmi2True, &enter, &term), 0,
+                        "valid"))
+                stats.me_steps_ok++;
             return;
     }
 }
 
+/* Terminated or in error: free, terminate (from error) or reset. */
+static void happy_stopped(Fuzz *x, int k) {
+    Slot *s = &x->slot[k];
+    Rng *r = &x->rng;
+    if (rng_chance(r, 0.15)) {
+        fuzz_free(x, k);
+        return;
+    }
+    begin(x, s);
+    if (s->phase == P_ERROR && rng_chance(r, 0.2)) {
+        if (!record(x, FN_Terminate, s, api.Terminate(s->c), 0, "from error"))
+            s->phase = P_TERM;
+        return;
+    }
+    if (!record(x, FN_Reset, s, api.Reset(s->c), 0, "valid")) {
+        s->phase = P_INST;
+        s->time = 0.0;
+        s->setup_done = s->base_applied = s->have_hold = 0;
+    }
+}
+
+/* The next call of a well-behaved host. */
+static void act_happy(Fuzz *x, int k) {
+    static void (*const BY_PHASE[])(Fuzz *x, int k) = {
+        [P_INST] = happy_instantiated, [P_INIT] = happy_init, [P_STEP] = happy_step,
+        [P_EVENT] = happy_event, [P_CONT] = happy_continuous, [P_TERM] = happy_stopped,
+        [P_ERROR] = happy_stopped, [P_FATAL] = NULL};
+    const Slot *s = &x->slot[k];
+    if (!s->c) {
+        act_instantiate(x, k, 0);
+        return;
+    }
+    if (rng_chance(&x->rng, 0.04)) {
+        act_roundtrip(x, k);
+        return;
+    }
+    if (BY_PHASE[s->phase]) BY_PHASE[s->phase](x, k);
+}
+
+
+/* Every call on a fatal instance must be rejected. */
+static int fatal(const Slot *s) { return s->phase == P_FATAL; }
 
 /* A state handle for a call: live (index >= 0 in *rec), or dead / foreign / NULL / an instance. */
 static fmi2FMUstate pick_state(Fuzz *x, int k, int *rec) {
@@ -544,188 +567,209 @@ static fmi2FMUstate pick_state(Fuzz *x, int k, int *rec) {
     return foreign + 8 * rng_int(r, 0, 100);
 }
 
-static void act_state(Fuzz *x, int k, int kind) {
+/* GetFMUstate into a free record, over a live one, into a garbage *state or NULL. */
+static void state_get(Fuzz *x, int k) {
+    Slot *s = &x->slot[k];
+    Rng *r = &x->rng;
+    const int v = rng_int(r, 0, 9);
+    int n = find_state(x, v < 7 ? 0 : 1);
+    fmi2FMUstate tmp = v == 8 ? (fmi2FMUstate)foreign : NULL;
+    if (v < 7 && n < 0) return; /* no free record */
+    if (v == 7 && n < 0) return;
+    if (v == 7) tmp = o.st[n].s;
+    const int readable_now = readable(s);
+    if (readable_now && !read_values(x, s, x->a)) return;
+    begin(x, s);
+    const int must = fatal(s) || v >= 8;
+    if (record(x, FN_GetFMUstate, s, api.GetFMUstate(s->c, v == 9 ? NULL : &tmp), must,
+               v == 7 ? "overwrite" : v == 8 ? "garbage *state" : v == 9 ? "NULL" : "new"))
+        return;
+    if (v >= 8) return;
+    StateRec *sr = &o.st[n];
+    if (v < 7) sr->owner = k;
+    sr->s = tmp;
+    sr->type = type_of(s);
+    sr->phase = s->phase;
+    sr->time = s->time;
+    sr->have_values = readable_now;
+    if (readable_now) sr->v = *x->a;
+}
+
+/* SetFMUstate of a live state (the values come back), or of a dead, foreign or NULL one. */
+static void state_set(Fuzz *x, int k) {
+    Slot *s = &x->slot[k];
+    int rec;
+    fmi2FMUstate h = pick_state(x, k, &rec);
+    const int must = fatal(s) || rec < 0 || o.st[rec].type != type_of(s);
+    const int readable_before = readable(s);
+    if (readable_before && !read_values(x, s, x->a)) return;
+    begin(x, s);
+    if (record(x, FN_SetFMUstate, s, api.SetFMUstate(s->c, h), must,
+               rec >= 0 ? "live state" : "not a live state")) {
+        if (readable_before && readable(s) && read_values(x, s, x->b)) {
+            stats.unchanged_checked++;
+            if (!same_values(x->a, x->b))
+                problem(x, "a rejected fmi2SetFMUstate changed values%s%s", "", "");
+        }
+        return;
+    }
+    StateRec *sr = &o.st[rec];
+    s->phase = sr->phase;
+    s->time = sr->time;
+    s->have_hold = 0;
+    if (sr->have_values && readable(s) && read_values(x, s, x->b)) {
+        stats.restores_checked++;
+        if (!same_values(&sr->v, x->b))
+            problem(x, "fmi2SetFMUstate did not restore the values read when the state "
+                    "was taken%s%s", "", "");
+    }
+}
+
+/* FreeFMUstate of a live, dead, foreign or NULL state, or through a NULL pointer. */
+static void state_free(Fuzz *x, int k) {
     Slot *s = &x->slot[k];
     Rng *r = &x->rng;
     int rec;
-    const int fatal = s->phase == P_FATAL;
-    switch (kind) {
-        case 0: { /* get */
-            const int v = rng_int(r, 0, 9);
-            int n = find_state(x, v < 7 ? 0 : 1);
-            fmi2FMUstate tmp = v == 8 ? (fmi2FMUstate)foreign : NULL;
-            if (v < 7 && n < 0) return; /* no free record */
-            if (v == 7 && n < 0) return;
-            if (v == 7) tmp = o.st[n].s;
-            const int readable_now = readable(s);
-            if (readable_now && !read_values(x, s, x->a)) return;
-            begin(x, s);
-            const int must = fatal || v >= 8;
-            if (record(x, FN_GetFMUstate, s, api.GetFMUstate(s->c, v == 9 ? NULL : &tmp), must,
-                       v == 7 ? "overwrite" : v == 8 ? "garbage *state" : v == 9 ? "NULL" : "new"))
-                return;
-            if (v >= 8) return;
-            StateRec *sr = &o.st[n];
-            if (v < 7) sr->owner = k;
-            sr->s = tmp;
-            sr->type = type_of(s);
-            sr->phase = s->phase;
-            sr->time = s->time;
-            sr->have_values = readable_now;
-            if (readable_now) sr->v = *x->a;
-            return;
-        }
-        case 1: { /* set */
-            fmi2FMUstate h = pick_state(x, k, &rec);
-            const int must = fatal || rec < 0 || o.st[rec].type != type_of(s);
-            const int readable_before = readable(s);
-            if (readable_before && !read_values(x, s, x->a)) return;
-            begin(x, s);
-            if (record(x, FN_SetFMUstate, s, api.SetFMUstate(s->c, h), must,
-                       rec >= 0 ? "live state" : "not a live state")) {
-                if (readable_before && readable(s) && read_values(x, s, x->b)) {
-                    stats.unchanged_checked++;
-                    if (!same_values(x->a, x->b))
-                        problem(x, "a rejected fmi2SetFMUstate changed values%s%s", "", "");
-                }
-                return;
-            }
-            StateRec *sr = &o.st[rec];
-            s->phase = sr->phase;
-            s->time = sr->time;
-            s->have_hold = 0;
-            if (sr->have_values && readable(s) && read_values(x, s, x->b)) {
-                stats.restores_checked++;
-                if (!same_values(&sr->v, x->b))
-                    problem(x, "fmi2SetFMUstate did not restore the values read when the state "
-                            "was taken%s%s", "", "");
-            }
-            return;
-        }
-        case 2: { /* free */
-            const int v = rng_int(r, 0, 9);
-            fmi2FMUstate h = v == 8 ? NULL : pick_state(x, k, &rec);
-            if (v == 8) rec = -1;
-            const int null_ptr = v == 9;
-            const int must = fatal || null_ptr || (rec < 0 && h != NULL);
-            begin(x, s);
-            if (record(x, FN_FreeFMUstate, s, api.FreeFMUstate(s->c, null_ptr ? NULL : &h), must,
-                       null_ptr    ? "NULL pointer"
-                       : rec >= 0 ? "live state"
-                       : h        ? "not a live state"
-                                  : "*state NULL"))
-                return;
-            if (h != NULL && !null_ptr)
-                problem(x, "fmi2FreeFMUstate did not set *state to NULL%s%s", "", "");
-            if (rec >= 0) {
-                push_dead(x, o.st[rec].s);
-                o.st[rec].s = NULL;
-            }
-            return;
-        }
-        case 3: { /* size */
-            fmi2FMUstate h = pick_state(x, k, &rec);
-            size_t size = 0;
-            const int null_size = rng_chance(r, 0.15);
-            begin(x, s);
-            if (!record(x, FN_SerializedFMUstateSize, s,
-                        api.SerializedFMUstateSize(s->c, h, null_size ? NULL : &size),
-                        fatal || rec < 0 || null_size, "size"))
-                o.ser_size = size;
-            return;
-        }
-        case 4: { /* serialize */
-            fmi2FMUstate h = pick_state(x, k, &rec);
-            const int b = rng_int(r, 0, MAX_BUFS - 1);
-            BufRec *br = &o.buf[b];
-            if (!o.ser_size) return;
-            size_t size = o.ser_size;
-            const int v = rng_int(r, 0, 9);
-            if (v == 7) size = o.ser_size - 1 - (size_t)rng_int(r, 0, 100);
-            if (v == 8) size = 0;
-            free(br->bytes);
-            br->bytes = (unsigned char *)malloc(o.ser_size + 16);
-            br->size = 0;
-            if (!br->bytes) return;
-            begin(x, s);
-            if (record(x, FN_SerializeFMUstate, s,
-                       api.SerializeFMUstate(s->c, h, v == 9 ? NULL : (fmi2Byte *)br->bytes, size),
-                       fatal || rec < 0 || v >= 7, "serialize"))
-                return;
-            if (rec < 0) return;
-            br->size = o.ser_size;
-            br->type = o.st[rec].type;
-            br->phase = o.st[rec].phase;
-            br->time = o.st[rec].time;
-            br->have_values = o.st[rec].have_values;
-            if (br->have_values) br->v = o.st[rec].v;
-            return;
-        }
-        default: { /* deserialize, from a valid, damaged, truncated or garbage buffer */
-            const int b = rng_int(r, 0, MAX_BUFS - 1);
-            BufRec *br = &o.buf[b];
-            const int n = find_state(x, 0);
-            if (n < 0) return;
-            unsigned char *data = NULL;
-            unsigned char garbage[512];
-            size_t size = 0;
-            int valid = 0, v = rng_int(r, 0, 9), null_ptr = 0;
-            unsigned char *copy = NULL;
-            if (v < 5 && br->size) {
-                copy = (unsigned char *)malloc(br->size);
-                if (!copy) return;
-                memcpy(copy, br->bytes, br->size);
-                data = copy;
-                size = br->size;
-                valid = 1;
-                if (v == 1) { /* one byte changed: the checksum must see it */
-                    copy[rng_int(r, 0, (int)size - 1)] ^= (unsigned char)rng_int(r, 1, 255);
-                    valid = 0;
-                } else if (v == 2) {
-                    size -= (size_t)rng_int(r, 1, 64);
-                    valid = 0;
-                } else if (v == 3) {
-                    null_ptr = 1;
-                    valid = 0;
-                }
-            } else if (v < 8) {
-                for (size_t q = 0; q < sizeof garbage; q++) garbage[q] = (unsigned char)rng_next(r);
-                data = garbage;
-                size = v == 5 ? sizeof garbage : v == 6 ? 0 : (size_t)-1;
-                if (v == 7 && o.ser_size) { /* right size, random bytes */
-                    copy = (unsigned char *)malloc(o.ser_size);
-                    if (!copy) return;
-                    for (size_t q = 0; q < o.ser_size; q++) copy[q] = (unsigned char)rng_next(r);
-                    data = copy;
-                    size = o.ser_size;
-                }
-            } else {
-                data = NULL;
-                size = o.ser_size;
-            }
-            fmi2FMUstate out = NULL;
-            begin(x, s);
-            const int rejected =
-                record(x, FN_DeSerializeFMUstate, s,
-                       api.DeSerializeFMUstate(s->c, (const fmi2Byte *)data, size,
-                                                null_ptr ? NULL : &out),
-                       fatal || !valid, valid ? "valid buffer" : "damaged or garbage buffer");
-            if (valid && rejected && !fatal)
-                problem(x, "fmi2DeSerializeFMUstate rejected a valid buffer%s%s", "", "");
-            if (!rejected && out) {
-                StateRec *sr = &o.st[n];
-                sr->s = out;
-                sr->owner = k;
-                sr->type = br->type;
-                sr->phase = br->phase;
-                sr->time = br->time;
-                sr->have_values = valid && br->have_values;
-                if (sr->have_values) sr->v = br->v;
-            }
-            free(copy);
-            return;
-        }
+    const int v = rng_int(r, 0, 9);
+    fmi2FMUstate h = v == 8 ? NULL : pick_state(x, k, &rec);
+    if (v == 8) rec = -1;
+    const int null_ptr = v == 9;
+    const int must = fatal(s) || null_ptr || (rec < 0 && h != NULL);
+    begin(x, s);
+    if (record(x, FN_FreeFMUstate, s, api.FreeFMUstate(s->c, null_ptr ? NULL : &h), must,
+               null_ptr    ? "NULL pointer"
+               : rec >= 0 ? "live state"
+               : h        ? "not a live state"
+                          : "*state NULL"))
+        return;
+    if (h != NULL && !null_ptr)
+        problem(x, "fmi2FreeFMUstate did not set *state to NULL%s%s", "", "");
+    if (rec >= 0) {
+        push_dead(x, o.st[rec].s);
+        o.st[rec].s = NULL;
     }
+}
+
+/* SerializedFMUstateSize of any state, sometimes into NULL. */
+static void state_size(Fuzz *x, int k) {
+    Slot *s = &x->slot[k];
+    Rng *r = &x->rng;
+    int rec;
+    fmi2FMUstate h = pick_state(x, k, &rec);
+    size_t size = 0;
+    const int null_size = rng_chance(r, 0.15);
+    begin(x, s);
+    if (!record(x, FN_SerializedFMUstateSize, s,
+                api.SerializedFMUstateSize(s->c, h, null_size ? NULL : &size),
+                fatal(s) || rec < 0 || null_size, "size"))
+        o.ser_size = size;
+}
+
+/* SerializeFMUstate into a buffer of the right size, too small, empty or NULL. */
+static void state_serialize(Fuzz *x, int k) {
+    Slot *s = &x->slot[k];
+    Rng *r = &x->rng;
+    int rec;
+    fmi2FMUstate h = pick_state(x, k, &rec);
+    const int b = rng_int(r, 0, MAX_BUFS - 1);
+    BufRec *br = &o.buf[b];
+    if (!o.ser_size) return;
+    size_t size = o.ser_size;
+    const int v = rng_int(r, 0, 9);
+    if (v == 7) size = o.ser_size - 1 - (size_t)rng_int(r, 0, 100);
+    if (v == 8) size = 0;
+    free(br->bytes);
+    br->bytes = (unsigned char *)malloc(o.ser_size + 16);
+    br->size = 0;
+    if (!br->bytes) return;
+    begin(x, s);
+    if (record(x, FN_SerializeFMUstate, s,
+               api.SerializeFMUstate(s->c, h, v == 9 ? NULL : (fmi2Byte *)br->bytes, size),
+               fatal(s) || rec < 0 || v >= 7, "serialize"))
+        return;
+    if (rec < 0) return;
+    br->size = o.ser_size;
+    br->type = o.st[rec].type;
+    br->phase = o.st[rec].phase;
+    br->time = o.st[rec].time;
+    br->have_values = o.st[rec].have_values;
+    if (br->have_values) br->v = o.st[rec].v;
+}
+
+/* DeSerializeFMUstate from a valid, damaged, truncated or garbage buffer. */
+static void state_deserialize(Fuzz *x, int k) {
+    Slot *s = &x->slot[k];
+    Rng *r = &x->rng;
+    const int b = rng_int(r, 0, MAX_BUFS - 1);
+    BufRec *br = &o.buf[b];
+    const int n = find_state(x, 0);
+    if (n < 0) return;
+    unsigned char *data = NULL;
+    unsigned char garbage[512];
+    size_t size = 0;
+    int valid = 0, v = rng_int(r, 0, 9), null_ptr = 0;
+    unsigned char *copy = NULL;
+    if (v < 5 && br->size) {
+        copy = (unsigned char *)malloc(br->size);
+        if (!copy) return;
+        memcpy(copy, br->bytes, br->size);
+        data = copy;
+        size = br->size;
+        valid = 1;
+        if (v == 1) { /* one byte changed: the checksum must see it */
+            copy[rng_int(r, 0, (int)size - 1)] ^= (unsigned char)rng_int(r, 1, 255);
+            valid = 0;
+        } else if (v == 2) {
+            size -= (size_t)rng_int(r, 1, 64);
+            valid = 0;
+        } else if (v == 3) {
+            null_ptr = 1;
+            valid = 0;
+        }
+    } else if (v < 8) {
+        for (size_t q = 0; q < sizeof garbage; q++) garbage[q] = (unsigned char)rng_next(r);
+        data = garbage;
+        size = v == 5 ? sizeof garbage : v == 6 ? 0 : (size_t)-1;
+        if (v == 7 && o.ser_size) { /* right size, random bytes */
+            copy = (unsigned char *)malloc(o.ser_size);
+            if (!copy) return;
+            for (size_t q = 0; q < o.ser_size; q++) copy[q] = (unsigned char)rng_next(r);
+            data = copy;
+            size = o.ser_size;
+        }
+    } else {
+        data = NULL;
+        size = o.ser_size;
+    }
+    fmi2FMUstate out = NULL;
+    const int was_fatal = fatal(s);
+    begin(x, s);
+    const int rejected =
+        record(x, FN_DeSerializeFMUstate, s,
+               api.DeSerializeFMUstate(s->c, (const fmi2Byte *)data, size,
+                                        null_ptr ? NULL : &out),
+               was_fatal || !valid, valid ? "valid buffer" : "damaged or garbage buffer");
+    if (valid && rejected && !was_fatal)
+        problem(x, "fmi2DeSerializeFMUstate rejected a valid buffer%s%s", "", "");
+    if (!rejected && out) {
+        StateRec *sr = &o.st[n];
+        sr->s = out;
+        sr->owner = k;
+        sr->type = br->type;
+        sr->phase = br->phase;
+        sr->time = br->time;
+        sr->have_values = valid && br->have_values;
+        if (sr->have_values) sr->v = br->v;
+    }
+    free(copy);
+}
+
+/* One of the FMU state functions: kind 0..5 = Get, Set, Free, SerializedSize, Serialize,
+ * DeSerialize. */
+static void act_state(Fuzz *x, int k, int kind) {
+    static void (*const STATE_CALLS[])(Fuzz *x, int k) = {
+        state_get, state_set, state_free, state_size, state_serialize, state_deserialize};
+    STATE_CALLS[kind](x, k);
 }
 
 /* ------------------------------------------------------------------ random calls */

@@ -56,7 +56,8 @@ static int read_values(Fuzz *x, Slot *s, Values *v) {
             return 0;
         }
     begin(x, s);
-    if (record(x, FN_GetInt32, s, api.GetInt32(s->c, all_i, N_INTEGERS, v->i, N_INTEGERS), 0, "all"))
+    if (record(x, FN_GetInt32, s, api.GetInt32(s->c, all_i, N_INTEGERS, v->i, N_INTEGERS), 0,
+               "all"))
         return 0;
     begin(x, s);
     return !record(x, FN_GetBoolean, s, api.GetBoolean(s->c, all_b, N_BOOLEANS, v->b, N_BOOLEANS),
@@ -148,11 +149,74 @@ static void setup(Fuzz *x, Slot *s) {
     }
 }
 
+/* Step mode: the holding torques, torques near them, a step of 1 ms. */
+static void happy_step(Fuzz *x, Slot *s) {
+    fmi3ValueReference hold_vr[N_CABLES], tau_vr[N_CABLES];
+    fmi3Float64 tau[N_CABLES], last;
+    fmi3Boolean b[3];
+    for (int i = 0; i < N_CABLES; i++) {
+        hold_vr[i] = VR_MOTOR_TAU_HOLD(i);
+        tau_vr[i] = VR_MOTOR_TAU(i);
+    }
+    begin(x, s);
+    if (record(x, FN_GetFloat64, s, api.GetFloat64(s->c, hold_vr, N_CABLES, tau, N_CABLES), 0,
+               "hold"))
+        return;
+    for (int i = 0; i < N_CABLES; i++) tau[i] *= 1.0 + 0.05 * (rng_uniform(&x->rng) - 0.5);
+    begin(x, s);
+    if (record(x, FN_SetFloat64, s, api.SetFloat64(s->c, tau_vr, N_CABLES, tau, N_CABLES), 0,
+               "tau"))
+        return;
+    begin(x, s);
+    if (record(x, FN_DoStep, s, api.DoStep(s->c, s->time, 1e-3, 1, b, b + 1, b + 2, &last), 0,
+               "happy"))
+        return;
+    s->time += 1e-3;
+    stats.steps_ok++;
+    if (fabs(last - s->time) > 1e-12 || b[0] || b[1] || b[2])
+        problem(x, "fmi3DoStep: wrong lastSuccessfulTime or flags%s%s", "", "");
+}
+
+/* Event mode: update the discrete states, on to continuous-time mode. */
+static void happy_event(Fuzz *x, Slot *s) {
+    fmi3Boolean b[5];
+    fmi3Float64 t_next;
+    begin(x, s);
+    if (record(x, FN_UpdateDiscreteStates, s,
+               api.UpdateDiscreteStates(s->c, b, b + 1, b + 2, b + 3, b + 4, &t_next), 0, ""))
+        return;
+    begin(x, s);
+    if (!record(x, FN_EnterContinuousTimeMode, s, api.EnterContinuousTimeMode(s->c), 0, ""))
+        s->phase = P_CONT;
+}
+
+/* Continuous-time mode: one explicit Euler step of 10 us. */
+static void happy_continuous(Fuzz *x, Slot *s) {
+    static fmi3Float64 xs[N_STATES], dx[N_STATES];
+    fmi3Boolean b[2];
+    begin(x, s);
+    if (record(x, FN_GetContinuousStates, s, api.GetContinuousStates(s->c, xs, N_STATES), 0, ""))
+        return;
+    begin(x, s);
+    if (record(x, FN_GetContinuousStateDerivatives, s,
+               api.GetContinuousStateDerivatives(s->c, dx, N_STATES), 0, ""))
+        return;
+    for (int n = 0; n < N_STATES; n++) xs[n] += 1e-5 * dx[n];
+    begin(x, s);
+    if (record(x, FN_SetTime, s, api.SetTime(s->c, s->time + 1e-5), 0, "")) return;
+    s->time += 1e-5;
+    begin(x, s);
+    if (record(x, FN_SetContinuousStates, s, api.SetContinuousStates(s->c, xs, N_STATES), 0, ""))
+        return;
+    begin(x, s);
+    if (!record(x, FN_CompletedIntegratorStep, s, api.CompletedIntegratorStep(s->c, 1, b, b + 1),
+                0, ""))
+        stats.me_steps_ok++;
+}
+
+/* The next calls of a well-behaved host. */
 static void happy(Fuzz *x, int k) {
     Slot *s = &x->slot[k];
-    static fmi3Float64 xs[N_STATES], dx[N_STATES];
-    fmi3Boolean b[6];
-    fmi3Float64 t_next, last;
     switch (s->phase) {
         case P_NONE: instantiate(x, k, rng_chance(&x->rng, 0.1)); return;
         case P_INST: setup(x, s); return;
@@ -161,55 +225,9 @@ static void happy(Fuzz *x, int k) {
             if (!record(x, FN_ExitInitializationMode, s, api.ExitInitializationMode(s->c), 0, ""))
                 s->phase = s->me ? P_EVENT : P_STEP, stats.inits_ok++;
             return;
-        case P_STEP: {
-            fmi3ValueReference hold_vr[N_CABLES], tau_vr[N_CABLES];
-            fmi3Float64 tau[N_CABLES];
-            for (int i = 0; i < N_CABLES; i++) hold_vr[i] = VR_MOTOR_TAU_HOLD(i), tau_vr[i] = VR_MOTOR_TAU(i);
-            begin(x, s);
-            if (record(x, FN_GetFloat64, s, api.GetFloat64(s->c, hold_vr, N_CABLES, tau, N_CABLES), 0, "hold"))
-                return;
-            for (int i = 0; i < N_CABLES; i++) tau[i] *= 1.0 + 0.05 * (rng_uniform(&x->rng) - 0.5);
-            begin(x, s);
-            if (record(x, FN_SetFloat64, s, api.SetFloat64(s->c, tau_vr, N_CABLES, tau, N_CABLES), 0, "tau"))
-                return;
-            begin(x, s);
-            if (!record(x, FN_DoStep, s, api.DoStep(s->c, s->time, 1e-3, 1, b, b + 1, b + 2, &last), 0, "happy")) {
-                s->time += 1e-3;
-                stats.steps_ok++;
-                if (fabs(last - s->time) > 1e-12 || b[0] || b[1] || b[2])
-                    problem(x, "fmi3DoStep: wrong lastSuccessfulTime or flags%s%s", "", "");
-            }
-            return;
-        }
-        case P_EVENT:
-            begin(x, s);
-            if (record(x, FN_UpdateDiscreteStates, s,
-                       api.UpdateDiscreteStates(s->c, b, b + 1, b + 2, b + 3, b + 4, &t_next), 0, ""))
-                return;
-            begin(x, s);
-            if (!record(x, FN_EnterContinuousTimeMode, s, api.EnterContinuousTimeMode(s->c), 0, ""))
-                s->phase = P_CONT;
-            return;
-        case P_CONT:
-            begin(x, s);
-            if (record(x, FN_GetContinuousStates, s, api.GetContinuousStates(s->c, xs, N_STATES), 0, ""))
-                return;
-            begin(x, s);
-            if (record(x, FN_GetContinuousStateDerivatives, s,
-                       api.GetContinuousStateDerivatives(s->c, dx, N_STATES), 0, ""))
-                return;
-            for (int n = 0; n < N_STATES; n++) xs[n] += 1e-5 * dx[n];
-            begin(x, s);
-            if (record(x, FN_SetTime, s, api.SetTime(s->c, s->time + 1e-5), 0, "")) return;
-            s->time += 1e-5;
-            begin(x, s);
-            if (record(x, FN_SetContinuousStates, s, api.SetContinuousStates(s->c, xs, N_STATES), 0, ""))
-                return;
-            begin(x, s);
-            if (!record(x, FN_CompletedIntegratorStep, s,
-                        api.CompletedIntegratorStep(s->c, 1, b, b + 1), 0, ""))
-                stats.me_steps_ok++;
-            return;
+        case P_STEP: happy_step(x, s); return;
+        case P_EVENT: happy_event(x, s); return;
+        case P_CONT: happy_continuous(x, s); return;
         case P_TERM:
         case P_ERROR:
             begin(x, s);
@@ -232,12 +250,14 @@ static void round_trip(Fuzz *x, int k) {
     begin(x, s);
     if (record(x, FN_GetFMUState, s, api.GetFMUState(s->c, &taken), 0, "round trip")) return;
     begin(x, s);
-    if (record(x, FN_SerializedFMUStateSize, s, api.SerializedFMUStateSize(s->c, taken, &size), 0, ""))
+    if (record(x, FN_SerializedFMUStateSize, s, api.SerializedFMUStateSize(s->c, taken, &size), 0,
+               ""))
         return;
     unsigned char *bytes = (unsigned char *)malloc(size);
     if (!bytes) return;
     begin(x, s);
-    int bad = record(x, FN_SerializeFMUState, s, api.SerializeFMUState(s->c, taken, bytes, size), 0, "");
+    int bad = record(x, FN_SerializeFMUState, s, api.SerializeFMUState(s->c, taken, bytes, size), 0,
+                     "");
     if (!bad && rng_chance(&x->rng, 0.3)) { /* a damaged copy must be refused */
         bytes[rng_int(&x->rng, 0, (int)size - 1)] ^= 0x5A;
         begin(x, s);
@@ -248,7 +268,8 @@ static void round_trip(Fuzz *x, int k) {
         return; /* the instance is in error now; the state stays for fmi3FreeInstance */
     }
     begin(x, s);
-    bad = bad || record(x, FN_DeserializeFMUState, s, api.DeserializeFMUState(s->c, bytes, size, &back), 0, "");
+    bad = bad || record(x, FN_DeserializeFMUState, s,
+                        api.DeserializeFMUState(s->c, bytes, size, &back), 0, "");
     free(bytes);
     if (bad) return;
     happy(x, k); /* move on */
@@ -259,7 +280,8 @@ static void round_trip(Fuzz *x, int k) {
     if (read_values(x, s, x->b)) {
         stats.restores_checked++;
         if (!same_values(x->a, x->b))
-            problem(x, "a restored FMU state gave other values (phase %s)%s", PHASE_NAMES[phase], "");
+            problem(x, "a restored FMU state gave other values (phase %s)%s", PHASE_NAMES[phase],
+                    "");
     }
     begin(x, s);
     record(x, FN_FreeFMUState, s, api.FreeFMUState(s->c, &taken), 0, "");
@@ -276,7 +298,8 @@ static const int NEVER_OK[] = {
     FN_GetAdjointDerivative, FN_EnterConfigurationMode, FN_ExitConfigurationMode,
     FN_GetIntervalDecimal, FN_GetIntervalFraction, FN_GetShiftDecimal, FN_GetShiftFraction,
     FN_SetIntervalDecimal, FN_SetIntervalFraction, FN_SetShiftDecimal, FN_SetShiftFraction,
-    FN_EvaluateDiscreteStates, FN_EnterStepMode, FN_GetOutputDerivatives, FN_ActivateModelPartition};
+    FN_EvaluateDiscreteStates, FN_EnterStepMode, FN_GetOutputDerivatives,
+    FN_ActivateModelPartition};
 
 static int never_ok(int fn) {
     for (size_t n = 0; n < sizeof NEVER_OK / sizeof NEVER_OK[0]; n++)
