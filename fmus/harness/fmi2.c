@@ -9,8 +9,10 @@
 
 static const char *const FN_NAMES[FN_COUNT] = {FMI2_FUNCTIONS(HOST_FN_NAME)};
 
-const FmiInfo FMI = {"fmi2_host", "fmi2", 2, FN_COUNT, FN_NAMES, FN_FreeInstance, FN_Terminate,
-                     N_REALS, 1, 0};
+const FmiInfo FMI = {.host = "fmi2_host", .prefix = "fmi2", .version = 2,
+                     .n_functions = FN_COUNT, .fn_names = FN_NAMES,
+                     .fn_free_instance = FN_FreeInstance, .fn_terminate = FN_Terminate,
+                     .n_floats = N_REALS, .tracks_memory = 1, .run_model_exchange = 0};
 
 Api api;
 

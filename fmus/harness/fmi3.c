@@ -10,8 +10,10 @@
 static const char *const FN_NAMES[FN_COUNT] = {FMI3_FUNCTIONS(HOST_FN_NAME)};
 
 /* FMI3_VR_TIME is N_REALS: the float value references are the Reals and time */
-const FmiInfo FMI = {"fmi3_host", "fmi3", 3, FN_COUNT, FN_NAMES, FN_FreeInstance, FN_Terminate,
-                     N_REALS + 1, 0, 1};
+const FmiInfo FMI = {.host = "fmi3_host", .prefix = "fmi3", .version = 3,
+                     .n_functions = FN_COUNT, .fn_names = FN_NAMES,
+                     .fn_free_instance = FN_FreeInstance, .fn_terminate = FN_Terminate,
+                     .n_floats = N_REALS + 1, .tracks_memory = 0, .run_model_exchange = 1};
 
 Api api;
 

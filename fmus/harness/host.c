@@ -77,7 +77,7 @@ void log_count(LogEnv *e, int status, const char *text) {
 
 void log_show(int status, const char *who, const char *text, int loud) {
     char variable[32];
-    snprintf(variable, sizeof variable, "%s_HOST_LOG", FMI.version == 2 ? "FMI2" : "FMI3");
+    snprintf(variable, sizeof variable, "FMI%d_HOST_LOG", FMI.version);
     if ((loud && status >= ST_WARNING) || getenv(variable))
         fprintf(stderr, "  [%s] %s: %s\n", status_name(status), who, text);
 }
