@@ -133,6 +133,9 @@ void host_open(const char *path);
 void host_symbol(const char *name, void *dst, size_t size);
 void host_close(void);
 
+/* Upper bound of any version's function count (per-function statistics). */
+#define HOST_MAX_FUNCTIONS 96
+
 /* An adapter's typed function table from its list LIST(X) of function names: FN_<name> numbers,
  * FN_COUNT, the struct Api of pointers of type FMI_PREFIX<name>TYPE, its instance api, and the
  * loader's and names' items. */
@@ -146,13 +149,11 @@ void host_close(void);
 #define HOST_FN_LOAD(name) host_symbol(HOST_STR(FMI_PREFIX) #name, &api.name, sizeof api.name);
 #define HOST_API(LIST)                                                                         \
     enum { LIST(HOST_FN_ID) FN_COUNT };                                                        \
+    _Static_assert(FN_COUNT <= HOST_MAX_FUNCTIONS, "raise HOST_MAX_FUNCTIONS");               \
     typedef struct {                                                                           \
         LIST(HOST_FN_FIELD)                                                                    \
     } Api;                                                                                     \
     extern Api api
-
-/* Upper bound of any version's function count (per-function statistics). */
-#define HOST_MAX_FUNCTIONS 96
 
 /* ------------------------------------------------------------------ modes */
 
