@@ -85,10 +85,10 @@ class _Bare(Master):
                 cached._read = self.clock.wrap(f"{name} out", cached._read)
         return outputs
 
-    def _phases(self, transfers: dict) -> list[list[tuple]]:
-        phases = super()._phases(transfers)
+    def _phases(self, *args: object) -> list[list[tuple]]:
+        phases = super()._phases(*args)
         if not self.moves:
-            phases = [[(n, r, None, step, out) for n, r, _, step, out in due] for due in phases]
+            phases = [[(n, r, (), step, out) for n, r, _, step, out in due] for due in phases]
         return phases
 
 
