@@ -312,6 +312,30 @@ def test_rollback_halves_a_failing_step():
     np.testing.assert_allclose(res["s.y"], res["time"])
 
 
+def test_a_failure_names_its_slave_and_each_run_counts_its_own_rollbacks():
+    """The slave a failure happened in comes up with the exception, also after rollback gave
+    up, and what the master says after a run (``rollbacks``) is that run's (``last_run``)."""
+    def source(t, h, u):
+        return {"y": t + h}
+
+    def refuses(t, h, u):
+        if t >= 0.3 - 1e-12:
+            raise SlaveError("step refused")
+        return {"y": u}
+
+    system = System()
+    system.add("a", PySlave.from_function(source, {"u": 0.0}, {"y": 0.0}))
+    system.add("b", PySlave.from_function(refuses, {"u": 0.0}, {"y": 0.0}))
+    system.connect("a.y", "b.u")
+    master = Master(system, 0.1, rollback=True, max_halvings=2)
+    for _ in range(2):  # the second run starts afresh
+        with pytest.raises(SimulationError, match=r"in slave 'b': .*step refused") as err:
+            master.run(1.0, record=["b.y"])
+        assert err.value.slave == "b" and err.value.time == pytest.approx(0.3)
+        assert master.rollbacks == 2 and master.last_run.t == pytest.approx(0.3)
+        assert len(err.value.result) == 4  # 0 to 0.3 s
+
+
 def test_callback_stops_the_run_and_csv_round_trips(tmp_path, plant_path):
     system = System()
     system.add("plant", FmuSlave(plant_path, parameters={"N_nodes": 0}))

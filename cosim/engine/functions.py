@@ -19,7 +19,7 @@ again after it set the inputs (as it does for an FMU). What that gives in each s
   inputs on at once. Placed before its consumers in that order, it gets its inputs from the
   outputs at the start of the step, and its consumers read the result in the same transfer,
   as in libcosim; placed after them it would add one step of delay. The master's Jacobi order
-  therefore puts functions first (:func:`cosim.engine.master.jacobi_order`).
+  therefore puts functions first (:func:`cosim.engine.master_order.jacobi_order`).
 """
 
 from __future__ import annotations

@@ -232,7 +232,6 @@ class Master:
         """The wall time those steps lost (s)."""
         return 0.0 if self.last_run is None else self.last_run.behind_s
 
-
     def run(self, stop_time: float, record: Sequence[str] = (), start_time: float = 0.0,
             csv_path: str | Path | None = None,
             callback: Callable[[float], bool | None] | None = None,

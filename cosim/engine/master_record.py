@@ -88,6 +88,7 @@ class Recorder:
                                                                           strict=True)]
 
     def sample(self, t: float) -> None:
+        """Record the chosen variables as they are now, as the row of time ``t``."""
         n = self.count
         for flat, array, width in self._arrays:
             flat[n * width:(n + 1) * width] = array
@@ -100,6 +101,7 @@ class Recorder:
         self.count = n + 1
 
     def result(self) -> np.ndarray:
+        """The rows recorded so far: ``time`` first, then the chosen variables."""
         out = np.zeros(self.count, dtype=self.fields)
         out["time"] = self.time[:self.count]
         for block, j, col in self._columns:
