@@ -276,7 +276,7 @@ class Master:
         recorder = Recorder(self.system, record, n_steps + 1)
         run = self.last_run = Run(self, start_time, recorder)
         try:
-            run.init_sweeps, moved = initialize(
+            sweeps, moved = initialize(
                 self.system, self.order, self.init_order, start_time,
                 stop_time if self.stop_time_defined else None, self.init_tolerance,
                 self.max_init_sweeps)
@@ -288,6 +288,7 @@ class Master:
                     f"(tolerance {self.init_tolerance:g}): in the last sweep {shown}{more}; the "
                     "algebraic loop through these variables has no fixed point the sweeps "
                     "reach", recorder.result(), start_time, "")
+            run.init_sweeps = sweeps
             outputs = self._read_once(recorder)
             snapshots = None if self.algorithm == "gauss-seidel" else []
             plan = self._phases(outputs, snapshots)
