@@ -107,8 +107,9 @@ def test_the_prior_weighs_the_density_by_the_precisions():
 
 def test_the_prior_keeps_a_mast_surveyed_off_from_biasing_the_rope():
     """A pulley 5 cm off at the rope's high start biases the fit alone to a density 13 % low,
-    the estimate with the prior to 7 %; on that path the default controller then holds the
-    limits (measured 3.1 / 11.6 mm against 4.7 / 17.3 mm with the fit alone)."""
+    the estimate with the prior to 7 %; on that path the controller with the estimate at rest
+    alone then holds the limits (measured 3.1 / 11.6 mm against 4.7 / 17.3 mm with the fit
+    alone)."""
     nominal = CameraRobot.paper().replace(cable_rho=LIGHT)
     T = _at_rest(LIGHT, HIGH_START, {"pulley[1].r[1]": 0.05})
     fit = identify_at_rest(nominal, np.array(HIGH_START), T)
@@ -118,7 +119,8 @@ def test_the_prior_keeps_a_mast_surveyed_off_from_biasing_the_rope():
                           [15.0, 15.0, 10.0]], "durations": [7.0, 7.0, 6.0],
             "cable_density": LIGHT, "plant_parameters": {"pulley[1].r[1]": 0.05}}
     errors = {prior: loop_metrics(run_closed_loop(LoopOptions(
-        **path, params={"density_prior": prior})))["max_error_m"] for prior in (0.0, 0.1)}
+        **path, params={"density_prior": prior, "identify": "rest"})))["max_error_m"]
+        for prior in (0.0, 0.1)}
     assert errors[0.1] < 0.015 < errors[0.0]
 
 
@@ -150,9 +152,10 @@ def test_the_default_controller_holds_its_accuracy_with_another_payload_or_cable
     record = m["plant_and_model"]
     assert record["plant"][name] == value
     assert record["model"][name] == {"platform.m": 25.0, "cable.rho": rho}[name]
-    # the density is weighed against its prior: the rope's believed 9.5 % off, not 10 %, Table
-    # 1's cables' 9.999 %
-    tight = {"platform.m": 1e-6, "cable.rho": 0.01 if rho == LIGHT else 1e-4}[name]
+    # exact at rest (but for the density's prior: the rope's believed 9.5 % off, not 10 %);
+    # the estimate in motion then moves it by what the cable model's swing gets wrong
+    # (measured 6e-5 in mass)
+    tight = {"platform.m": 3e-4, "cable.rho": 0.01 if rho == LIGHT else 1e-3}[name]
     assert record["estimated"][name] == pytest.approx(value, rel=tight)
 
 
@@ -176,3 +179,62 @@ def test_the_loop_runs_the_same_without_the_plants_equilibrium(monkeypatch):
     second = run_closed_loop(opts).result
     for name in first.dtype.names:
         np.testing.assert_array_equal(first[name], second[name], err_msg=name)
+
+
+@pytest.mark.parametrize("rho", [LIGHT, TABLE1])
+def test_the_estimate_in_motion_converges_to_the_robot_that_made_the_tensions(rho):
+    """MotionEstimate fed the quasi-static pulley tensions of another robot (payload 26 kg,
+    density 1.05x, its internal tension its own) along the paper's triangle with the path's
+    accelerations, the model retuned to each estimate as the controller does: it converges to
+    that robot's payload and density (within 5e-4 relative; measured 3e-5 to 3e-4: the null
+    direction it projects out is the model's, the plant's internal tension 5 N away), from the
+    prior alone."""
+    from cosim.robot.cable_statics import CableStatics
+    from cosim.robot.identification import MotionEstimate
+
+    nominal = CameraRobot.paper().replace(cable_rho=rho)
+    truth = nominal.replace(mass=26.0, cable_rho=1.05 * rho)
+    plant = CableStatics(truth, 10)
+    # a weak prior and a long memory: the data alone decide (the defaults weigh the rope's
+    # barely visible density against its prior, as the estimate at rest does)
+    motion = MotionEstimate(nominal, nominal, 10, None, memory=1000.0, tension_noise=0.1,
+                            density_prior=1.0, moving_mass=0.0)
+    model = CableStatics(nominal, 10)
+    corners = np.array([[10.0, 10.0, 5.0], [30.0, 25.0, 10.0], [20.0, 20.0, 6.0],
+                        [10.0, 10.0, 5.0]])
+    for k in range(300):
+        s = (k % 100) / 100.0
+        leg = (k // 100) % 3
+        X = corners[leg] + s * (corners[leg + 1] - corners[leg])
+        A = 0.5 * np.sin(2 * np.pi * s) * (corners[leg + 1] - corners[leg]) / 10.0
+        T_meas = plant.solve(X, force=-truth.mass * A, lam=plant.interval(X)[1] + 5.0).T_pulley
+        mass, cable_rho = motion.theta
+        model.retune(mass, cable_rho)
+        lam = model.interval(X)[1]
+        T_model = model.solve(X, force=-mass * A, lam=lam).T_pulley
+        assert motion.update(X, A, lam, T_meas, T_model, 0.1)
+        motion.retune(*motion.theta)
+    assert motion.theta == pytest.approx([26.0, 1.05 * rho], rel=5e-4)
+
+
+@pytest.mark.parametrize("rho, plant, name", [
+    (LIGHT, {"cable.rho": 1.1 * LIGHT}, "cable.rho"),
+    (TABLE1, {"pulley[1].r[1]": 0.05}, "platform.m")])
+def test_the_estimate_in_motion_refines_what_the_estimate_at_rest_leaves(rho, plant, name):
+    """On the robustness set's high path (it starts where the rest fit sees least): the rope
+    10 % denser, which the fit at rest sees only 5.7 % of through its prior, is found to within
+    1 % along the path (measured 9.7 %); a pulley 5 cm off, which biases the payload at rest
+    1.2 % with Table 1's cables, leaves it within 0.2 % (measured -0.02 %), and the tracking
+    error falls (measured 11.2 / 31.1 mm at rest only, 6.5 / 13.8 mm in motion)."""
+    path = {"waypoints": [[15.0, 15.0, 10.0], [28.0, 10.0, 6.0], [25.0, 24.0, 4.0],
+                          [15.0, 15.0, 10.0]], "durations": [7.0, 7.0, 6.0],
+            "cable_density": rho, "plant_parameters": plant}
+    runs = {mode: run_closed_loop(LoopOptions(**path, params={"identify": mode}))
+            for mode in ("rest", "motion")}
+    truth = {"cable.rho": plant.get("cable.rho", rho), "platform.m": 25.0}[name]
+    column = {"cable.rho": "ctrl.rho_hat", "platform.m": "ctrl.m_hat"}[name]
+    at_rest = abs(runs["rest"].result[column][-1] / truth - 1)
+    in_motion = abs(runs["motion"].result[column][-1] / truth - 1)
+    assert in_motion < {"cable.rho": 0.01, "platform.m": 0.002}[name] < at_rest
+    errors = {mode: loop_metrics(run)["mean_error_m"] for mode, run in runs.items()}
+    assert errors["motion"] < errors["rest"]

@@ -31,7 +31,7 @@ import numpy as np
 from scipy.signal import cont2discrete
 
 from analysis.design.linearize import LinearPlant
-from cosim.control.element import Equilibrium
+from cosim.control.element import Equilibrium, FrozenState
 from cosim.engine.master import Master
 from cosim.engine.slave import Slave
 from cosim.loop.assembly import Loop, build_closed_loop
@@ -65,9 +65,12 @@ def zoh(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]
 
 
 def _flatten(state: object) -> tuple[np.ndarray, Callable[[np.ndarray], object]]:
-    """A saved slave state (nested tuples/lists of arrays) as one vector, and its inverse."""
+    """A saved slave state (nested tuples/lists of arrays) as one vector, and its inverse; a
+    :class:`~cosim.control.element.FrozenState` part is held as it is (no coordinates)."""
     if state is None:
         return np.zeros(0), lambda v: None
+    if isinstance(state, FrozenState):
+        return np.zeros(0), lambda v: state
     if isinstance(state, np.ndarray):
         shape = state.shape
         return state.ravel().astype(float), lambda v: v.reshape(shape).copy()

@@ -16,11 +16,15 @@ from cosim.loop.options import LoopOptions
 from cosim.loop.plant import Plant
 from cosim.robot.identification import DENSITY_PRIOR, identify_at_rest
 
-__all__ = ["identification_figure", "identification_study"]
+__all__ = ["MOTION_CASES", "identification_figure", "identification_study", "motion_study"]
 
 MASSES = (20.0, 22.5, 25.0, 27.5, 30.0)
 DENSITY_FACTORS = (0.9, 0.95, 1.0, 1.05, 1.1)
 PULLEY_OFFSETS = (0.0, 0.01, 0.02, 0.03, 0.04, 0.05)
+MOTION_CASES = ("pulley 5 cm", "rho+10%", "mass-20%")
+"""Mismatches of the robustness set whose estimate in motion :func:`motion_study` follows."""
+SAMPLE = 0.1
+"""s: the motion study's sampling of the estimates."""
 
 
 def _tensions(opts: LoopOptions, plant: dict) -> np.ndarray:
@@ -67,12 +71,53 @@ def identification_study(rho: float, pose: tuple[float, float, float] = (10.0, 1
             "pulley": pulley}
 
 
-def identification_figure(studies: list[dict], path: Path) -> Path:
+def motion_study(opts: LoopOptions) -> list[dict]:
+    """The estimate in motion (``identify = 'motion'``, the default) against the estimate at
+    rest alone (``'rest'``) along the loop of ``opts``, the plant changed by each of
+    :data:`MOTION_CASES`: per case the truth, and per mode the payload, the density and the
+    tracking error every :data:`SAMPLE` seconds (``error``: the message of a run that failed,
+    the rest of the study goes on). Empty when the controller has no such estimate."""
+    from analysis.study.metrics import tracking_error
+    from analysis.study.robustness import plant_change
+    from cosim.loop import run_closed_loop
+
+    if opts.param("ctrl.identify") is None:
+        return []
+    nominal = opts.context().robot
+    cases = []
+    for name in MOTION_CASES:
+        plant = {**opts.plant_parameters, **plant_change(opts, [name], 1.0)}
+        case = {"case": name, "mass": float(plant.get("platform.m", nominal.mass)),
+                "cable_rho": float(plant.get("cable.rho", opts.cable_density))}
+        for mode in ("motion", "rest"):
+            try:
+                run = run_closed_loop(opts.replace(plant_parameters=plant,
+                                                   params={**opts.params,
+                                                           "ctrl.identify": mode}))
+            except Exception as exc:  # a failing run is a failed entry; the study goes on
+                case[mode] = {"error": f"{type(exc).__name__}: {exc}"}
+                continue
+            r = run.result
+            if run.error is not None or not len(r):
+                case[mode] = {"error": str(run.error)}
+                continue
+            every = max(1, round(SAMPLE / opts.step))
+            case[mode] = {key: np.asarray(values)[::every].tolist() for key, values in (
+                ("time", r["time"]), ("mass", r["ctrl.m_hat"]),
+                ("cable_rho", r["ctrl.rho_hat"]), ("error_m", tracking_error(r)))}
+        cases.append(case)
+    return cases
+
+
+def identification_figure(studies: list[dict], path: Path,
+                          motion: list[dict] | None = None) -> Path:
     """Estimated against true mass and density, the error per Gauss-Newton step, the bias
-    against a pulley's offset; one line style per cable density."""
-    fig, ax = _figure(1, 4, (17, 3.8), title=True)
-    fig.subplots_adjust(wspace=0.35)
-    ax = ax[0]
+    against a pulley's offset (one line style per cable density); with ``motion``
+    (:func:`motion_study`) a second row: the payload's and the density's error and the
+    tracking error along the path, the estimate in motion against the estimate at rest."""
+    fig, axes = _figure(2 if motion else 1, 4, (17, 7.6 if motion else 3.8), title=True)
+    fig.subplots_adjust(wspace=0.35, hspace=0.45 if motion else 0.12)
+    ax = axes[0]
     fig.suptitle("The estimate at rest: the plant FMU's payload and cable density from its load "
                  "cells and the tracker (the controller's model nominal)")
     for study, style in zip(studies, ("-o", "--s"), strict=False):
@@ -110,4 +155,34 @@ def identification_figure(studies: list[dict], path: Path) -> Path:
     for a in ax:
         a.grid(True, alpha=0.3)
         a.legend(fontsize=7)
+    if motion:
+        _motion_row(axes[1], motion)
     return _save(fig, path)
+
+
+def _motion_row(ax: np.ndarray, motion: list[dict]) -> None:
+    """The second row of :func:`identification_figure`: one colour per case, solid the
+    estimate in motion, dashed the estimate at rest alone."""
+    colors = ("C0", "C1", "C2", "C3")
+    for case, color in zip(motion, colors, strict=False):
+        for mode, style in (("motion", "-"), ("rest", "--")):
+            run = case.get(mode, {})
+            if "time" not in run:
+                continue
+            t = np.array(run["time"])
+            label = f"{case['case']}, {'in motion' if mode == 'motion' else 'at rest only'}"
+            ax[0].plot(t, (np.array(run["mass"]) / case["mass"] - 1) * 100, style,
+                       color=color, label=label)
+            ax[1].plot(t, (np.array(run["cable_rho"]) / case["cable_rho"] - 1) * 100, style,
+                       color=color, label=label)
+            ax[2].plot(t, np.array(run["error_m"]) * 1e3, style, color=color, lw=0.8,
+                       label=f"{label}: mean {np.mean(run['error_m']) * 1e3:.1f} mm")
+    ax[0].set(xlabel="t (s)", ylabel="estimate / truth - 1 (%)",
+              title="payload along the path")
+    ax[1].set(xlabel="t (s)", ylabel="estimate / truth - 1 (%)",
+              title="cable density along the path")
+    ax[2].set(xlabel="t (s)", ylabel="|X - X_d| (mm)", title="tracking error")
+    for a in ax[:3]:
+        a.grid(True, alpha=0.3)
+        a.legend(fontsize=6)
+    ax[3].set_visible(False)

@@ -334,7 +334,11 @@ def run_robustness(opts: LoopOptions, out: Path, paths: Iterable[str] = ("paper"
     those of ``robustness_cases(opts, paths, sizes)`` when the caller has built them already
     (about 30 ms each).
     """
-    from analysis.study.identification import identification_figure, identification_study
+    from analysis.study.identification import (
+        identification_figure,
+        identification_study,
+        motion_study,
+    )
     from analysis.study.robustness_figure import robustness_figure
 
     if cases is None:
@@ -358,12 +362,15 @@ def run_robustness(opts: LoopOptions, out: Path, paths: Iterable[str] = ("paper"
     (out / "robustness.md").write_text(report(rows, opts.cable_density, about=_about(opts))
                                        + f"\nFigures: `robustness.png`; `identification.png`, "
                                        "how well the estimate at rest finds the payload and "
-                                       f"the cable density. {len(rows)} runs in {wall:.1f} s.\n")
+                                       "the cable density, and how the estimate in motion "
+                                       f"refines them. {len(rows)} runs in {wall:.1f} s.\n")
     robustness_figure(rows, opts.cable_density, out / "robustness.png")
     if opts.cable_density > 0:  # how well the estimate at rest finds payload and density
         study = identification_study(opts.cable_density, tuple(opts.waypoints[0]))
-        (out / "identification.json").write_text(json.dumps(study, indent=1))
-        identification_figure([study], out / "identification.png")
+        motion = motion_study(opts)  # and in motion, along the loop's path
+        (out / "identification.json").write_text(json.dumps({**study, "motion": motion},
+                                                            indent=1))
+        identification_figure([study], out / "identification.png", motion)
     return rows
 
 

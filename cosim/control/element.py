@@ -67,6 +67,7 @@ __all__ = [
     "PLUGIN_PREFIX",
     "ROLES",
     "Equilibrium",
+    "FrozenState",
     "LoopContext",
     "LoopElement",
     "element_spec",
@@ -81,6 +82,17 @@ the observer, actuators on the commands; environment elements only write plant i
 _PAPER_WAYPOINTS, _PAPER_DURATIONS = paper_triangle()
 _VECTOR4 = tuple[float, float, float, float]
 _ZERO4 = (0.0, 0.0, 0.0, 0.0)
+
+
+class FrozenState:
+    """A part of an element's saved state (:meth:`LoopElement.save`) that a linearization
+    holds fixed: a slowly adapting estimate (the frozen-parameter analysis of an adaptive
+    loop). A rollback restores it as any other part; ``value`` is what was saved."""
+
+    __slots__ = ("value",)
+
+    def __init__(self, value: object) -> None:
+        self.value = value
 
 
 class Equilibrium(Schema):

@@ -75,7 +75,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from cosim.control.element import LoopContext, LoopElement
+from cosim.control.element import FrozenState, LoopContext, LoopElement
 from cosim.control.feedforward import FeedForwardController, critical_gains
 from cosim.control.parameters import Schema, parameter
 from cosim.control.tracker_feedback import FEEDBACK_GAINS, default_gains
@@ -83,12 +83,26 @@ from cosim.robot.cable_dynamics import CableDynamics, ControlStep
 from cosim.robot.cable_statics import CableStatics, RegulatedTensions, StaticsSolution
 from cosim.robot.identification import (
     DENSITY_PRIOR,
+    DENSITY_RANGE,
     LOAD_CELL_NOISE,
+    MotionEstimate,
     RestEstimate,
     identify_at_rest,
 )
 
 __all__ = ["HeavyCableController"]
+
+IDENTIFY_PERIOD = 0.02
+"""s: how often the estimate in motion takes the load cells (its sensitivities cost three
+statics solves)."""
+
+MOVING = 0.05
+"""m/s: the reference's speed above which the platform counts as moving (the estimate in
+motion learns; at rest the estimate at rest stands)."""
+
+RETUNE_RATE = 0.05
+"""1/s: the largest relative rate at which the controller's model takes the estimate in motion
+(a gentle change of its payload and density, never a step)."""
 
 VELOCITY_JUMP = 0.05
 """m/s: a change of the reference's velocity over one step beyond what its acceleration
@@ -165,10 +179,14 @@ class HeavyCableController(LoopElement):
         velocity_gain: float | None = parameter(
             None, "tracker feedback: the velocity error's correction of the length references "
             f"(0: none; none: {_default_gain_text('velocity_gain')})", "s", ge=0)
-        identify: Literal["rest", "off"] = parameter(
-            "rest", "estimate the payload (platform mass) and the cable density at the start, "
-            "at rest, from the load cells and the tracker through the heavy-cable statics "
-            "('rest'), or keep the nominal ones ('off')")
+        identify: Literal["motion", "rest", "off"] = parameter(
+            "motion", "estimate the payload (platform mass) and the cable density from the "
+            "load cells and the tracker through the heavy-cable statics: at the start, at rest, "
+            "and then recursively while the platform moves, the model taking the estimate "
+            "('motion'; 'rest' with dynamics = 'static'), at the start only ('rest'), or "
+            "keep the nominal ones ('off')")
+        identify_memory: float = parameter(
+            30.0, "the estimate in motion: its forgetting's time constant", "s", gt=0)
         density_prior: float = parameter(
             DENSITY_PRIOR, "the estimate at rest: the cable density's prior standard deviation "
             "relative to the nominal one (0: none, the load cells alone decide)", ge=0)
@@ -217,6 +235,8 @@ class HeavyCableController(LoopElement):
         self.h = self.context.step
         self.dynamics: CableDynamics | None = None
         self._kernel: ControlStep | None = None
+        self.motion: MotionEstimate | None = None
+        self._every = self._count = 0
 
     def setup(self, start_time: float) -> None:
         self.terminate()  # a model of an earlier run
@@ -250,7 +270,7 @@ class HeavyCableController(LoopElement):
         p = self.params
         self.estimate = None
         model = self.robot
-        if p.identify == "rest" and T_meas is not None and model.cable_rho > 0:
+        if p.identify != "off" and T_meas is not None and model.cable_rho > 0:
             self.estimate = identify_at_rest(model, start, T_meas, max(p.nodes, 1),
                                              density_prior=p.density_prior,
                                              tension_noise=p.load_cell_noise)
@@ -275,7 +295,8 @@ class HeavyCableController(LoopElement):
         # the filtered length reference and its rate (state of the reference filter)
         self._L0, self._L0_dot = first.L0.copy(), np.zeros(4)
         self._X_ref_prev = start.copy()
-        self._mass = model.mass + p.cable_inertia * model.cable_rho * first.L0.sum()
+        self._moving_mass = p.cable_inertia * first.L0.sum()  # kg per kg/m of density
+        self._mass = model.mass + self._moving_mass * model.cable_rho
         self._correction = np.zeros(3)
         # the step is the kernel's call alone (no winch estimate; the tracker feedback is in it)
         self._plain = p.dynamics == "dynamic" and p.measure == "tracker"
@@ -299,6 +320,15 @@ class HeavyCableController(LoopElement):
                 lam=self._lam, T_platform=first.T_platform,
                 null_direction=first.null_direction,
                 feedback=(p.position_gain, p.position_integral, p.velocity_gain))
+        self.motion = None
+        if p.identify == "motion" and p.dynamics == "dynamic" and T_meas is not None:
+            trusted = self.estimate is not None and self.estimate.trusted(T_meas)
+            self.motion = MotionEstimate(
+                model, self.robot, max(p.nodes, 1), self.estimate if trusted else None,
+                memory=p.identify_memory, tension_noise=p.load_cell_noise,
+                density_prior=p.density_prior or 1.0, moving_mass=self._moving_mass)
+        self._every = max(1, round(IDENTIFY_PERIOD / self.h))
+        self._count = 0
         # at rest before the first step: the model's holding torques (any other torque at
         # t = 0 would start the all but undamped cables swinging)
         self.write({"X_est": start, "T_cmd": first.T_pulley, "tau": first.tau_hold,
@@ -360,7 +390,45 @@ class HeavyCableController(LoopElement):
         self._lam, self._last = sol.lam, sol
         return sol
 
+    def _identify(self, dt: float) -> None:
+        """The estimate in motion takes the load cells (the reference moving), and the model
+        moves toward it at no more than :data:`RETUNE_RATE`: the kernel's d'Alembert mass, the
+        statics (the internal tension's regulation) and the cable model."""
+        V_d = self.input("V_d")
+        if float(V_d @ V_d) < MOVING * MOVING:
+            return
+        motion, kernel = self.motion, self._kernel
+        T_model = self.output_values[self.output_slice("T_model")]
+        if not motion.update(self.input("X_d"), self.input("A_d"), kernel.lam,
+                             self.input("T_meas"), T_model, dt):
+            return
+        nominal = self.robot
+        step = RETUNE_RATE * dt
+        now = np.array([self.model.mass, self.model.cable_rho])
+        lo = np.array([0.2 * nominal.mass, DENSITY_RANGE[0] * nominal.cable_rho])
+        hi = np.array([5.0 * nominal.mass, DENSITY_RANGE[1] * nominal.cable_rho])
+        target = np.clip(motion.theta, lo, hi)
+        new = np.clip(target, now * (1 - step), now * (1 + step))
+        if np.array_equal(new, now):
+            return
+        self._retune(float(new[0]), float(new[1]))
+
+    def _retune(self, mass: float, rho: float) -> None:
+        """The model with this payload and density from now on."""
+        self.model = self.model.replace(mass=mass, cable_rho=rho)
+        self.statics.retune(mass, rho)
+        self.dynamics.retune(mass, rho)
+        self.motion.retune(mass, rho)
+        self._mass = mass + self._moving_mass * rho
+        self._kernel.mass = self._mass
+        self.write({"m_hat": mass, "rho_hat": rho})
+
     def step(self, t: float, h: float) -> dict[str, np.ndarray] | None:
+        if self.motion is not None:
+            self._count += 1
+            if self._count >= self._every:
+                self._count = 0
+                self._identify(self._every * h)
         if self._plain and self._started_from is not None:  # the hot path: one call
             if not self._kernel.step(h):
                 self._refuse_jump()
@@ -432,14 +500,24 @@ class HeavyCableController(LoopElement):
             self.dynamics = None
 
     def save(self) -> object:
+        # the estimate in motion adapts slowly: a linearization holds it (and the model's
+        # payload and density) as they are
+        motion = None if self.motion is None else FrozenState((
+            self.motion.save(), (self.model.mass, self.model.cable_rho, self._count)))
         return (np.array([self._lam]), self._L0.copy(), self._L0_dot.copy(),
                 self._correction.copy(), self._X.copy(), self._X_ref_prev.copy(),
-                None if self._kernel is None else self._kernel.save())
+                None if self._kernel is None else self._kernel.save(), motion)
 
     def restore(self, state: object) -> None:
-        lam, L0, L0_dot, correction, X, X_ref_prev, kernel = state  # type: ignore[misc]
+        (lam, L0, L0_dot, correction, X, X_ref_prev, kernel,
+         motion) = state  # type: ignore[misc]
         if self._kernel is not None:
             self._kernel.restore(kernel)
+        if motion is not None and self.motion is not None:
+            estimate, (mass, rho, count) = motion.value
+            self._retune(float(mass), float(rho))
+            self.motion.restore(estimate)
+            self._count = int(count)
         self._lam = float(np.asarray(lam).ravel()[0])
         self._L0, self._L0_dot = np.array(L0), np.array(L0_dot)
         self._correction, self._X = np.array(correction), np.array(X)

@@ -63,7 +63,7 @@ if TYPE_CHECKING:
 __all__ = ["CableDynamics", "CableDynamicsError", "ControlStep", "DynamicsStep"]
 
 NC = 4
-ABI_VERSION = 3
+ABI_VERSION = 4
 CD_VELOCITY_JUMP = 4
 _FIELDS = ("phi", "omega", "phi_ddot", "tau", "load", "T_pulley")
 _STEP_DOUBLES = 4 * len(_FIELDS) + 2  # cd_step: the per-cable fields, residual, substeps
@@ -114,6 +114,7 @@ def _library() -> ctypes.CDLL:
             "cd_free": (None, [p]), "cd_message": (ctypes.c_char_p, [p]),
             "cd_set_real": (i, [p, ctypes.c_uint, d]),
             "cd_set_integer": (i, [p, ctypes.c_uint, i]), "cd_start": (i, [p, d, p]),
+            "cd_retune": (i, [p, ctypes.c_uint, d]),
             "cd_end_tensions": (i, [p, p]), "cd_motors": (i, [p, p, p]),
             "cd_advance": (i, [p, p, d, i, p]), "cd_state_size": (size, [p]),
             "cd_save": (i, [p, p, size]), "cd_restore": (i, [p, p, size]),
@@ -208,6 +209,15 @@ class CableDynamics:
 
     def _message(self) -> str:
         return self._lib.cd_message(self._k).decode()
+
+    def retune(self, mass: float, cable_rho: float) -> None:
+        """A new platform mass (kg) and cable density (kg/m) for the running model (an
+        estimate taken; the state stays as it is). ValueError when the model refuses one."""
+        variables = load_table().by_name()
+        for name, value in (("platform.m", mass), ("cable.rho", cable_rho)):
+            if self._lib.cd_retune(self._k, variables[name].vr, float(value)):
+                raise ValueError(f"cable model: {self._message()}")
+        self.robot = self.robot.replace(mass=float(mass), cable_rho=float(cable_rho))
 
     def _check(self, status: int) -> None:
         if status:
@@ -366,6 +376,15 @@ class ControlStep:
     def lam(self) -> float:
         """The internal tension now (N)."""
         return self._c.lam
+
+    @property
+    def mass(self) -> float:
+        """The mass of the d'Alembert force -m A_d (kg; settable: an estimate taken)."""
+        return self._c.mass
+
+    @mass.setter
+    def mass(self, value: float) -> None:
+        self._c.mass = float(value)
 
     @property
     def jump(self) -> np.ndarray:

@@ -360,6 +360,15 @@ class CableStatics:
         return (f"CableStatics(n_nodes={self.n_nodes}, rho={self.robot.cable_rho} kg/m, "
                 f"m={self.robot.mass} kg)")
 
+    def retune(self, mass: float, cable_rho: float) -> None:
+        """A new platform mass (kg) and cable density (kg/m) in place (an estimate taken; the
+        warm start and the struct addresses stay, so a compiled caller sees the change)."""
+        if not (mass > 0 and cable_rho >= 0 and np.isfinite(mass) and np.isfinite(cable_rho)):
+            raise ValueError(f"CableStatics.retune: mass {mass!r} kg must be > 0 and cable_rho "
+                             f"{cable_rho!r} kg/m >= 0")
+        self._robot.m, self._robot.rho = float(mass), float(cable_rho)
+        self.robot = self.robot.replace(mass=float(mass), cable_rho=float(cable_rho))
+
     def struct_addresses(self) -> tuple[int, int, int, int]:
         """Addresses of this instance's robot, warm start, interval and solution structs
         (``statics.h``), for a compiled caller that runs :meth:`regulate`'s path itself

@@ -33,8 +33,9 @@ import numpy as np
 from cosim.robot.cable_statics import CableStatics
 from cosim.robot.camera_robot import CameraRobot
 
-__all__ = ["DENSITY_PRIOR", "DENSITY_RANGE", "LOAD_CELL_NOISE", "RESIDUAL_TOLERANCE",
-           "RestEstimate", "identify_at_rest"]
+__all__ = ["DENSITY_PRIOR", "DENSITY_RANGE", "LOAD_CELL_NOISE", "MASS_PRIOR",
+           "RESIDUAL_CORRELATION", "RESIDUAL_TOLERANCE", "MotionEstimate", "RestEstimate",
+           "identify_at_rest"]
 
 _STEPS = (1e-3, 1e-5, 1e-2)
 """Finite-difference steps of the fit's unknowns (kg, kg/m at a density of ``_RHO_STEP_AT``
@@ -78,10 +79,14 @@ class RestEstimate:
     clamped: bool = False
     """the density fit left :data:`DENSITY_RANGE` and was held at its bound"""
     mass_std: float = float("nan")
-    """the mass's standard deviation under the load cells' noise and the prior (kg)"""
+    """the mass's standard deviation under the load cells' noise and the prior (kg), widened
+    by (residual / noise)^2 where the residual exceeds the noise"""
     rho_std: float = float("nan")
     """the density's standard deviation under the load cells' noise and the prior (kg/m; 0
     when it was held at its bound)"""
+    covariance: np.ndarray | None = None
+    """(3, 3) covariance of mass, density and internal tension (kg, kg/m, N; the density's row
+    and column 0 when it was held at its bound)"""
 
     def trusted(self, T_pulley: np.ndarray, tolerance: float = RESIDUAL_TOLERANCE) -> bool:
         """Whether the fit explains the measured tensions: within :data:`DENSITY_RANGE` and
@@ -196,7 +201,134 @@ def identify_at_rest(nominal: CameraRobot, X: np.ndarray, T_pulley: np.ndarray,
     residual = float(np.abs(T - tensions(z)).max())
     free = [0, 2] if clamped else [0, 1, 2]
     A = system(z, free)[0] * scale[free]
-    std = np.zeros(3)  # the posterior covariance of the linearized fit, (A^T A)^-1
-    std[free] = np.sqrt(np.diag(np.linalg.pinv(A.T @ A))) * scale[free]
+    # the posterior covariance of the linearized fit, widened where the tensions' residual
+    # exceeds their noise (what the model cannot explain is then the noise that counts)
+    widen = max(1.0, (residual / tension_noise) ** 2)
+    covariance = np.zeros((3, 3))
+    covariance[np.ix_(free, free)] = (widen * np.linalg.pinv(A.T @ A)
+                                      * np.outer(scale[free], scale[free]))
+    std = np.sqrt(np.diag(covariance))
     return RestEstimate(nominal.mass + float(z[0]), float(z[1]), float(z[2]), residual,
-                        iterations, clamped, float(std[0]), float(std[1]))
+                        iterations, clamped, float(std[0]), float(std[1]), covariance)
+
+
+RESIDUAL_CORRELATION = 5.0
+"""s: how long the moving load cells' residual stays correlated (the swing's periods are 1-6 s
+with Table 1's cables): :class:`MotionEstimate` counts that much of it as one sample (1 s let
+drive friction's length errors move the payload 1.2 % within seconds; 5 s 0.5 %)."""
+
+MASS_PRIOR = 0.2
+"""The payload's prior standard deviation relative to the nominal mass, the floor that
+:class:`MotionEstimate`'s forgetting falls back to (the operator knows the payload least)."""
+
+
+class MotionEstimate:
+    """The payload and the cable density estimated recursively while the platform moves: the
+    estimate at rest (:func:`identify_at_rest`) refined along the path, with forgetting.
+
+    Moving, the load cells read the controller's model's pulley tensions ``T_model`` (its
+    swinging cables included) plus what its payload and density get wrong. Linearized about
+    the model's parameters through the chain statics at the reference pose and acceleration,
+    ``T_meas - T_model = S (theta - theta_model) + n dlambda``: S the statics' sensitivity of
+    the pulley tensions to the platform mass (its weight and its d'Alembert force) and to the
+    density (the cables' weight and the share of their mass moving with the platform), n the
+    null direction (the plant's internal tension is its own: projected out). Recursive least
+    squares in information form: ``I <- a I + (1 - a) I_0 + w S^T P S``, ``b <- a b + (1 - a) I_0
+    theta_0 + w S^T P y`` with ``a = exp(-dt / memory)``, the prior ``I_0`` of
+    :data:`MASS_PRIOR` and ``density_prior`` about the nominal robot (what forgetting falls back
+    to), ``w = dt / (tension_noise^2 tau)`` (the residual is correlated over the swing:
+    :data:`RESIDUAL_CORRELATION` ``tau`` of it counts as one sample). It starts from the
+    estimate at rest and its covariance.
+
+    Poses differ in how a pulley the model has wrong shows in the tensions, so a fit over the
+    path averages what one pose cannot tell apart (measured with a pulley 5 cm off, Table 1's
+    cables, the paper's path: the payload 0.40 % off at rest, 0.06 % over the path).
+
+    Parameters
+    ----------
+    model : CameraRobot
+        The controller's model now (its mass and density the linearization's point).
+    nominal : CameraRobot
+        The nominal robot (the prior's mean).
+    n_nodes : int
+        Interior nodes of the statics.
+    start : RestEstimate or None
+        The estimate at rest (its values and covariance the start; None: the prior).
+    memory, tension_noise, density_prior : float
+        The forgetting's time constant (s), the load cells' standard deviation (N) and the
+        density's prior (relative).
+    moving_mass : float
+        The share of the cables' mass (per unit of density: kg per kg/m) that moves with the
+        platform in the d'Alembert force, ``cable_inertia * sum(L0)``.
+    """
+
+    def __init__(self, model: CameraRobot, nominal: CameraRobot, n_nodes: int,
+                 start: RestEstimate | None, *, memory: float, tension_noise: float,
+                 density_prior: float, moving_mass: float) -> None:
+        if not (memory > 0 and tension_noise > 0 and density_prior > 0):
+            raise ValueError(f"memory {memory!r} s, tension_noise {tension_noise!r} N and "
+                             f"density_prior {density_prior!r} must be > 0")
+        self.memory, self.noise, self.moving_mass = memory, tension_noise, moving_mass
+        m0, rho0 = nominal.mass, nominal.cable_rho
+        self._prior_mean = np.array([m0, rho0])
+        self._prior = np.diag([(MASS_PRIOR * m0) ** -2, (density_prior * rho0) ** -2])
+        self.theta = np.array([model.mass, model.cable_rho])
+        if start is not None and start.covariance is not None:
+            self.information = np.linalg.inv(start.covariance[:2, :2])
+        else:
+            self.information = self._prior.copy()
+        self._moment = self.information @ self.theta
+        self._steps = np.array([1e-3 * m0, 1e-3 * rho0])
+        self._statics = [CableStatics(model, n_nodes) for _ in range(3)]
+        self._at = (np.nan, np.nan)
+        self.retune(model.mass, model.cable_rho)
+
+    def retune(self, mass: float, cable_rho: float) -> None:
+        """The controller's model now has this mass and density (the linearization's point)."""
+        if (mass, cable_rho) == self._at:
+            return
+        base, dm, drho = self._statics
+        base.retune(mass, cable_rho)
+        dm.retune(mass + self._steps[0], cable_rho)
+        drho.retune(mass, cable_rho + self._steps[1])
+        self._at = (mass, cable_rho)
+
+    def update(self, X: np.ndarray, A: np.ndarray, lam: float, T_meas: np.ndarray,
+               T_model: np.ndarray, dt: float) -> bool:
+        """One step of ``dt`` seconds with the reference at ``X`` accelerating at ``A``, the
+        model's internal tension ``lam``, the load cells ``T_meas`` and the model's ``T_model``
+        (both N); False (nothing changed) where the statics have no equilibrium there."""
+        mass, rho = self._at
+        M = mass + self.moving_mass * rho
+        base, dm, drho = self._statics
+        try:
+            b = base.solve(X, force=-M * A, lam=lam)
+            T_m = dm.solve(X, force=-(M + self._steps[0]) * A, lam=lam).T_pulley
+            T_r = drho.solve(X, force=-(M + self.moving_mass * self._steps[1]) * A,
+                             lam=lam).T_pulley
+        except ValueError:  # InfeasibleStatics: no use linearizing there
+            return False
+        S = np.c_[(T_m - b.T_pulley) / self._steps[0], (T_r - b.T_pulley) / self._steps[1]]
+        n = np.asarray(b.dT_pulley_dlam, dtype=float)
+        P = np.eye(4) - np.outer(n, n) / float(n @ n)
+        y = P @ (np.asarray(T_meas, dtype=float) - T_model) + P @ S @ np.array([mass, rho])
+        a = np.exp(-dt / self.memory)
+        w = dt / (self.noise ** 2 * RESIDUAL_CORRELATION)
+        self.information = (a * self.information + (1 - a) * self._prior
+                            + w * S.T @ P @ S)
+        self._moment = (a * self._moment + (1 - a) * self._prior @ self._prior_mean
+                        + w * S.T @ P @ y)
+        self.theta = np.linalg.solve(self.information, self._moment)
+        return True
+
+    def save(self) -> np.ndarray:
+        """The estimate's state (for a rollback)."""
+        return np.concatenate([self.theta, self.information.ravel(), self._moment,
+                               np.array(self._at)])
+
+    def restore(self, state: np.ndarray) -> None:
+        """Back to a state from :meth:`save`."""
+        x = np.asarray(state, dtype=float)
+        self.theta, self.information = x[:2].copy(), x[2:6].reshape(2, 2).copy()
+        self._moment = x[6:8].copy()
+        self.retune(float(x[8]), float(x[9]))

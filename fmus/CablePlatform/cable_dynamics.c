@@ -56,6 +56,19 @@ int cd_set_real(cd_model *k, unsigned vr, double value) {
     return CD_OK;
 }
 
+int cd_retune(cd_model *k, unsigned vr, double value) {
+    if (!k) return CD_BAD_INPUT;
+    if (vr != VR_PLATFORM_M && vr != VR_CABLE_RHO) /* the equations read these every call */
+        return fail(k, CD_BAD_INPUT, "value reference %g cannot change while the model runs",
+                    vr, 0);
+    if (model_check_real(vr, value, k->message, sizeof k->message)) return CD_BAD_INPUT;
+    if (vr == VR_CABLE_RHO && k->N > 0 && !(value > 0.0))
+        return fail(k, CD_BAD_INPUT, "cable density %g: the cable model's nodes need mass",
+                    value, 0);
+    k->m.r[vr] = value;
+    return CD_OK;
+}
+
 int cd_set_integer(cd_model *k, unsigned vr, int value) {
     if (!k) return CD_BAD_INPUT;
     if (vr >= N_INTEGERS || INTEGER_KIND[vr] != KIND_PARAMETER)

@@ -22,7 +22,7 @@
 #define CD_API
 #endif
 
-#define CD_ABI_VERSION 3 /* bump when cd_step, cd_control or a signature below changes */
+#define CD_ABI_VERSION 4 /* bump when cd_step, cd_control or a signature below changes */
 
 /* Return codes. */
 enum { CD_OK = 0, CD_BAD_INPUT = 1, CD_NOT_STARTED = 2, CD_FAILED = 3, CD_VELOCITY_JUMP = 4 };
@@ -52,6 +52,9 @@ CD_API const char *cd_message(const cd_model *k);
 /* A Real parameter or an Integer (N_nodes) by value reference, checked as the FMU checks it. */
 CD_API int cd_set_real(cd_model *k, unsigned vr, double value);
 CD_API int cd_set_integer(cd_model *k, unsigned vr, int value);
+/* A new platform mass or cable density for a started model (the equations read both at every
+ * evaluation; its state stays as it is): the controller's model taking an estimate. */
+CD_API int cd_retune(cd_model *k, unsigned vr, double value);
 /* model_initialize: the static equilibrium at platform.r_start; needs N_nodes >= 1. Writes the
  * unstretched lengths at motor angle 0 into L0_start. */
 CD_API int cd_start(cd_model *k, double time, double L0_start[4]);
