@@ -19,7 +19,7 @@ PySlave``); ``Plant`` too, imported on first use so that the engine never loads 
 from cosim.engine import (
     AlgebraicLoopError,
     Connection,
-    ConnectionError,
+    ConnectionSpecError,
     FmuError,
     FmuSlave,
     Master,
@@ -31,10 +31,11 @@ from cosim.engine import (
     System,
     write_csv,
 )
+from cosim.errors import CablecamError
 
-__all__ = ["AlgebraicLoopError", "Connection", "ConnectionError", "FmuError", "FmuSlave", "Master",
-           "Plant", "Port", "PySlave", "SimulationError", "Slave", "SlaveError", "System",
-           "write_csv"]
+__all__ = ["AlgebraicLoopError", "CablecamError", "Connection", "ConnectionSpecError", "FmuError",
+           "FmuSlave", "Master", "Plant", "Port", "PySlave", "SimulationError", "Slave",
+           "SlaveError", "System", "write_csv"]
 
 
 def __getattr__(name: str) -> object:

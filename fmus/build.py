@@ -20,6 +20,7 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 from cosim.engine.archive import write_zip
+from cosim.errors import CablecamError
 from fmus.table import Table, Variable, dependency_indices, load_table
 
 SOURCE_DIR = Path(__file__).with_name("CablePlatform")
@@ -62,7 +63,7 @@ UNITS: dict[str, dict[str, int]] = {
 KIND = {"parameter": 0, "calculatedParameter": 1, "input": 2, "state": 3, "computed": 4}
 
 
-class BuildError(RuntimeError):
+class BuildError(CablecamError, RuntimeError):
     """The FMU could not be built (compiler missing or failing)."""
 
 

@@ -17,7 +17,7 @@ import pytest
 
 from analysis.design.sampled_loop import GROWTH_TOLERANCE, growth_rate, loop_matrix, operating_point
 from analysis.study.metrics import loop_metrics
-from cosim import Plant
+from cosim import Plant, SimulationError
 from cosim.control.heavy_cable import HeavyCableController
 from cosim.loop import LoopOptions, run_closed_loop
 from cosim.robot import CameraRobot
@@ -131,8 +131,8 @@ def test_a_reference_without_planning_is_refused_clearly():
     runs it: tests/test_closed_loop.py compares it with quintic)."""
     run = run_closed_loop(LoopOptions(planner="none", cable_density=LIGHT,
                                       durations=[2.0, 1.0, 1.0]))
-    assert run.error is not None and "velocity jumps" in run.error
-    assert "transition planner" in run.error
+    assert isinstance(run.error, SimulationError) and "velocity jumps" in run.message
+    assert "transition planner" in run.message
 
 
 @pytest.mark.parametrize("rho", [LIGHT, TABLE1])

@@ -14,7 +14,7 @@ from scipy.linalg import expm
 
 from cosim import (
     AlgebraicLoopError,
-    ConnectionError,
+    ConnectionSpecError,
     FmuError,
     FmuSlave,
     Master,
@@ -244,19 +244,19 @@ def test_connection_checks(plant_path):
         system.connect("plant.platform.r[l]", "ctrl.x")
     with pytest.raises(KeyError, match=r"no slave 'plnt'.*did you mean plant"):
         system.connect("plnt.platform.r[1]", "ctrl.x")
-    with pytest.raises(ConnectionError, match=r"motor\[1\].tau is an input, not an output"):
+    with pytest.raises(ConnectionSpecError, match=r"motor\[1\].tau is an input, not an output"):
         system.connect("plant.motor[1].tau", "ctrl.x")
-    with pytest.raises(ConnectionError, match="not an input"):
+    with pytest.raises(ConnectionSpecError, match="not an input"):
         system.connect("ctrl.tau", "plant.platform.m")
-    with pytest.raises(ConnectionError, match=r"is Boolean but ctrl\.flag is Real"):
+    with pytest.raises(ConnectionSpecError, match=r"is Boolean but ctrl\.flag is Real"):
         system.connect("plant.cable[1].slack", "ctrl.flag")
-    with pytest.raises(ConnectionError, match="unit clash: ctrl.force is in N, "
+    with pytest.raises(ConnectionSpecError, match="unit clash: ctrl.force is in N, "
                        r"plant.motor\[1\].tau in N.m"):
         system.connect("ctrl.force", "plant.motor[1].tau")
     system.connect("ctrl.tau", "plant.motor[1].tau")
-    with pytest.raises(ConnectionError, match="already driven"):
+    with pytest.raises(ConnectionSpecError, match="already driven"):
         system.connect("ctrl.tau", "plant.motor[1].tau")
-    with pytest.raises(ConnectionError, match="only parameters and inputs can be set"):
+    with pytest.raises(ConnectionSpecError, match="only parameters and inputs can be set"):
         system.set("plant.platform.r[1]", 3.0)
     system.close()
 

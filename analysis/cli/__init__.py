@@ -25,8 +25,8 @@ from analysis.cli.cosim import add_cosim_commands
 from analysis.cli.flags import add_loop_flags, options_from_args
 from analysis.cli.sweep import run_sweep_command, sweep_runner_flags
 from analysis.study.statics import equilibrium_report, format_report
-from cosim.engine.fmu_slave import FmuError
-from fmus import BuildError, plant_fmu, plant_source_fmu
+from cosim.errors import CablecamError
+from fmus import plant_fmu, plant_source_fmu
 
 
 def _cmd_fmu(args: argparse.Namespace) -> int:
@@ -113,7 +113,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
           + ("" if args.real_time is None else
              f" paced at {args.real_time:g}x real time, {m['overruns']} overrun(s)")
           + f"; written to {out}")
-    if run.error:
+    if run.error is not None:
         print(f"cablecam run: the run failed part-way: {run.error}", file=sys.stderr)
         return 1
     return 0
@@ -325,7 +325,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser = build_parser(argv)
         args = parser.parse_args(argv)
         return args.func(args)
-    except (FmuError, BuildError, ValueError, KeyError) as exc:
+    except (CablecamError, ValueError, KeyError) as exc:  # ours say what is wrong: no traceback
         print(f"cablecam {command}: error: {exc}", file=sys.stderr)
         return 2
     finally:

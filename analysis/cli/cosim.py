@@ -94,7 +94,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     print(f"{len(s['slaves'])} slave(s), {s['algorithm']}, step {s['step_s']:g} s: "
           f"{s['status']} {when}, {s['rows']} rows of {len(s['record'])} "
           f"variable(s); run {s['timings']['run_s']:.2f} s; written to {run.out}")
-    if run.error:
+    if run.error is not None:
         print(f"cablecam cosim run: the run failed: {run.error}", file=sys.stderr)
         return 1
     return 0

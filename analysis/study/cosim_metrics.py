@@ -24,6 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import trapezoid
 
+from cosim.errors import AnalysisError
+
 __all__ = ["ELEMENTWISE", "REDUCTIONS", "Metric", "MetricError", "parse_metric"]
 
 #: functions that make one number of a series
@@ -44,7 +46,7 @@ _BINARY = {ast.Add: np.add, ast.Sub: np.subtract, ast.Mult: np.multiply,
 _UNARY = {ast.USub: np.negative, ast.UAdd: np.positive}
 
 
-class MetricError(ValueError):
+class MetricError(AnalysisError, ValueError):
     """An expression that cannot be a metric; the message names the part that is wrong."""
 
 

@@ -179,10 +179,12 @@ class CosimRun:
     summary: dict
     out: Path
     files: dict[str, Path] = field(default_factory=dict)
+    error: SimulationError | None = None
+    """The failure itself (its text is ``summary["error"]``), or None."""
 
     @property
-    def error(self) -> str | None:
-        """The failure, or None."""
+    def message(self) -> str | None:
+        """The failure's text (as ``result.json`` records it), or None."""
         return self.summary["error"]
 
 
@@ -220,7 +222,7 @@ def run_system(loaded: LoadedSystem, plan: RunPlan, out: str | Path, *,
         result = master.run(plan.stop, record=plan.record, start_time=plan.start,
                             progress=progress)
     except SimulationError as exc:
-        result, error, failing = exc.result, str(exc), exc.slave or None
+        result, error, failing = exc.result, exc, exc.slave or None
         messages = _messages(system)
     run_s = time.perf_counter() - started
     written = time.perf_counter()
@@ -229,9 +231,10 @@ def run_system(loaded: LoadedSystem, plan: RunPlan, out: str | Path, *,
     units = {n: system.resolve(n)[1].unit for n in plan.record}
     if len(result) > 1:
         files["png"] = result_figure(result, units, out / "result.png")
-    status = "failed" if error else ("terminated" if master.terminated else "ok")
+    status = "failed" if error is not None else ("terminated" if master.terminated else "ok")
     summary = {
-        "status": status, "error": error, "failing_slave": failing, "messages": messages,
+        "status": status, "error": None if error is None else str(error),
+        "failing_slave": failing, "messages": messages,
         "system": {"kind": loaded.kind, "sources": [str(s) for s in loaded.sources],
                    "notes": loaded.notes, "warnings": loaded.warnings},
         "slaves": slave_summary(loaded),
@@ -253,7 +256,7 @@ def run_system(loaded: LoadedSystem, plan: RunPlan, out: str | Path, *,
                           "write_s": time.perf_counter() - written}
     files["json"] = out / "result.json"
     files["json"].write_text(json.dumps(summary, indent=2))
-    return CosimRun(result, summary, out, files)
+    return CosimRun(result, summary, out, files, error)
 
 
 def _plain(value: object) -> object:

@@ -63,7 +63,7 @@ def loop_metrics(run: LoopRun) -> dict:
         "status": "completed" if run.error is None else "failed",
     }
     if len(r) == 0:  # failed before its first sample (in initialization): nothing measured
-        return {**what, **outcome, "failed_at_s": None, "error": run.error}
+        return {**what, **outcome, "failed_at_s": None, "error": run.message}
     t = r["time"]
     e = tracking_error(r)
     corners = np.cumsum(opts.durations)[:-1]
@@ -98,5 +98,5 @@ def loop_metrics(run: LoopRun) -> dict:
         "sim_time_s": float(t[-1] - t[0]),
         **outcome,
         "failed_at_s": None if run.error is None else float(t[-1]),
-        "error": run.error,
+        "error": run.message,
     }

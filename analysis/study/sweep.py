@@ -80,7 +80,7 @@ def run_case(case: Case, check_path: bool = True) -> dict:
         if check_path:
             path_check(opts)
         run = run_closed_loop(opts)
-        error = run.error
+        error = run.message
         try:
             metrics = loop_metrics(run)
         except Exception as exc:  # a run that failed at once leaves too little to measure

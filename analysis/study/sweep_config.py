@@ -59,6 +59,7 @@ import numpy as np
 
 from cosim.control.parameters import ParameterError, ParameterInfo, check_value, parameter_infos
 from cosim.engine.suggest import did_you_mean
+from cosim.errors import AnalysisError
 from cosim.loop.options import (
     PLANT_PINNED,
     LoopOptions,
@@ -88,7 +89,7 @@ _SPEED = ParameterInfo(name="speed", qualified="speed", kind="float", default=1.
                        aliases=(), annotation=float)
 
 
-class ConfigError(ValueError):
+class ConfigError(AnalysisError, ValueError):
     """A sweep config that cannot be run; the message names the key and what would be right."""
 
 

@@ -25,6 +25,8 @@ from typing import Any, Literal
 import annotated_types as at
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from cosim.errors import ControlError
+
 __all__ = [
     "ParameterError",
     "ParameterInfo",
@@ -39,7 +41,7 @@ __all__ = [
 ]
 
 
-class ParameterError(ValueError):
+class ParameterError(ControlError, ValueError):
     """A parameter value or name that is refused; the message says which, why and what is
     accepted."""
 

@@ -10,7 +10,8 @@ It knows nothing of cable robots: nothing here imports :mod:`cosim.robot`, :mod:
 from cosim.engine.fmu_slave import FmuError, FmuSlave
 from cosim.engine.master import AlgebraicLoopError, Master, SimulationError, write_csv
 from cosim.engine.slave import Port, PySlave, Slave, SlaveError
-from cosim.engine.system import Connection, ConnectionError, System
+from cosim.engine.system import Connection, ConnectionSpecError, System
 
-__all__ = ["AlgebraicLoopError", "Connection", "ConnectionError", "FmuError", "FmuSlave", "Master",
-           "Port", "PySlave", "SimulationError", "Slave", "SlaveError", "System", "write_csv"]
+__all__ = ["AlgebraicLoopError", "Connection", "ConnectionSpecError", "FmuError", "FmuSlave",
+           "Master", "Port", "PySlave", "SimulationError", "Slave", "SlaveError", "System",
+           "write_csv"]

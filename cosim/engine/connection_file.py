@@ -21,12 +21,14 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from cosim.errors import EngineError
+
 __all__ = ["ConnectionFile", "ConnectionFileError", "parse_connection", "read_connection_file"]
 
 _KEYS = ("connections", "parameters")
 
 
-class ConnectionFileError(ValueError):
+class ConnectionFileError(EngineError, ValueError):
     """A connection text or file that cannot be read; the message names the entry."""
 
 

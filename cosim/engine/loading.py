@@ -33,6 +33,7 @@ from cosim.engine.osp import OspWarning, read_osp_system_structure
 from cosim.engine.slave import Port
 from cosim.engine.ssp import SSD_NAME, SspWarning, _extract
 from cosim.engine.system import System
+from cosim.errors import EngineError
 
 __all__ = ["LoadedSystem", "SystemFileError", "coerce_value", "connect_all", "default_step",
            "load_system", "set_values", "system_kind"]
@@ -41,7 +42,7 @@ KINDS = {".ssp": "ssp", ".ssd": "ssd", ".xml": "osp", ".fmu": "fmu"}
 _TRUE, _FALSE = ("true", "1", "yes", "on"), ("false", "0", "no", "off")
 
 
-class SystemFileError(ValueError):
+class SystemFileError(EngineError, ValueError):
     """A system file that cannot be loaded: missing, of an unknown kind, unreadable, or
     naming a wrong variable; the message names the file and what is wrong."""
 

@@ -65,6 +65,7 @@ import numpy as np
 from cosim.engine.result_csv import write_csv
 from cosim.engine.slave import Slave, SlaveError, SlaveTerminated, as_index
 from cosim.engine.system import Connection, System
+from cosim.errors import EngineError
 
 __all__ = ["AlgebraicLoopError", "InitializationError", "Master", "SimulationError",
            "write_csv"]
@@ -72,11 +73,11 @@ __all__ = ["AlgebraicLoopError", "InitializationError", "Master", "SimulationErr
 ALGORITHMS = ("gauss-seidel", "jacobi")
 
 
-class AlgebraicLoopError(ValueError):
+class AlgebraicLoopError(EngineError, ValueError):
     """The connections close a loop of direct feed-through."""
 
 
-class SimulationError(RuntimeError):
+class SimulationError(EngineError, RuntimeError):
     """A run failed part-way; ``result`` holds everything recorded up to the failure, ``slave``
     names the failing slave and ``messages`` holds its last log messages (also in the text)."""
 
@@ -85,6 +86,10 @@ class SimulationError(RuntimeError):
         super().__init__(message)
         self.result, self.time, self.slave = result, time, slave
         self.messages = list(messages)
+
+    def __reduce__(self) -> tuple:
+        # a failed run crosses process boundaries (reproduce's workers): rebuild from all fields
+        return type(self), (str(self), self.result, self.time, self.slave, self.messages)
 
 
 class InitializationError(SimulationError):

@@ -65,6 +65,7 @@ from cosim.engine.master import Master
 from cosim.engine.slave import SlaveError
 from cosim.engine.suggest import did_you_mean
 from cosim.engine.system import System
+from cosim.errors import EngineError
 
 __all__ = ["NAMESPACE", "OspError", "OspSourceNotFound", "OspSystemStructure", "OspWarning",
            "function_rates", "read_osp_system_structure", "write_osp_system_structure"]
@@ -77,7 +78,7 @@ _TYPES = ("Real", "Integer", "Boolean", "String")
 DEFAULT_BASE_STEP = 0.1
 
 
-class OspError(ValueError):
+class OspError(EngineError, ValueError):
     """An OSP system structure that cannot be read or written; the message names the file,
     the line and what is wrong."""
 

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cosim.engine.suggest import did_you_mean
+from cosim.errors import EngineError
 
 __all__ = ["Port", "PySlave", "Slave", "SlaveError", "SlaveTerminated"]
 
@@ -38,7 +39,7 @@ TYPES = ("Real", "Integer", "Boolean", "String", "Binary")
 CAUSALITIES = ("input", "output", "parameter", "calculatedParameter", "local", "independent")
 
 
-class SlaveError(RuntimeError):
+class SlaveError(EngineError, RuntimeError):
     """A slave failed; the message names the slave and, where known, the time."""
 
 

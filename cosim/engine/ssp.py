@@ -48,6 +48,7 @@ from fmpy import read_model_description
 from lxml import etree
 
 from cosim.engine.archive import write_zip
+from cosim.errors import EngineError
 
 __all__ = [
     "ParameterValue",
@@ -287,7 +288,7 @@ def _decode(parameter: Any, kind: str, unit: str | None, where: str) -> Paramete
 # --------------------------------------------------------------------------------------------
 # files: archive or folder
 
-class _MalformedXml(ValueError):
+class _MalformedXml(EngineError, ValueError):
     """A file that should be XML does not parse."""
 
 

@@ -8,15 +8,16 @@ from pathlib import Path
 
 from cosim.engine.slave import Port, Slave
 from cosim.engine.suggest import did_you_mean
+from cosim.errors import EngineError
 
-__all__ = ["Connection", "ConnectionError", "System"]
+__all__ = ["Connection", "ConnectionSpecError", "System"]
 
 
 def _an(word: str) -> str:
     return f"{'an' if word[:1] in 'aeiou' else 'a'} {word}"
 
 
-class ConnectionError(ValueError):
+class ConnectionSpecError(EngineError, ValueError):
     """A connection or parameter refers to a wrong variable (name, causality, type, unit)."""
 
 
@@ -72,19 +73,20 @@ class System:
         src_slave, src = self.resolve(source)
         dst_slave, dst = self.resolve(target)
         if src.causality != "output":
-            raise ConnectionError(f"{source} is {_an(src.causality)}, not an output: only outputs "
-                                  "can drive a connection")
+            raise ConnectionSpecError(f"{source} is {_an(src.causality)}, not an output: only "
+                                      "outputs can drive a connection")
         if dst.causality != "input":
-            raise ConnectionError(f"{target} is {_an(dst.causality)}, not an input: only inputs "
-                                  "can be driven by a connection")
+            raise ConnectionSpecError(f"{target} is {_an(dst.causality)}, not an input: only "
+                                      "inputs can be driven by a connection")
         if src.type != dst.type:
-            raise ConnectionError(f"{source} is {src.type} but {target} is {dst.type}")
+            raise ConnectionSpecError(f"{source} is {src.type} but {target} is {dst.type}")
         if src.unit and dst.unit and src.unit != dst.unit:
-            raise ConnectionError(f"unit clash: {source} is in {src.unit}, {target} in "
-                                  f"{dst.unit}")
+            raise ConnectionSpecError(f"unit clash: {source} is in {src.unit}, {target} in "
+                                      f"{dst.unit}")
         for c in self.connections:
             if (c.target, c.target_var) == (dst_slave, dst.name):
-                raise ConnectionError(f"{target} is already driven by {c.source}.{c.source_var}")
+                raise ConnectionSpecError(f"{target} is already driven by "
+                                          f"{c.source}.{c.source_var}")
         conn = Connection(src_slave, src.name, dst_slave, dst.name)
         self.connections.append(conn)
         return conn
@@ -95,8 +97,8 @@ class System:
         run would make it anyway), so that a parameter can be set again."""
         slave_name, port = self.resolve(full_name)
         if port.causality not in ("parameter", "input"):
-            raise ConnectionError(f"{full_name} is {_an(port.causality)}; only parameters and "
-                                  "inputs can be set")
+            raise ConnectionSpecError(f"{full_name} is {_an(port.causality)}; only parameters "
+                                      "and inputs can be set")
         slave = self.slaves[slave_name]
         if slave.started:
             slave.restart()

@@ -10,6 +10,8 @@ import ctypes
 import importlib.metadata
 from pathlib import Path
 
+from cosim.errors import EngineError
+
 __all__ = ["SONAME", "TbbMissing", "load_tbb"]
 
 SONAME = "libtbb.so.12"
@@ -17,7 +19,7 @@ SONAME = "libtbb.so.12"
 _loaded: str | None = None
 
 
-class TbbMissing(ImportError):
+class TbbMissing(EngineError, ImportError):
     """Neither the system nor the ``tbb`` package provides ``libtbb.so.12``."""
 
 

@@ -122,12 +122,20 @@ class LoopRun:
     options: LoopOptions
     result: np.ndarray
     wall_time_s: float
-    error: str | None = None
+    error: SimulationError | None = None
+    """Why the run failed part-way (``result`` holds what it recorded until then), or None;
+    the exception itself, so that callers can ask it (``slave``, ``time``) and only the
+    command line turns it into text."""
     holding_torques: np.ndarray | None = None
     command: list[str] = field(default_factory=lambda: [f"obs.tau[{i}]" for i in range(1, 5)])
     real_time_factor: float | None = None
     overruns: int = 0
     """Steps that made a paced run fall behind the wall clock (see :class:`Master`)."""
+
+    @property
+    def message(self) -> str | None:
+        """The failure's text (as ``metrics.json`` records it), or None."""
+        return None if self.error is None else str(self.error)
 
 
 def _equilibrium(opts: LoopOptions) -> Equilibrium:
@@ -234,9 +242,10 @@ def run_loop(loop: Loop, csv_path: str | None = None, extra_record: Sequence[str
              progress: bool = False, record: str | Sequence[str] = "default",
              real_time_factor: float | None = None) -> LoopRun:
     """Run ``loop`` to the end of its path and close it; a failing run returns what it
-    recorded with the error text instead of raising. ``record`` says what is recorded (see
-    :func:`record_names`), ``extra_record`` adds variables (``slave.variable``) to it;
-    ``real_time_factor`` paces the run to the wall clock (:class:`Master`)."""
+    recorded with the exception as :attr:`LoopRun.error` instead of raising. ``record`` says
+    what is recorded (see :func:`record_names`), ``extra_record`` adds variables
+    (``slave.variable``) to it; ``real_time_factor`` paces the run to the wall clock
+    (:class:`Master`)."""
     opts = loop.options
     try:
         names = record_names(loop, record)
@@ -250,7 +259,7 @@ def run_loop(loop: Loop, csv_path: str | None = None, extra_record: Sequence[str
         result = master.run(opts.stop_time, record=names, csv_path=csv_path, progress=progress)
         error = None
     except SimulationError as exc:
-        result, error = exc.result, str(exc)
+        result, error = exc.result, exc
     finally:
         loop.close()
     return LoopRun(opts, result, time.perf_counter() - start, error,

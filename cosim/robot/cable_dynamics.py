@@ -52,6 +52,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from cosim.errors import RobotError
 from cosim.robot.cable_statics import statics_struct_sizes
 from fmus import dynamics_library
 from fmus.table import load_table
@@ -98,7 +99,7 @@ class _Control(ctypes.Structure):
 _N_STATE = sum(n for _, n in _STATE)
 
 
-class CableDynamicsError(RuntimeError):
+class CableDynamicsError(RobotError, RuntimeError):
     """The cable model failed (bad parameters, an impossible start or a diverging step); the
     message says why."""
 

@@ -41,6 +41,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
+from cosim.errors import RobotError
 from fmus import statics_library
 
 if TYPE_CHECKING:
@@ -175,7 +176,7 @@ def _name(fn, code: int) -> str:
     return fn(code).decode()
 
 
-class InfeasibleStatics(ValueError):
+class InfeasibleStatics(RobotError, ValueError):
     """No equilibrium (or none within the limits) at a pose.
 
     Attributes

@@ -20,6 +20,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from cosim.errors import RobotError
 from cosim.robot.pose import Pose, PoseTensions, distribute, pose_geometry, pulley_array
 from fmus.table import defaults, names
 
@@ -29,7 +30,7 @@ Method = Literal["min-norm", "centred", "closest"]
 METHODS = ("min-norm", "centred", "closest")
 
 
-class InfeasibleWrench(ValueError):
+class InfeasibleWrench(RobotError, ValueError):
     """No tension distribution keeps every cable within its limits.
 
     Attributes
