@@ -180,6 +180,7 @@ _FUZZ = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
 def test_random_input_never_crashes_under_sanitizers():
     """Random and non-finite references, targets and steps into the kernel built with ASan +

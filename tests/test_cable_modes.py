@@ -104,7 +104,8 @@ def test_taut_chain_is_the_discrete_string(case):
     assert modes.purity.min() > 0.99
 
 
-@pytest.mark.parametrize(("n_nodes", "tol"), [(20, 0.04), (ONE_PERCENT_NODES, 0.01)])
+@pytest.mark.parametrize(("n_nodes", "tol"), [
+    (20, 0.04), pytest.param(ONE_PERCENT_NODES, 0.01, marks=pytest.mark.slow)])
 @pytest.mark.parametrize("case", HOLDS)
 def test_irvine_within_tolerance(case, n_nodes, tol):
     modes = _modes(case, n_nodes)

@@ -94,6 +94,7 @@ def _catenary(r: CameraRobot, P: np.ndarray, i: int, L0: float):
     return span, rise, elastic_catenary(span, rise, L0, r.EA, r.cable_rho * r.gravity)
 
 
+@pytest.mark.slow
 def test_converges_to_irvine_catenary_at_second_order():
     """For the library's L0, Irvine's end tensions and sag; for the library's H, Irvine's L0."""
     r, P = robot(), POSES[2]
@@ -482,6 +483,7 @@ def _run_fuzz(env: dict | None = None) -> subprocess.CompletedProcess:
                           timeout=600, env=env, cwd=Path(__file__).parents[1])
 
 
+@pytest.mark.slow
 def test_random_input_never_crashes():
     run = _run_fuzz({**os.environ, "PYTHONPATH": str(Path(__file__).parents[1])})
     assert run.returncode == 0, run.stderr[-3000:]
@@ -489,6 +491,7 @@ def test_random_input_never_crashes():
     assert calls == 900 and 0 < errors < calls
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
 def test_random_input_under_sanitizers():
     """The same fuzz with the library built with ASan + UBSan (every finding fatal), loaded

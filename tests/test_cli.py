@@ -21,6 +21,7 @@ def _cablecam(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run(cmd, capture_output=True, text=True, timeout=300)
 
 
+@pytest.mark.slow
 def test_statics_prints_the_equilibrium_and_hover_drift():
     proc = _cablecam("statics", "--hover", "0.5")
     assert proc.returncode == 0, proc.stderr
@@ -40,6 +41,7 @@ def test_fmu_path_points_to_a_built_fmu(plant_path):
     assert proc.stdout.strip() == str(plant_path)
 
 
+@pytest.mark.slow
 def test_workspace_writes_figure_and_fractions(tmp_path):
     proc = _cablecam("workspace", "--acceleration", "1.5", "--out", str(tmp_path))
     assert proc.returncode == 0, proc.stderr
@@ -48,6 +50,7 @@ def test_workspace_writes_figure_and_fractions(tmp_path):
     assert (tmp_path / "workspace.png").stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_durations_table_lists_every_planner():
     proc = _cablecam("durations", "--rho", "0.0456")
     assert proc.returncode == 0, proc.stderr
@@ -57,6 +60,7 @@ def test_durations_table_lists_every_planner():
     assert "velocity jumps" in lines[1] and "T_min" in lines[4]
 
 
+@pytest.mark.slow
 def test_run_writes_timeseries_metrics_and_figures(tmp_path):
     proc = _cablecam("run", "--planner", "quintic", "--no-dob", "--nodes", "4",
                      "--cable-density", "0.0456", "--waypoints", "10,10,5;14,13,6",
@@ -75,6 +79,7 @@ def test_run_writes_timeseries_metrics_and_figures(tmp_path):
         p.name for p in tmp_path.iterdir()}
 
 
+@pytest.mark.slow
 def test_run_sets_any_plant_parameter_and_element_parameter(tmp_path):
     """--set reaches the plant FMU (checked by rigid statics: with massless cables the start
     tensions hold the 30 kg platform, W T = m g), --param and derived flags reach the elements,
@@ -195,7 +200,9 @@ def test_run_refuses_bad_input_before_running(capsys, tmp_path, args, text):
     (["statics", "--nodes", "99"], "N_nodes = 99 is outside 0..50"),
     (["statics", "--rho", "-1"], "cable.rho = -1 is outside its range"),
     (["statics", "--hover", "-2"], "hover time -2.0 s must be a non-negative number"),
-    (["workspace", "--out", "/proc/cablecam"], "cannot be written"),
+    # refused only after the workspace is computed (4-5 s)
+    pytest.param(["workspace", "--out", "/proc/cablecam"], "cannot be written",
+                 marks=pytest.mark.slow),
     (["workspace", "--acceleration", "-1"], "acceleration bound -1.0 must be non-negative"),
 ])
 def test_bad_arguments_give_a_clear_error(capsys, args, text):
@@ -206,6 +213,7 @@ def test_bad_arguments_give_a_clear_error(capsys, args, text):
     assert text in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_run_paced_to_real_time_records_what_it_is_asked(tmp_path, capsys):
     """--real-time paces the run (wall time at least the simulated second; metrics.json says
     the factor and the overruns); --record adds a named variable to the default columns and

@@ -53,10 +53,13 @@ def read_json(path: Path) -> dict:
 CASES = ([(v, m, "cs") for v in (1, 2, 3) for m in MODELS]
          + [(1, m, "me") for m in MODELS if available(1, m, "me")]
          + [(v, m, "me") for v in (2, 3) for m in ("BouncingBall", "Dahlquist", "Stair")])
+# one case per FMI version in the fast core (-m "not slow"), the others marked slow
+FAST_CASES = {(1, "BouncingBall", "cs"), (2, "BouncingBall", "me"), (3, "VanDerPol", "cs")}
 
 
-@pytest.mark.parametrize(("version", "model", "interface"), CASES,
-                         ids=[f"fmi{v}-{m}-{i}" for v, m, i in CASES])
+@pytest.mark.parametrize(("version", "model", "interface"), [
+    pytest.param(*case, id="fmi{}-{}-{}".format(*case),
+                 marks=() if case in FAST_CASES else pytest.mark.slow) for case in CASES])
 def test_one_fmu_runs_as_fmpy_and_matches_its_reference(version, model, interface, tmp_path):
     """Stop time and step from the FMU's default experiment (a step only where it has none and
     the reference's interval is not the default: FMI 1.0 has no step size there, and its
@@ -312,6 +315,7 @@ def _direct(e: float) -> np.ndarray:
     return result
 
 
+@pytest.mark.slow
 def test_sweep_of_a_third_party_system_resumed_on_dask_equals_serial(tmp_path):
     config = tmp_path / "sweep.toml"
     config.write_text(SWEEP.format(ball=fmu_path(2, "BouncingBall"), sink=fmu_path(3, SINK)))
@@ -366,6 +370,7 @@ def test_sweep_config_errors_name_the_key(edit, expected, tmp_path):
     assert expected in str(err.value)
 
 
+@pytest.mark.slow
 # ------------------------------------------------------------------------------ terminal, pacing
 @pytest.mark.skipif(sys.platform == "win32", reason="needs a pseudo-terminal")
 def test_run_shows_a_progress_bar_on_a_terminal_only(tmp_path):

@@ -23,6 +23,7 @@ def modes_run(request, tmp_path_factory):
     return request.param, out, json.loads((out / "modes.json").read_text())
 
 
+@pytest.mark.slow
 def test_modes_json_is_complete_and_sorted(modes_run):
     rho, out, report = modes_run
     modes = report["modes"]
@@ -48,6 +49,7 @@ def test_modes_json_is_complete_and_sorted(modes_run):
         assert (out / name).stat().st_size > 20_000
 
 
+@pytest.mark.slow
 def test_sideways_cable_swing_matches_the_taut_string(modes_run, make_plant):
     """Out of the cable's vertical plane a sagging cable swings as a taut string (Irvine: sag
     does not touch the out-of-plane modes to first order): pi/L0 sqrt(T/rho) with the mean of
@@ -66,6 +68,7 @@ def test_sideways_cable_swing_matches_the_taut_string(modes_run, make_plant):
         assert mode["damping_ratio"] < 0.01  # out of plane the cable hardly stretches
 
 
+@pytest.mark.slow
 def test_massless_cables_have_only_platform_and_winch_modes(tmp_path, capsys):
     assert main(["modes", "--nodes", "0", "--no-path", "--set", "platform.m=30",
                  "--out", str(tmp_path)]) == 0

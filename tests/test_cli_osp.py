@@ -66,6 +66,7 @@ def _recorded(path: Path) -> tuple[list[tuple[str, str]], int]:
         osp.close()
 
 
+@pytest.mark.slow
 # ------------------------------------------------------------------------------ run
 def test_the_crane_runs_through_the_cli_as_in_libcosim(tmp_path, capsys):
     """The whole crane, from the file alone (and --stop: it has no EndTime): StartTime 0.01 s,
@@ -198,6 +199,7 @@ def test_crane_info(capsys):
     assert "warning: simulator 'KnuckleBoomCrane': stepSize 0.000203 s" in text
 
 
+@pytest.mark.slow
 def test_crane_check(capsys):
     """The crane's own FMUs fail fmpy's validation (no InitialUnknowns), its step sizes are
     rounded down; its loop is no problem for the Jacobi it runs with."""
@@ -304,6 +306,7 @@ scaled = "final(OneIdentity.realIn)"
 """
 
 
+@pytest.mark.slow
 def test_a_sweep_over_the_crane(tmp_path):
     """Each case is the OSP file with its values set (the file's rates, Jacobi, its start
     time): the metrics equal direct runs of the read file, the function scales the swept

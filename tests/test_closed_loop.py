@@ -17,6 +17,8 @@ import pytest
 from analysis.study.metrics import loop_metrics
 from cosim.loop.assembly import LoopOptions, run_closed_loop
 
+pytestmark = pytest.mark.slow  # every test reads the module's 20 s runs (about 40 s)
+
 LIGHT = 0.0456
 OTHER = {"waypoints": np.array([[15.0, 8.0, 4.0], [28.0, 20.0, 12.0], [12.0, 22.0, 8.0],
                                 [15.0, 8.0, 4.0]]), "durations": np.array([6.0, 6.0, 6.0])}

@@ -82,6 +82,7 @@ def test_inertia_mismatch_flips_at_the_analytic_boundary():
                             GN, psi).robustly_stable is False
 
 
+@pytest.mark.slow
 def test_psi_sweep_of_the_parametric_family():
     sweep = psi_sweep(drive_family(ROBOT), GN, np.logspace(-3, 0, 31), 1e-3)
     low, high = sweep["psi_range_s"]
@@ -94,6 +95,7 @@ def test_psi_sweep_of_the_parametric_family():
     assert norm == pytest.approx(grid, rel=1e-3)
 
 
+@pytest.mark.slow
 def test_dob_design_command_writes_the_report(tmp_path):
     assert main(["dob-design", "--no-fmu", "--out", str(tmp_path), "--psi", "0.005", "0.05",
                  "0.3"]) == 0
@@ -106,6 +108,7 @@ def test_dob_design_command_writes_the_report(tmp_path):
     assert main(["dob-design", "--no-fmu", "--psi", "-1", "--out", str(tmp_path)]) == 2
 
 
+@pytest.mark.slow
 def test_fmu_linearized_drive_fails_the_small_gain_test_at_every_psi(tmp_path):
     """The paper's loop (eq. 10 and its observer). Pinned: with the cables and platform on the
     winch (the plant FMU linearized at p1, 0.0456 kg/m) |Delta| is large at the lightly damped

@@ -90,6 +90,7 @@ def max_difference(a: np.ndarray, b: np.ndarray, names: list[str]) -> float:
 
 # ------------------------------------------------------------------------------ the FMUs
 
+@pytest.mark.slow
 @pytest.mark.parametrize("role", ["trajectory", "controller", "observer"])
 def test_exported_fmu_passes_fmpy_validate(fmu_paths, role):
     path = fmu_paths[role]
@@ -236,6 +237,7 @@ def test_ssp_validates_and_carries_the_paper_loop(ssp):
 
 # ------------------------------------------------------------------------------ the engines
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
 def test_ssp_in_our_master_is_the_in_process_loop(runs, algorithm):
     """Same controller, same wiring, same parameters: identical to round-off."""
@@ -248,6 +250,7 @@ def test_ssp_in_our_master_is_the_in_process_loop(runs, algorithm):
     assert 0.0 < error.max() < 0.3
 
 
+@pytest.mark.slow
 def test_libcosim_and_ecos_agree_with_our_jacobi_run(runs):
     jacobi, gauss_seidel = runs["ours-jacobi"].result, runs["ours-gs"].result
     diffs = {name: max_difference(runs[name].result, jacobi, PATH)
@@ -262,6 +265,7 @@ def test_libcosim_and_ecos_agree_with_our_jacobi_run(runs):
         assert max_difference(runs[name].result, jacobi, RECORD) < 1e-6
 
 
+@pytest.mark.slow
 def test_disturbance_elements_ship_in_the_ssp_too(tmp_path):
     """Every element is an FMU like any other: a loop with a gust and a torque disturbance,
     from its archive in our master, is the in-process loop exactly."""

@@ -35,6 +35,7 @@ def _expand(pattern: str) -> set[str]:
     return {pattern.format(i=i, k=k) for i in range(1, 5) for k in range(1, 4)}
 
 
+@pytest.mark.slow
 def test_fmpy_validate_finds_no_problem(plant_path):
     assert validate_fmu(str(plant_path)) == []
 
@@ -92,6 +93,7 @@ def test_build_is_cached_and_rebuilt_only_when_stale(plant_path):
     assert plant_path.stat().st_mtime_ns == stamp
 
 
+@pytest.mark.slow
 def test_source_fmu_compiles_with_fmpy_and_matches_the_binary(tmp_path, plant_path):
     src = tmp_path / "CablePlatform.fmu"
     shutil.copy(plant_source_fmu(), src)

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from cosim.engine.fmu_slave import FmuSlave
 
@@ -50,6 +51,7 @@ def test_instances_share_the_parse_and_the_folder_and_run_apart(plant_path):
     c.close()
 
 
+@pytest.mark.slow
 def test_the_folder_goes_when_its_process_ends(plant_path, tmp_path):
     script = tmp_path / "show.py"
     script.write_text(_SHOW_FOLDER)

@@ -66,6 +66,7 @@ def _damped(t, a, wd, x0, v0):
 
 # (a) validity -----------------------------------------------------------------------------------
 
+@pytest.mark.slow
 @pytest.mark.parametrize("which", ["MassSpring2", "MassSpring3", "Gain2"])
 def test_fmpy_validate_finds_no_problem(mass_spring, gain, which):
     path = {"MassSpring2": mass_spring[2], "MassSpring3": mass_spring[3], "Gain2": gain}[which]
@@ -73,6 +74,7 @@ def test_fmpy_validate_finds_no_problem(mass_spring, gain, which):
     assert validate_fmu(str(path)) == []
 
 
+@pytest.mark.slow
 def test_interface_and_units(mass_spring):
     for version, path in mass_spring.items():
         md = read_model_description(str(path))
@@ -98,6 +100,7 @@ def test_interface_and_units(mass_spring):
 
 # (b) free oscillation ---------------------------------------------------------------------------
 
+@pytest.mark.slow
 @pytest.mark.parametrize("version", [2, 3])
 def test_free_oscillation_matches_the_analytic_solution(free_runs, version):
     r = free_runs[version]
@@ -113,6 +116,7 @@ def test_free_oscillation_matches_the_analytic_solution(free_runs, version):
 
 # (c) constant force ----------------------------------------------------------------------------
 
+@pytest.mark.slow
 @pytest.mark.parametrize("version", [2, 3])
 def test_constant_force_approaches_the_static_offset(forced_runs, version):
     r = forced_runs[version]
@@ -128,6 +132,7 @@ def test_constant_force_approaches_the_static_offset(forced_runs, version):
 
 # (d) FMI 3.0 == FMI 2.0 ------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_fmi3_gives_the_same_numbers_as_fmi2(free_runs, forced_runs):
     for runs in (free_runs, forced_runs):
         np.testing.assert_array_equal(runs[3]["time"], runs[2]["time"])
@@ -142,6 +147,7 @@ def _dependencies(path):
     return {u.variable.name: u.dependencies for u in md.outputs}, md
 
 
+@pytest.mark.slow
 def test_mass_spring_declares_no_direct_feed_through(mass_spring):
     for path in mass_spring.values():
         outputs, md = _dependencies(path)
@@ -151,6 +157,7 @@ def test_mass_spring_declares_no_direct_feed_through(mass_spring):
         assert initial == {"x": ["x0"], "v": ["v0"]}
 
 
+@pytest.mark.slow
 def test_gain_declares_direct_feed_through(gain):
     outputs, md = _dependencies(gain)
     assert {name: [d.name for d in deps] for name, deps in outputs.items()} == {"y": ["u"]}
@@ -169,6 +176,7 @@ def _instantiate(path, tmp_path):
     return fmu, vr
 
 
+@pytest.mark.slow
 def test_feed_through_behaviour_at_one_communication_point(mass_spring, gain, tmp_path):
     """What the declarations promise: y follows u without a step, x does not follow F."""
     fmu, vr = _instantiate(gain, tmp_path)
@@ -209,6 +217,7 @@ def test_feed_through_behaviour_at_one_communication_point(mass_spring, gain, tm
 
 # caching ----------------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_built_fmus_are_reused_and_a_stale_hash_rebuilds(mass_spring, gain, fmu_dir):
     mtimes = {p: p.stat().st_mtime_ns for p in (*mass_spring.values(), gain)}
     assert mass_spring_fmu(fmu_dir, fmi_version=2) == mass_spring[2]
@@ -250,6 +259,7 @@ print(mass_spring_fmu(sys.argv[3], fmi_version=3, name="LateMassSpring"))
 """
 
 
+@pytest.mark.slow
 def test_building_after_loading_a_python_fmu_still_embeds_the_binaries(mass_spring, gain,
                                                                         tmp_path):
     """Regression: loading a pythonfmu FMU first leaves its embedded exporter copy (no binaries)

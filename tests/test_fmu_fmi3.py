@@ -55,6 +55,7 @@ def _start() -> np.ndarray:
 
 # ---------------------------------------------------------------- the artefact
 
+@pytest.mark.slow
 def test_fmpy_validate_finds_no_problem(fmu3):
     assert validate_fmu(str(fmu3)) == []
 
@@ -126,6 +127,7 @@ def holding_torques(small_fmus):
         return np.array(plant.get(per_cable("motor[{i}].tau_hold")))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", ["rest", "step"])
 def test_our_model_exchange_slave_matches_fmi2(small_fmus, holding_torques, case):
     """Both builds as Model Exchange slaves of our own (cosim.engine's driver, CVode), under the
@@ -158,6 +160,7 @@ def _inputs(hold: np.ndarray, case: str, stop: float) -> np.ndarray:
     return np.array(rows, dtype=dtype)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("interface", ["CoSimulation", "ModelExchange"])
 @pytest.mark.parametrize("case", ["rest", "step"])
 def test_fmpy_simulate_matches_fmi2(small_fmus, holding_torques, interface, case):

@@ -49,6 +49,7 @@ def _tail(run: harness.HostRun) -> str:
     return run.stderr[-3000:]
 
 
+@pytest.mark.slow
 def test_the_sanitizers_are_really_on(asan_host):
     # the host commits a heap overflow and a signed overflow on purpose: both must be reported
     for mode, marker, code in (("selftest-asan", "AddressSanitizer: heap-buffer-overflow",
@@ -63,6 +64,7 @@ def test_the_sanitizers_are_really_on(asan_host):
     assert b"__asan_report" in binary and b"__ubsan_handle" in binary
 
 
+@pytest.mark.slow
 def test_fuzz_no_crash_and_no_sanitizer_report(fuzz_run):
     assert not fuzz_run.crashed, _tail(fuzz_run)
     assert fuzz_run.sanitizer_reports == []
@@ -70,6 +72,7 @@ def test_fuzz_no_crash_and_no_sanitizer_report(fuzz_run):
     assert fuzz_run.summary["cases"] == FUZZ_CASES
 
 
+@pytest.mark.slow
 def test_fuzz_every_rejected_call_answers_error_with_a_message(fuzz_run):
     s = fuzz_run.summary
     st = s["status"]
@@ -85,6 +88,7 @@ def test_fuzz_every_rejected_call_answers_error_with_a_message(fuzz_run):
     assert s["leaked_blocks"] == 0
 
 
+@pytest.mark.slow
 def test_fuzz_exercises_rejections_and_deep_paths(fuzz_run):
     # so the previous tests cannot pass vacuously
     s = fuzz_run.summary
@@ -109,6 +113,7 @@ def test_fuzz_exercises_rejections_and_deep_paths(fuzz_run):
     assert s["alloc_failures_injected"] > 0
 
 
+@pytest.mark.slow
 def test_fuzz_is_reproducible_and_splits_into_chunks(plain_host):
     whole = harness.fuzz(5, 10, host=plain_host, timeout=300)
     again = harness.fuzz(5, 10, host=plain_host, timeout=300)
@@ -125,6 +130,7 @@ def test_fuzz_is_reproducible_and_splits_into_chunks(plain_host):
     assert key(other.summary) != key(whole.summary)
 
 
+@pytest.mark.slow
 def test_registry_freed_foreign_and_null_handles(asan_host):
     # use after free, double free of instances and FMU states, foreign pointers, NULL: every
     # entry point answers fmi2Error (without a logger: none is reachable) and nothing breaks
@@ -135,6 +141,7 @@ def test_registry_freed_foreign_and_null_handles(asan_host):
     assert run.summary["checks"] > 400
 
 
+@pytest.mark.slow
 def test_registry_is_thread_safe():
     # four threads instantiate, step, take states and free at once; ThreadSanitizer watches the
     # shared registry
@@ -145,6 +152,7 @@ def test_registry_is_thread_safe():
     assert run.summary["calls"] > 4 * 10 * 8
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not harness.valgrind_available(),
                     reason="valgrind is not installed (.ci/run installs it)")
 def test_valgrind_memcheck_two_runs_of_1000_steps(plain_host):
@@ -200,12 +208,14 @@ def fuzz_run3(asan_host3: harness.Host) -> harness.HostRun:
     return harness.fuzz(FUZZ_SEED, FUZZ_CASES, host=asan_host3, timeout=600)
 
 
+@pytest.mark.slow
 def test_fmi3_binary_is_instrumented(asan_host3):
     binary = asan_host3.library.read_bytes()
     assert b"__asan_report" in binary and b"__ubsan_handle" in binary
     assert asan_host3.exe.name == "fmi3_host"
 
 
+@pytest.mark.slow
 def test_fmi3_fuzz_no_crash_every_rejection_answered(fuzz_run3):
     assert not fuzz_run3.crashed, _tail(fuzz_run3)
     assert fuzz_run3.sanitizer_reports == []
@@ -220,6 +230,7 @@ def test_fmi3_fuzz_no_crash_every_rejection_answered(fuzz_run3):
     assert s["rejected_unreachable"] < 0.35 * s["rejected"]
 
 
+@pytest.mark.slow
 def test_fmi3_fuzz_exercises_rejections_and_deep_paths(fuzz_run3):
     s = fuzz_run3.summary
     assert s["calls"] > 50 * FUZZ_CASES
@@ -240,6 +251,7 @@ def test_fmi3_fuzz_exercises_rejections_and_deep_paths(fuzz_run3):
     assert s["dead_handle_calls"] > 100
 
 
+@pytest.mark.slow
 def test_fmi3_registry_freed_foreign_and_null_handles(asan_host3):
     run = harness.run_host(asan_host3, "registry", timeout=120)
     assert not run.crashed and run.sanitizer_reports == [], _tail(run)
@@ -247,6 +259,7 @@ def test_fmi3_registry_freed_foreign_and_null_handles(asan_host3):
     assert run.summary["checks"] > 400
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not harness.valgrind_available(),
                     reason="valgrind is not installed (.ci/run installs it)")
 def test_fmi3_valgrind_memcheck_cosimulation_and_model_exchange():

@@ -63,11 +63,13 @@ def m() -> dict[str, dict]:
         return dict(zip(CASES, runs, strict=True))
 
 
+@pytest.mark.slow
 def test_every_run_completes_taut(m):
     assert all(v["completed"] and v["slack_fraction"] == 0.0 for v in m.values()), {
         k: (v["error"], v["slack_fraction"]) for k, v in m.items()}
 
 
+@pytest.mark.slow
 def test_table1_cables_track_within_the_papers_figure(m):
     """Table 1's 0.456 kg/m cables, quintic, observer on: mean <= 4 cm (the paper's figure),
     each turning point <= 5 cm, tensions and torques within their limits (measured 1.5 mm
@@ -79,6 +81,7 @@ def test_table1_cables_track_within_the_papers_figure(m):
     assert q["torque_max_abs_Nm"] <= 15.8 and q["saturation_fraction"] == 0.0
 
 
+@pytest.mark.slow
 def test_light_cables_track_to_millimetres(m):
     """0.0456 kg/m: mean <= 5 mm, each turning point <= 1 cm (measured 0.5 mm, 1.1 / 1.4 mm;
     eq. 10: 12.3 mm, 33 / 49 mm)."""
@@ -91,12 +94,14 @@ def _friction_ratio(m: dict, name: str) -> float:
     return m[f"{name} friction no dob"]["mean_error_m"] / m[f"{name} friction"]["mean_error_m"]
 
 
+@pytest.mark.slow
 def test_observer_cuts_drive_friction_3x_on_light_cables_on_the_papers_triangle(m):
     """Coulomb friction of 0.3 N m at every drive and twice the nominal viscous friction, which
     the controller's model does not know (measured 10.8 -> 3.2 mm)."""
     assert _friction_ratio(m, "light") >= 3.0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("name", "floor"), [("light other", 2.4), ("table1", 1.6),
                                              ("table1 other", 1.3)])
 def test_observer_helps_against_drive_friction_elsewhere(m, name, floor):
@@ -108,12 +113,14 @@ def test_observer_helps_against_drive_friction_elsewhere(m, name, floor):
     assert _friction_ratio(m, name) > floor
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list(DENSITIES))
 def test_observer_is_never_worse_on_the_clean_plant(m, name):
     """Without friction (measured: light 1.34 -> 1.25 mm, Table 1 2.538 -> 2.535 mm)."""
     assert m[f"{name} no dob"]["mean_error_m"] >= m[name]["mean_error_m"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list(DENSITIES))
 def test_winch_measurement_is_within_twice_the_tracker(m, name):
     """No tracker: the controller needs none (feed-forward from its cable model and collocated
@@ -135,6 +142,7 @@ def test_a_reference_without_planning_is_refused_clearly():
     assert "transition planner" in run.message
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("rho", [LIGHT, TABLE1])
 def test_the_nominal_loop_is_stable_at_the_three_corners(rho):
     """The sampled loop linearized as it runs (3 nodes in the plant and the controller's model,
@@ -146,6 +154,7 @@ def test_the_nominal_loop_is_stable_at_the_three_corners(rho):
         assert growth_rate(loop_matrix(point), point.step) < GROWTH_TOLERANCE, pose
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("rho", [LIGHT, TABLE1])
 def test_dob_design_finds_a_stable_psi_for_the_default_loop(rho, tmp_path):
     """cablecam dob-design on the default loop (the heavy-cable controller and its observer; 3

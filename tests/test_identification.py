@@ -74,6 +74,7 @@ def _mean_error(**options) -> tuple[float, dict]:
     return m["mean_error_m"], m
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("rho, plant, limit", [
     (TABLE1, {"platform.m": 30.0}, 0.005), (TABLE1, {"cable.rho": 0.5016}, 0.005),
     (LIGHT, {"platform.m": 20.0}, 0.0025), (LIGHT, {"cable.rho": 0.04104}, 0.0025)])
@@ -93,6 +94,7 @@ def test_the_default_controller_holds_its_accuracy_with_another_payload_or_cable
     assert record["estimated"][name] == pytest.approx(value, rel=1e-6)
 
 
+@pytest.mark.slow
 def test_without_the_identification_the_payload_error_shows():
     """identify = 'off' keeps the nominal payload: 20 % more platform mass costs decimetres
     (measured 0.40 m mean and slack with Table 1's cables): what the estimate removes."""

@@ -19,6 +19,8 @@ from analysis.design.sampled_loop import GROWTH_TOLERANCE, growth_rate, loop_mat
 from analysis.study.robustness import MISMATCHES, plant_change
 from cosim.loop import LoopOptions
 
+pytestmark = pytest.mark.slow  # a sampled loop per mismatch, corner and density (20 s each)
+
 CORNERS = ([10.0, 10.0, 5.0], [30.0, 25.0, 10.0], [20.0, 20.0, 6.0])
 NODES = 3
 LINEARIZED_AT_REST_ONLY = "friction 0.3 N m"

@@ -61,6 +61,7 @@ def _execute(name: str, out: Path, monkeypatch) -> dict:
     return json.loads((out / f"{name}.json").read_text())
 
 
+@pytest.mark.slow
 def test_01_paper_reproduction(tmp_path, monkeypatch):
     facts = _execute("01_paper_reproduction", tmp_path, monkeypatch)
     assert facts["quick"] is True
@@ -78,6 +79,7 @@ def test_01_paper_reproduction(tmp_path, monkeypatch):
         assert (tmp_path / "01_figures" / figure).stat().st_size > 1000
 
 
+@pytest.mark.slow
 def test_02_dob_design(tmp_path, monkeypatch):
     facts = _execute("02_dob_design", tmp_path, monkeypatch)
     peak = 3 * math.sqrt(3) / 4  # max |Q(jw)| of eq. (13), whatever psi: 1.299
@@ -102,6 +104,7 @@ def test_02_dob_design(tmp_path, monkeypatch):
     assert (tmp_path / "02_step_response.png").is_file()
 
 
+@pytest.mark.slow
 def test_03_third_party_fmus(tmp_path, monkeypatch):
     facts = _execute("03_third_party_fmus", tmp_path, monkeypatch)
     assert facts["validate_fmu"] == []
@@ -116,6 +119,7 @@ def test_03_third_party_fmus(tmp_path, monkeypatch):
     assert Path(facts["cli_figure"]).stat().st_size > 5000
 
 
+@pytest.mark.slow
 def test_04_robot_view(tmp_path, monkeypatch):
     facts = _execute("04_robot_view", tmp_path, monkeypatch)
     gif = Path(facts["gif"])

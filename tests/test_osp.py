@@ -238,6 +238,7 @@ def _run_ours(path: Path, seconds: float, strings: tuple[str, ...] = ()):
     return osp, record, n, result, last
 
 
+@pytest.mark.slow
 # ------------------------------------------------------------------ agreement
 def test_crane_agrees_with_libcosim(tmp_path):
     path = _crane_without_fmi1(tmp_path / "crane")
@@ -250,6 +251,7 @@ def test_crane_agrees_with_libcosim(tmp_path):
         assert ours[name][-1] == pytest.approx(value, rel=RTOL)
 
 
+@pytest.mark.slow
 def test_crane_with_its_fmi1_simulators_agrees_with_libcosim():
     crane = osp_cases_dir() / "crane"
     if not _fmi1_loads(crane / "identity.fmu"):
@@ -337,6 +339,7 @@ def _schema() -> etree.XMLSchema:
                                            "OspSystemStructure.xsd")))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", ["whole crane", "crane", "reference"])
 def test_written_back_validates_and_runs_the_same_in_libcosim(tmp_path, case):
     if case == "whole crane":

@@ -52,6 +52,7 @@ def test_dissipation_closes_the_energy_balance_with_damping(make_plant):
     assert np.abs(out[:, 0] - out[0, 0]).max() <= 1e-3 * out[-1, 1]
 
 
+@pytest.mark.slow
 def test_co_simulation_matches_model_exchange_under_cvode():
     """Same piecewise-constant torque history (changes every 0.1 s, marked as input events for
     fmpy, so CVode restarts exactly there); the platform travels metres in 20 s."""

@@ -101,6 +101,7 @@ def test_coulomb_friction_alone_decelerates_a_free_rotor_as_the_closed_form(make
     assert np.abs(balance - balance[0]).max() < 1e-7 * dissipated[-1]
 
 
+@pytest.mark.slow
 def test_viscous_and_coulomb_friction_of_a_free_rotor_match_scipy(make_plant):
     """Away from the stop the FMU agrees to 1e-12 of the speed; the stop's fast transient (time
     constant A w_c / tau_c) is resolved by the automatic step to 0.2 % of w_c, and the error is

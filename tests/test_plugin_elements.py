@@ -84,6 +84,7 @@ def test_its_parameters_are_declared_once_and_checked():
         LoopOptions(controller=SPEC, **SHORT)
 
 
+@pytest.mark.slow
 def test_cablecam_run_takes_it_by_name_with_its_flags(tmp_path):
     help_text = _cablecam("run", "--controller", SPEC, "--observer", "none", "--help").stdout
     assert "--kp KP" in help_text and "position gain" in help_text and "--psi" not in help_text
@@ -100,6 +101,7 @@ def test_cablecam_run_takes_it_by_name_with_its_flags(tmp_path):
     assert {"cables.png", "motion.png", "tracking.png"} <= {p.name for p in tmp_path.iterdir()}
 
 
+@pytest.mark.slow
 def test_reproduce_gives_it_its_own_rows(tmp_path):
     """A reduced matrix (one planner, the light cables) to keep the suite short; the full one
     is the README's `cablecam reproduce`."""
@@ -126,6 +128,7 @@ def test_reproduce_gives_it_its_own_rows(tmp_path):
                                    for r in rows.values() if r["completed"])
 
 
+@pytest.mark.slow
 def test_a_two_case_sweep_over_its_gain(tmp_path):
     cfg = parse_config({"metrics": ["mean_error_m", "max_error_m"],
                         "base": {"controller": SPEC, "observer": "none", **SHORT},
@@ -141,6 +144,7 @@ def test_a_two_case_sweep_over_its_gain(tmp_path):
     assert float(rows[49.0]["mean_error_m"]) < float(rows[16.0]["mean_error_m"])  # stiffer
 
 
+@pytest.mark.slow
 def test_export_ssp_ships_it_as_an_fmu_with_its_parameters(tmp_path):
     opts = options(kp=30.0)
     path = closed_loop_ssp(opts, tmp_path)

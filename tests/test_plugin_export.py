@@ -88,6 +88,7 @@ def _write(folder: Path, name: str, text: str) -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_a_plugin_by_file_path_travels_in_its_fmu(tmp_path, forget):
     """Exported, then the file removed and the SSP run by our master in a fresh Python in
     another folder: only the FMU's copy can serve, and the run is the in-process loop's."""

@@ -15,6 +15,7 @@ ARGS = ["run", "--controller", "paper", "--observer", "dob", "--nodes", "0",
         "--cable-density", "0.0456", "--waypoints", "10,10,5;10.5,10,5", "--durations", "1"]
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(sys.platform == "win32", reason="needs a pseudo-terminal")
 def test_run_shows_a_progress_bar_on_a_terminal_only(tmp_path):
     cmd = [sys.executable, "-m", "analysis.cli", *ARGS]

@@ -173,6 +173,7 @@ def _unpatched_copy(fmu: Path, exporter: str, out: Path) -> Path:
     return copy
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not harness.valgrind_available(), reason="valgrind is not installed")
 def test_valgrind_no_access_to_freed_memory_at_exit(fmus, tmp_path):
     """An FMU of each exporter simulated by fmpy in a process that then exits: no invalid

@@ -95,6 +95,7 @@ def _random_feasible_cases(n: int):
 CASES = _random_feasible_cases(500)
 
 
+@pytest.mark.slow
 def test_min_norm_and_closest_agree_with_a_qp_on_500_random_cases():
     worst = 0.0
     for X, f, W in CASES:

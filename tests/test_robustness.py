@@ -114,6 +114,7 @@ def test_the_combined_case_is_every_parameter_once_and_sizes_scale_it():
     assert cases["paper | 30 nodes x2"].plant_parameters["N_nodes"] == 50
 
 
+@pytest.mark.slow
 def test_the_command_on_a_short_loop_writes_table_json_and_figure(tmp_path, capsys):
     out = tmp_path / "out"
     assert main(["robustness", *SHORT, "--sizes", "0.5,1", "--workers", "2",
@@ -167,6 +168,7 @@ def test_bad_input_is_refused_by_name_before_anything_runs(tmp_path, capsys, arg
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_a_failing_case_is_a_failed_row_and_the_study_goes_on(tmp_path):
     """Motors that hold the nominal plant at the start (3.62 N m needed) but not a heavier
     one (3.88 N m at +20 % mass, 3.85 N m at +10 % density): those two plants fail to
@@ -197,6 +199,7 @@ def _crash_heavy(options: dict) -> dict:
 _original_run_case = robustness.run_case
 
 
+@pytest.mark.slow
 @FORK
 def test_a_case_that_kills_its_worker_is_a_failed_row(tmp_path, monkeypatch):
     monkeypatch.setattr(robustness, "run_case", _crash_heavy)
@@ -251,6 +254,7 @@ def test_reproduce_has_the_robustness_section():
     assert "**Verdict: 0 of 11 runs" in text
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(sys.platform == "win32", reason="needs a pseudo-terminal")
 def test_the_command_shows_a_progress_bar_on_a_terminal(tmp_path):
     code, shown = run_on_terminal([sys.executable, "-m", "analysis.cli", "robustness", *SHORT,

@@ -65,6 +65,7 @@ def _envelope_growth(t: np.ndarray, x: np.ndarray) -> tuple[float, float]:
     return float(rate), float(np.pi * crossings / 6.5)
 
 
+@pytest.mark.slow
 def test_eigenvalues_predict_the_co_simulation():
     """Linearized at rest at p1, the PD loop alone has a slowly growing mode near 3 rad/s and
     the observer at psi = 0.3 s removes it; the nonlinear co-simulation shows both."""
@@ -114,6 +115,7 @@ def _plant_response(M: np.ndarray, n: int, x0: np.ndarray, steps: int) -> np.nda
     return np.array(out)
 
 
+@pytest.mark.slow
 def test_an_element_reading_a_non_state_output_is_composed_exactly():
     """Inserting TensionFeedback with k = 0 leaves the sampled loop's response as it is (its
     pass-through and the tension path composed in the right order); with k > 0 the tension

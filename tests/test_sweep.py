@@ -138,6 +138,7 @@ def test_case_ids_hash_the_resolved_run():
     assert d.cases()[0].options["plant_parameters"] == {"platform.m": 30.0}
 
 
+@pytest.mark.slow
 def test_random_sampling_is_reproducible_by_seed():
     dists = {"psi": {"uniform": [0.2, 0.6]}, "bandwidth": {"loguniform": [2.0, 8.0]},
              "noise_seed": {"integers": [0, 3]}, "planner": {"choice": ["cubic", "quintic"]},
@@ -168,6 +169,7 @@ def test_random_sampling_is_reproducible_by_seed():
 # ------------------------------------------------------------------------------ running
 
 
+@pytest.mark.slow
 def test_grid_on_local_cluster_equals_direct_runs(tmp_path):
     cfg = config(grid={"bandwidth": [5.0, 6.0], "psi": [0.3, 0.6]})
     outcome = run_sweep(cfg, tmp_path, workers=2, progress=False)
@@ -192,6 +194,7 @@ def test_grid_on_local_cluster_equals_direct_runs(tmp_path):
     assert info_png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.slow
 def test_resume_runs_only_the_rest(tmp_path, capsys):
     path = tmp_path / "sweep.toml"
     path.write_text(f"metrics = ['mean_error_m']\n[base]\nwaypoints = {WAYPOINTS}\n"
@@ -225,6 +228,7 @@ def test_resume_runs_only_the_rest(tmp_path, capsys):
         cli("sweep", str(path), "--out", str(out), "--serial", "--no-progress")
 
 
+@pytest.mark.slow
 def test_failing_cases_are_recorded_and_the_rest_finish(tmp_path):
     # a negative platform mass the plant FMU refuses when it starts; speed 3 (1.5 m in 0.5 s)
     # leaves the wrench-feasible workspace, which the path check refuses before the run; only
@@ -270,6 +274,7 @@ def test_a_run_that_stops_part_way_is_a_failed_row_with_its_metrics(tmp_path):
     assert saved["metrics"]["sim_time_s"] < 0.01 and not saved["metrics"]["completed"]
 
 
+@pytest.mark.slow
 def test_a_killed_worker_is_survived(tmp_path):
     from distributed import LocalCluster
 

@@ -10,6 +10,7 @@ from cosim.loop.options import LoopOptions
 SHORT = {"duration": 90.0, "settle": 20.0}
 
 
+@pytest.mark.slow
 def test_transverse_damping_shortens_the_swing():
     rates = {name: swing_decay(LoopOptions(plant_parameters=change), **SHORT).rate
              for name, change in DAMPING_CASES.items()}

@@ -64,6 +64,7 @@ def _worst_margin(robot: CameraRobot, a, b, method: str, T: float) -> tuple[floa
     return best
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", ["parabolic", "quintic", "septic"])
 def test_shortest_durations_are_tight(method):
     waypoints, _ = paper_triangle()

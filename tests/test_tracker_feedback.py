@@ -68,6 +68,7 @@ def test_it_is_on_with_the_tracker_and_off_without():
         LoopOptions(measure="winch", position_gain=1.0)
 
 
+@pytest.mark.slow
 def test_a_mast_5_cm_off_costs_half_as_much_with_it():
     """Pulley 1 of the plant 5 cm off the model's (Table 1's cables): 27 mm mean error without
     the feedback, 13 mm with it (measured); the nominal plant tracks to 1.3 mm with it."""
@@ -81,6 +82,7 @@ def test_a_mast_5_cm_off_costs_half_as_much_with_it():
     assert nominal["mean_error_m"] < 0.002
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("rho", [0.0456, 0.456])
 def test_its_sampled_loop_is_stable_at_ten_nodes(rho):
     """10 nodes in the plant and the controller's model, no observer: every mode at p1, p2, p3

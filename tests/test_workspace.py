@@ -5,6 +5,7 @@ from __future__ import annotations
 from itertools import product
 
 import numpy as np
+import pytest
 from scipy.optimize import linprog
 
 from analysis.study.workspace import save_workspace_figure, wrench_feasible_workspace
@@ -19,6 +20,7 @@ def _lp_feasible(X: np.ndarray, wrench: np.ndarray) -> bool:
                    bounds=[(ROBOT.T_min, ROBOT.T_max)] * 4).status == 0
 
 
+@pytest.mark.slow
 def test_grid_verdicts_agree_with_linear_programs(tmp_path):
     ws = wrench_feasible_workspace(ROBOT, x=np.linspace(1, 39, 9), y=np.linspace(1, 29, 7),
                                    z=np.array([1.0, 8.0, 16.0, 23.0]), acceleration=3.0)
@@ -36,6 +38,7 @@ def test_grid_verdicts_agree_with_linear_programs(tmp_path):
     assert png.stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_default_grid_covers_the_paper_triangle():
     ws = wrench_feasible_workspace(acceleration=2.0)
     for p in ([10, 10, 5], [30, 25, 10], [20, 20, 6]):
