@@ -20,7 +20,7 @@ from cosim.engine.master import InitializationError, SimulationError
 from cosim.errors import AnalysisError, CablecamError, ControlError, EngineError, RobotError
 
 # exceptions that are no errors: a slave ending the run itself, the callback's stop
-NOT_ERRORS = {"SlaveTerminated", "_Stop"}
+NOT_ERRORS = {"SlaveTerminated", "Stop"}
 LAYER_BASES = {"cosim.engine": EngineError, "cosim.robot": RobotError,
                "cosim.control": ControlError, "analysis": AnalysisError, "fmus": CablecamError}
 
