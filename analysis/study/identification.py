@@ -118,8 +118,9 @@ def identification_figure(studies: list[dict], path: Path,
     fig, axes = _figure(2 if motion else 1, 4, (17, 7.6 if motion else 3.8), title=True)
     fig.subplots_adjust(wspace=0.35, hspace=0.45 if motion else 0.12)
     ax = axes[0]
-    fig.suptitle("The estimate at rest: the plant FMU's payload and cable density from its load "
-                 "cells and the tracker (the controller's model nominal)")
+    fig.suptitle(f"The estimate at rest{' and in motion' if motion else ''}: the plant FMU's "
+                 "payload and cable density from its load cells and the tracker (the "
+                 "controller's model nominal)")
     for study, style in zip(studies, ("-o", "--s"), strict=False):
         rho, g = study["rho"], np.array(study["grid"])
         tag = f"rho {rho:g} kg/m"
