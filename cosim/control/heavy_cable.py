@@ -43,8 +43,13 @@ tensions, three unknowns with the internal tension, the density weighed against 
 ``density_prior``, for the light rope whose weight the tensions barely show); its statics and
 cable model are then those of the estimated robot, started at the measured pose. A fit the
 model cannot explain (the density beyond 0.5-2x nominal, residuals above 1 % of the tension)
-keeps the nominal model (what the estimate buys is measured in ``docs/control-defaults.md``).
-The outputs ``m_hat`` and ``rho_hat`` say what the model works with.
+keeps the nominal model. While the reference moves (``identify = 'motion'``, the default) the
+estimate goes on (:class:`cosim.robot.identification.MotionEstimate`: recursive least squares
+of the load cells against the cable model's tensions, with forgetting over
+``identify_memory``), and the model takes it at no more than :data:`RETUNE_RATE`: the kernel's
+d'Alembert mass, the statics and the cable model itself. What the estimates buy is measured in
+``docs/control-defaults.md``. The outputs ``m_hat`` and ``rho_hat`` say what the model works
+with.
 
 **The tracker feedback** (``position_gain``, ``position_integral``, ``velocity_gain``; on by
 default wherever it can act, with the gains of
