@@ -12,13 +12,17 @@ import pytest
 from scipy.signal import bilinear, lfilter, lfilter_zi
 
 from cosim import Plant
+from cosim.control.compiled_step import LAYOUT, VALUES, CompiledStep
 from cosim.control.estimation import WinchEstimator
 from cosim.control.feedforward import FeedForwardController, critical_gains
 from cosim.control.filters import DiscreteFilter, q_filter, q_over_gn, tustin
 from cosim.control.observer import DisturbanceObserver, HeavyCableObserver
 from cosim.control.observer_stability import sampled_observer_radius, smallest_stable_psi
+from cosim.control.signals import Signal
 from cosim.robot import CameraRobot
+from cosim.robot.kernels import layout
 from cosim.robot.pose import FeedForwardKernel
+from tests.reference.observer import ObserverReference
 
 ROBOT = CameraRobot.paper()
 
@@ -209,27 +213,26 @@ def test_observer_estimates_a_load_deviation_and_projects_out_the_null_space():
     assert abs(h @ tau2) < 1e-9 and abs(h @ d_hat) > 0.1
 
 
-class _PythonHooks(HeavyCableObserver):
-    """The heavy-cable observer with its hooks overridden by their own code: every step runs
-    them in Python (numpy's null vector and dot product) instead of the compiled step."""
-
-    def known_tension(self):
-        return super().known_tension()
-
-    def null_vector(self):
-        return super().null_vector()
-
-
 class _OtherNull(DisturbanceObserver):
-    """An observer that projects out another direction than the null vector."""
+    """An observer that projects out another direction than the null vector: its own output,
+    written before the compiled step, bound to the kernel's null slot."""
 
-    def null_vector(self):
-        return np.array([0.5, 0.5, 0.5, 0.5])
+    outputs = {**DisturbanceObserver.outputs,
+               "direction": Signal("direction", 4, "", "the direction projected out")}
+
+    def kernel_ports(self):
+        return {**super().kernel_ports(), "null": "direction"}
+
+    def step(self, t, h):
+        self.write({"direction": np.full(4, 0.5)})
+        return super().step(t, h)
 
 
-def _drive_observers(observers: list[DisturbanceObserver], steps: int = 300) -> list[np.ndarray]:
+def _drive_observers(observers: list[DisturbanceObserver], steps: int = 300,
+                     before_step=None) -> list[np.ndarray]:
     """Step each observer on the same moving inputs (a zero null direction now and then: the
-    fallback to the straight-cable one); their outputs (tau, tau2, d_hat) after every step."""
+    fallback to the straight-cable one); their outputs (tau, tau2, d_hat) after every step.
+    ``before_step(n, values)``, when given, is called with each step's inputs first."""
     rng = np.random.default_rng(3)
     outputs: list[list[np.ndarray]] = [[] for _ in observers]
     for n in range(steps):
@@ -239,29 +242,88 @@ def _drive_observers(observers: list[DisturbanceObserver], steps: int = 300) -> 
         values["X"] = ROBOT.start + rng.uniform(-2, 2, 3)
         if n % 50 == 7:
             values["null"] = np.zeros(4)
+        if before_step is not None:
+            before_step(n, values)
         for obs, out in zip(observers, outputs, strict=True):
             obs.input_values[:] = np.concatenate([values[stem] for stem in obs.inputs])
             obs.do_step(n * 1e-3, 1e-3)
-            out.append(obs.output_values.copy())
+            out.append(obs.output_values[:12].copy())
     return [np.array(out) for out in outputs]
 
 
+def _reference(obs: DisturbanceObserver) -> ObserverReference:
+    """The plain-Python oracle with the observer's own filter coefficients and drive data."""
+    r = obs.robot
+    return ObserverReference((obs._q.b, obs._q.a), list(zip(obs._qgn.b, obs._qgn.a, strict=True)),
+                             r.tau_min, r.tau_max, r.lever, r.null_vector)
+
+
+@pytest.mark.parametrize("cls", [HeavyCableObserver, DisturbanceObserver])
 @pytest.mark.parametrize("load", ["measured", "commanded"])
-def test_compiled_observer_step_equals_its_python_hooks(load):
-    """The one-call compiled step (HeavyCableObserver's own hooks) against the same observer
-    whose hooks are overridden and so run in Python, through numpy: the same bits, and the
-    saved and restored state continues the same way on both."""
-    compiled, hooks = (cls(psi=0.05, load=load) for cls in (HeavyCableObserver, _PythonHooks))
-    for obs in (compiled, hooks):
-        obs.initialize(0.0)
-    assert compiled._compiled_step is not None and hooks._compiled_step is None
-    a, b = _drive_observers([compiled, hooks])
-    assert np.all(np.isfinite(a)) and np.any(a[:, 4:8] != 0)
-    np.testing.assert_array_equal(a, b)
+def test_compiled_observer_step_equals_its_reference(cls, load):
+    """The compiled step (its ports bound by name) against the plain-Python observer of
+    tests/reference, with the switches changed between steps; the saved and restored state
+    continues the same way.
+
+    Not bit for bit: the two round differently (the projection's dot product is a chain of
+    fused multiply-adds in C, a plain sum here; the straight-cable null vector is the kernel's
+    cofactors against numpy's; Python's sum starts from 0), each a few ulps of the terms of
+    one step, which the stable filters carry on without growth. Measured on this random drive:
+    at most 2e-16 of the largest output (issue 22 saw 2.4e-13 relative on another CPU between
+    two such paths, numpy's dot product rounding as its SIMD kernel does). 1e-12 of the largest
+    output of each kind (tau, tau2, d_hat) leaves margin for any machine, while a wrong slot,
+    sign or switch is off by O(1)."""
+    compiled = cls(psi=0.05, load=load)
+    compiled.initialize(0.0)
+    ref = _reference(compiled)
+    known = {"commanded": lambda v: v["T_cmd"], "measured": (
+        (lambda v: (v["T_cmd"] + v["T_meas"]) - v["T_model"]) if cls is HeavyCableObserver
+        else (lambda v: v["T_meas"]))}[load]
+    expected = []
+
+    def reference_step(n, values):
+        if n == 100:  # the switches, by name, between steps
+            compiled.project = False
+        if n == 150:
+            compiled.enabled = False
+        if n == 200:
+            compiled.project = compiled.enabled = True
+        out = ref.step(values["omega"], known(values), values["tau1"], values["X"],
+                       values["null"] if cls is HeavyCableObserver else None,
+                       compiled.project, compiled.enabled)
+        expected.append(np.concatenate(out))
+
+    got = _drive_observers([compiled], before_step=reference_step)[0]
+    expected = np.array(expected)
+    assert np.all(np.isfinite(got)) and np.any(got[:, 4:8] != 0)
+    assert np.all(got[150:200, 4:8] == 0)  # not enabled
+    np.testing.assert_array_equal(got[100:150, 4:8], got[100:150, 8:12])  # no projection
+    for k in range(3):  # tau, tau2, d_hat
+        part, want = got[:, 4 * k:4 * k + 4], expected[:, 4 * k:4 * k + 4]
+        np.testing.assert_allclose(part, want, rtol=0, atol=1e-12 * np.abs(want).max())
     saved = compiled.save()
     again = _drive_observers([compiled])[0]
     compiled.restore(saved)
     np.testing.assert_array_equal(_drive_observers([compiled])[0], again)
+
+
+def test_observer_ports_are_bound_by_name_and_checked():
+    """The compiled step's layout comes from the library's slot names: a binding of the wrong
+    size, an unbound slot or a stem the element lacks is refused when the step is made."""
+    slots = layout("pk_observer_element")
+    assert list(slots)[:3] == ["order", "project", "enabled"] and slots["out"] == 12
+    obs = HeavyCableObserver(psi=0.05)
+    obs.initialize(0.0)
+    assert obs._compiled.offset("null") == obs.index_of("null[1]")
+    assert obs._compiled.offset("out") == obs.index_of("tau[1]")
+    good = {"order": 3, "project": 1, "enabled": 1, **obs.kernel_ports()}
+    for bad, message in (({**good, "known": "X"}, "needs 4 values"),
+                         ({**good, "null": "nothing"}, "no port"),
+                         ({k: v for k, v in good.items() if k != "X"}, "unbound"),
+                         ({**good, "extra": "X"}, "no slot"),
+                         ({**good, "out": ("tau", "d_hat", "tau2")}, "in a row")):
+        with pytest.raises(ValueError, match=message):
+            CompiledStep(obs, "pk_observer_element", bad, (LAYOUT, VALUES))
 
 
 def test_an_overridden_null_vector_is_the_one_projected_out():

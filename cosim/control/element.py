@@ -193,7 +193,7 @@ class LoopElement(PySlave):
         self._n_outputs = sum(sig.size for sig, _ in self._out.values())
 
     def _stem_slice(self, names: list[str]) -> slice:
-        positions = [self._real_index[n] for n in names]
+        positions = [self.index_of(n) for n in names]
         assert positions == list(range(positions[0], positions[0] + len(names)))
         return slice(positions[0], positions[0] + len(names))
 
@@ -249,7 +249,7 @@ class LoopElement(PySlave):
 
     def input(self, stem: str) -> np.ndarray:
         """The current value of the input ``stem`` as a vector."""
-        return self._reals[self._in_at[stem]].copy()
+        return self.value_array[self._in_at[stem]].copy()
 
     @property
     def input_values(self) -> np.ndarray:
@@ -257,13 +257,13 @@ class LoopElement(PySlave):
         live view of the element's values, for a hot path that reads them without copies. The
         array is never replaced (a rollback restores it in place), so a compiled kernel may keep
         its address from ``setup`` on."""
-        return self._reals[:self._n_inputs]
+        return self.value_array[:self._n_inputs]
 
     @property
     def output_values(self) -> np.ndarray:
         """Every output, stems in declaration order (:meth:`output_slice`): a live view as
         :attr:`input_values`. A ``step`` that wrote its outputs here returns None."""
-        return self._reals[self._n_inputs:self._n_inputs + self._n_outputs]
+        return self.value_array[self._n_inputs:self._n_inputs + self._n_outputs]
 
     def input_slice(self, stem: str) -> slice:
         """Where the input ``stem`` lies in :attr:`input_values`."""
@@ -290,7 +290,7 @@ class LoopElement(PySlave):
     def write(self, outputs: Mapping[str, Any]) -> None:
         """Set outputs by stem (vectors): what ``step`` returns, or, in ``setup``, the outputs
         at the start time (the values consumers and the record see before the first step)."""
-        reals, at = self._reals, self._out_at
+        reals, at = self.value_array, self._out_at
         for stem, value in outputs.items():
             size, where = at[stem]
             vec = np.asarray(value, dtype=float)

@@ -27,12 +27,11 @@ on three degrees of freedom would fight each other).
 
 from __future__ import annotations
 
-import math
-from functools import partial
 from typing import Any, Literal
 
 import numpy as np
 
+from cosim.control.compiled_step import LAYOUT, VALUES, Binding, CompiledStep
 from cosim.control.element import LoopContext, LoopElement
 from cosim.control.filters import DiscreteFilter, q_filter, q_over_gn, tustin
 from cosim.control.observer_stability import (
@@ -42,11 +41,9 @@ from cosim.control.observer_stability import (
 )
 from cosim.control.parameters import Schema, parameter
 from cosim.control.signals import Signal
-from cosim.robot.kernels import address, doubles, ints, library
+from cosim.robot.kernels import doubles
 
 __all__ = ["DisturbanceObserver", "HeavyCableObserver", "default_psi"]
-
-_PROJECT, _ENABLED = 1, 2  # the switches' places in the compiled step's layout (PK_OBS_*)
 
 LIGHT_CABLES_BELOW = 0.2
 """kg/m: the cable density below which the observer's derived psi is the light-cable one."""
@@ -68,6 +65,12 @@ class DisturbanceObserver(LoopElement):
     Nominal drive data (A_n, C_n, r_w/n) and the communication step the filters are
     discretized for come from the context. A psi that makes the observer's own sampled loop
     unstable at that step is refused before any run.
+
+    The step is compiled (``pk_observer_element`` in ``fmus/kernels/kernels.h``), its ports
+    bound by name (:meth:`kernel_ports`); its Python version is the tests' oracle
+    (``tests/reference/observer.py``). A subclass that counts another load as known or projects
+    out another direction binds those slots to other ports of its own in :meth:`kernel_ports`
+    (values it computes itself: an output its ``step`` writes before calling this one's).
     """
 
     role = "observer"
@@ -116,7 +119,7 @@ class DisturbanceObserver(LoopElement):
     def __init__(self, context: LoopContext | None = None, **parameters: Any) -> None:
         super().__init__(context, **parameters)
         self.psi, self.h = float(self.params.psi), float(self.context.step)
-        self._layout = None  # the compiled step's ports and switches, from setup on
+        self._compiled: CompiledStep | None = None  # from setup on
         self.enabled, self.project = self.params.enabled, self.params.project
 
     @property
@@ -127,8 +130,8 @@ class DisturbanceObserver(LoopElement):
     @enabled.setter
     def enabled(self, on: bool) -> None:
         self._enabled = bool(on)
-        if self._layout is not None:
-            self._layout[_ENABLED] = int(self._enabled)
+        if self._compiled is not None:
+            self._compiled.switch("enabled", self._enabled)
 
     @property
     def project(self) -> bool:
@@ -139,8 +142,8 @@ class DisturbanceObserver(LoopElement):
     @project.setter
     def project(self, on: bool) -> None:
         self._project = bool(on)
-        if self._layout is not None:
-            self._layout[_PROJECT] = int(self._project)
+        if self._compiled is not None:
+            self._compiled.switch("project", self._project)
 
     def setup(self, start_time: float) -> None:
         r = self.robot
@@ -151,22 +154,18 @@ class DisturbanceObserver(LoopElement):
                                    4)
         if self._q.order != self._qgn.order:
             raise ValueError("Q and Q/Gn must have the same order (both from eq. 13)")
-        # the rest of the step compiled (pk_observer in fmus/kernels/kernels.c): a few dozen
-        # operations on four channels, where Python's cost per operation would be 100 times
-        self._drive = doubles(12, [*r.tau_min.tolist(), *r.tau_max.tolist(),
-                                   *r.lever.tolist()], "the drive data")
+        # the rest of the step compiled: a few dozen operations on four channels, where
+        # Python's cost per operation would be a hundred times the arithmetic
+        config = doubles(24, [*r.tau_min.tolist(), *r.tau_max.tolist(), *r.lever.tolist(),
+                              *r.pulleys.ravel().tolist()], "the drive data and pulleys")
         self._state = doubles(9)  # the last command u, the known tension then, started
-        self._kernel_in, self._kernel_out = doubles(16), doubles(12)
-        self._kernel = library().pk_observer
-        # where the known_tension and null_vector hooks are this module's own, the whole step
-        # is one call on the element's value array (pk_observer_element): no copies, no dict
-        layout = self._kernel_layout()
-        self._layout = None if layout is None else ints(layout)
-        self._compiled_step = None if layout is None else partial(
-            library().pk_observer_element,
-            doubles(24, [*self._drive[:], *r.pulleys.ravel().tolist()], "the drive data"),
-            self._layout, self._q.coefficients, self._q.state, self._qgn.coefficients,
-            self._qgn.state, address(self._reals), self._state)
+        q, g = self._q, self._qgn
+        self._compiled = CompiledStep(
+            self, "pk_observer_element",
+            {"order": q.order, "project": self.project, "enabled": self.enabled,
+             **self.kernel_ports()},
+            (config, LAYOUT, q.coefficients, q.state, g.coefficients, g.state, VALUES,
+             self._state))
 
     def initial_outputs(self, t: float) -> None:
         """At rest, before the first step: the controller's torques as they are (no
@@ -174,66 +173,20 @@ class DisturbanceObserver(LoopElement):
         self.write({"tau": self.input("tau1")})
         return None
 
-    def _kernel_layout(self) -> list[int] | None:
-        """The ports pk_observer_element reads and writes (``PK_OBS_*`` of kernels.h), or None
-        when a subclass computes known_tension or null_vector its own way (they then run in
-        Python at every step)."""
-        cls = type(self)
-        if (_defined_by(cls, "known_tension") is not _defined_by(cls, "_kernel_known")
-                or _defined_by(cls, "null_vector") is not _defined_by(cls, "_kernel_null")):
-            return None
-        known, measured, model = (*self._kernel_known(), None, None)[:3]
-        null = self._kernel_null()
-        reads = {"omega", "tau1", "X", known, measured, model, null} - {None}
-        if not (reads <= set(self.inputs) and {"tau", "tau2", "d_hat"} <= set(self.outputs)):
-            return None  # a subclass with other ports
-        at = {stem: self.input_slice(stem).start for stem in self.inputs}
-        out = [self._n_inputs + self.output_slice(stem).start for stem in ("tau", "tau2",
-                                                                        "d_hat")]
-        if out != [out[0], out[0] + 4, out[0] + 8]:
-            return None  # the kernel writes tau, tau2 and d_hat in a row
-        return [self._q.order, int(self.project), int(self.enabled), at["omega"], at["tau1"],
-                at[known], -1 if measured is None else at[measured],
-                -1 if model is None else at[model], -1 if null is None else at[null], at["X"],
-                out[0]]
+    def kernel_ports(self) -> dict[str, Binding]:
+        """The ports the compiled step reads and writes, by its slots' names (the
+        ``PK_OBSERVER_SLOTS`` of kernels.h but the switches): ``known`` the tension counted as
+        known (the controller's commanded or the load cells', ``load``), or, with ``measured``
+        and ``model`` bound, (known + measured) - model; ``null`` a direction to project out
+        (None or a zero one: the straight-cable null vector at ``X``); ``out`` tau, tau2 and
+        d_hat in a row."""
+        return {"omega": "omega", "tau1": "tau1",
+                "known": "T_cmd" if self.params.load == "commanded" else "T_meas",
+                "measured": None, "model": None, "null": None, "X": "X",
+                "out": ("tau", "tau2", "d_hat")}
 
-    def _kernel_known(self) -> tuple[str, ...]:
-        """known_tension compiled: the input stems of the known tension K, or of
-        (K + measured) - model."""
-        return ("T_cmd" if self.params.load == "commanded" else "T_meas",)
-
-    def _kernel_null(self) -> str | None:
-        """null_vector compiled: the input stem of a null direction to normalize (a zero one:
-        the straight-cable null vector at X), or None for the straight-cable one."""
-        return None
-
-    def step(self, t: float, h: float) -> dict[str, list[float]] | None:
-        if self._compiled_step is not None:
-            self._compiled_step()
-            return None
-        # the load is the last command as the drive applied it (saturated) less the tension
-        # known then; the first call starts from rest in equilibrium (no disturbance seen yet)
-        known = self.known_tension()
-        self._kernel_in[:] = (self.input("omega").tolist()
-                              + (known if isinstance(known, list) else _floats(known))
-                              + self.input("tau1").tolist()
-                              + (self.null_vector().tolist() if self.project else [0.0] * 4))
-        q, g = self._q, self._qgn
-        self._kernel(self._drive, q.order, q.coefficients, q.state, g.coefficients, g.state,
-                     self._kernel_in, self._state, int(self.project), int(self.enabled),
-                     self._kernel_out)
-        out = self._kernel_out[:]
-        return {"tau": out[0:4], "tau2": out[4:8], "d_hat": out[8:12]}
-
-    def known_tension(self) -> list[float] | np.ndarray:
-        """The pulley tensions whose load on the drums counts as known (N): the controller's
-        commanded ones, or the load cells' (``load``); a vector (4,)."""
-        return self.input("T_cmd" if self.params.load == "commanded" else "T_meas")
-
-    def null_vector(self) -> np.ndarray:
-        """The unit null direction projected out of the compensation: the straight-cable null
-        vector at the controller's position."""
-        return self.robot.null_vector(self.input("X"))
+    def step(self, t: float, h: float) -> None:
+        self._compiled()  # type: ignore[misc]  # made in setup, before any step
 
     def save(self) -> object:
         state = self._state[:]
@@ -247,11 +200,6 @@ class DisturbanceObserver(LoopElement):
                           + [1.0 if started else 0.0])
         for f, z in zip((self._q, self._qgn), states, strict=True):
             f.z = z
-
-
-def _defined_by(cls: type, name: str) -> type:
-    """The class of ``cls``'s method resolution order that defines ``name``."""
-    return next(c for c in cls.__mro__ if name in vars(c))
 
 
 def _floats(vector: object) -> list[float]:
@@ -294,23 +242,8 @@ class HeavyCableObserver(DisturbanceObserver):
             return params.model_copy(update={"psi": HEAVY_PSI})
         return params
 
-    def known_tension(self) -> list[float] | np.ndarray:
-        if self.params.load == "commanded":
-            return self.input("T_cmd")
-        return [(c + m) - model for c, m, model in zip(
-            self.input("T_cmd").tolist(), self.input("T_meas").tolist(),
-            self.input("T_model").tolist(), strict=True)]
-
-    def _kernel_known(self) -> tuple[str, ...]:
-        if self.params.load == "commanded":
-            return ("T_cmd",)
-        return ("T_cmd", "T_meas", "T_model")
-
-    def _kernel_null(self) -> str | None:
-        return "null"
-
-    def null_vector(self) -> np.ndarray:
-        n = self.input("null")
-        a, b, c, d = n.tolist()  # summed in order, as the compiled step (not numpy's SIMD dot)
-        norm = math.sqrt(a * a + b * b + c * c + d * d)
-        return n / norm if norm > 0 else super().null_vector()
+    def kernel_ports(self) -> dict[str, Binding]:
+        ports = {**super().kernel_ports(), "null": "null"}
+        if self.params.load == "measured":
+            ports.update(known="T_cmd", measured="T_meas", model="T_model")
+        return ports

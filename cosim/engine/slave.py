@@ -347,6 +347,23 @@ class PySlave(Slave):
         for name, value in dict(new).items():
             self._store_one(name, value)
 
+    @property
+    def value_array(self) -> np.ndarray:
+        """The Real values as one float64 array, in declaration order (:meth:`index_of` says
+        where each is): a live view for a subclass's hot path. The array is never replaced (a
+        restart or rollback restores it in place), so a compiled kernel may keep its address
+        from ``setup`` on."""
+        return self._reals
+
+    def index_of(self, name: str) -> int:
+        """Where the Real ``name`` lies in :attr:`value_array` (KeyError for a variable that
+        is not there: no Real, or one without a numeric start)."""
+        try:
+            return self._real_index[name]
+        except KeyError:
+            raise KeyError(f"slave {self.name!r} has no Real {name!r} in its value array"
+                           f"{did_you_mean(name, self._real_index)}") from None
+
     def _store_one(self, name: str, value: object) -> None:
         i = self._real_index.get(name)
         if i is None:

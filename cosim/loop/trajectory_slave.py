@@ -45,7 +45,8 @@ class TrajectorySlave(PySlave):
         self.block = int(block)
         # X_d[1..3], V_d, A_d, J_d, the order sample_at returns, are the whole value array:
         # a step writes its row there in one copy
-        assert list(self._real_index) == list(outs)
+        self._values = self.value_array
+        assert [self.index_of(n) for n in outs] == list(range(len(self._values)))
         self._forget_grid(0.0)
 
     def _forget_grid(self, start_time: float) -> None:
@@ -61,7 +62,7 @@ class TrajectorySlave(PySlave):
 
     def _at(self, t: float) -> None:
         """Evaluate the outputs at ``t`` directly."""
-        self._reals[:] = np.concatenate(self.trajectory.sample_at(t))
+        self._values[:] = np.concatenate(self.trajectory.sample_at(t))
 
     def _load(self, index: int) -> None:
         """Sample grid block ``index``: steps ``index * block`` to ``(index + 1) * block - 1``.
@@ -81,7 +82,7 @@ class TrajectorySlave(PySlave):
         k = self._next
         if h == self._h and k < len(self._times) and self._times[k] == t:  # the usual case
             self._next = k + 1
-            self._reals[:] = self._rows[k]
+            self._values[:] = self._rows[k]
             return
         self._seek(t, h)
 
@@ -99,6 +100,6 @@ class TrajectorySlave(PySlave):
                     self._load(index)
                 if self._times[k] == t:  # on the grid exactly: the row is the direct value
                     self._next = k + 1
-                    self._reals[:] = self._rows[k]
+                    self._values[:] = self._rows[k]
                     return
         self._at(t + h)

@@ -7,7 +7,9 @@ pose's tension distribution (:mod:`cosim.robot.pose`), the observer's filters
 arrays without declared argument types (ctypes' conversion would cost more than the call): the
 wrappers only ever pass arrays of the sizes ``kernels.h`` declares. An element's whole step
 (``pk_observer_element``, ``pk_feedforward_element``) reads and writes the element's value array
-in place at offsets fixed in ``setup`` (:func:`address`), one call without arguments per step.
+in place at offsets fixed in ``setup`` (:func:`address`), one call without arguments per step;
+the library names the slots of those offsets (:func:`layout`), so an element binds its ports to
+them by name (:class:`cosim.control.compiled_step.CompiledStep`).
 """
 
 from __future__ import annotations
@@ -21,9 +23,9 @@ import numpy as np
 
 from fmus import kernels_library
 
-__all__ = ["ABI_VERSION", "address", "doubles", "ints", "library"]
+__all__ = ["ABI_VERSION", "address", "doubles", "ints", "layout", "library"]
 
-ABI_VERSION = 2
+ABI_VERSION = 3
 """The array layouts of ``fmus/kernels/kernels.h`` this package reads (``PK_ABI_VERSION``)."""
 
 
@@ -37,7 +39,19 @@ def library() -> ctypes.CDLL:
                           f"{__name__}: rebuild with fmus.kernels_library(rebuild=True)")
     for name in ("pk_geometry", "pk_filter", "pk_observer", "pk_observer_element"):
         getattr(lib, name).restype = None
+    lib.pk_layout.restype = ctypes.c_char_p
     return lib
+
+
+@cache
+def layout(kernel: str) -> dict[str, int]:
+    """The slots of ``kernel``'s layout of offsets, in order, by name: their sizes in doubles
+    (0: an integer switch rather than an offset), as ``kernels.h`` declares them
+    (``PK_OBSERVER_SLOTS`` etc.); KeyError for a kernel without one."""
+    text = library().pk_layout(kernel.encode())
+    if text is None:
+        raise KeyError(f"libcablekernels has no layout for {kernel!r}")
+    return {name: int(size) for name, size in (slot.split(":") for slot in text.decode().split())}
 
 
 @cache

@@ -3,6 +3,7 @@
 
 #include <math.h>
 #include <stddef.h>
+#include <string.h>
 
 PK_API int pk_abi_version(void) { return PK_ABI_VERSION; }
 
@@ -282,4 +283,10 @@ PK_API int pk_feedforward_element(const double robot[PK_FF_ROBOT], const double 
     }
     state[4] = 1.0;
     return feasible;
+}
+
+PK_API const char *pk_layout(const char *kernel) {
+    if (strcmp(kernel, "pk_observer_element") == 0) return PK_OBSERVER_SLOTS(PK_SLOT_TEXT);
+    if (strcmp(kernel, "pk_feedforward_element") == 0) return PK_FEEDFORWARD_SLOTS(PK_SLOT_TEXT);
+    return NULL;
 }

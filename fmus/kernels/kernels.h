@@ -20,7 +20,7 @@
 #define PK_API
 #endif
 
-#define PK_ABI_VERSION 2 /* bump when an array layout below changes (the Python side checks) */
+#define PK_ABI_VERSION 3 /* bump when an array layout below changes (the Python side checks) */
 
 /* The layouts of the arrays, in doubles. */
 #define PK_GEOMETRY 20     /* L[4], U[4][3], h[4] */
@@ -73,21 +73,39 @@ PK_API void pk_observer(const double drive[12], int order, const double *q_coef,
                         int project, int enabled, double out[12]);
 
 /* Where a loop element's kernel finds its ports: offsets (in doubles) into the element's value
- * array (its inputs, then its outputs, each stem's scalars in a row), -1 for a port not read. */
-enum pk_observer_layout {
-    PK_OBS_ORDER,    /* the order of the Q and Q/Gn filters */
-    PK_OBS_PROJECT,  /* 1: remove the null-space component of tau2 */
-    PK_OBS_ENABLED,  /* 0: tau2 = 0 (still estimating d_hat) */
-    PK_OBS_OMEGA,    /* omega[4] */
-    PK_OBS_TAU1,     /* tau1[4] */
-    PK_OBS_KNOWN,    /* the known tension[4] (T_cmd or T_meas) */
-    PK_OBS_MEASURED, /* with PK_OBS_MODEL: known = (KNOWN + MEASURED) - MODEL, else -1 */
-    PK_OBS_MODEL,
-    PK_OBS_NULL,     /* a null direction[4], normalized here (zero: the straight-cable one), or -1 */
-    PK_OBS_X,        /* X[3]: the straight-cable null vector there (when PK_OBS_NULL is -1) */
-    PK_OBS_OUT,      /* tau[4], tau2[4], d_hat[4] in a row */
-    PK_OBS_LAYOUT
-};
+ * array (its inputs, then its outputs, each stem's scalars in a row), -1 for a port not read.
+ * Each layout is one table of slots (identifier, name, size in doubles; size 0: an integer
+ * switch, not an offset) from which both its enum and the names pk_layout returns are made, so
+ * the Python side binds ports to slots by name and checks them at load (cosim/control/
+ * compiled_step.py). */
+#define PK_OBSERVER_SLOTS(SLOT)                                                                 \
+    SLOT(PK_OBS_ORDER, order, 0)       /* the order of the Q and Q/Gn filters */               \
+    SLOT(PK_OBS_PROJECT, project, 0)   /* 1: remove the null-space component of tau2 */        \
+    SLOT(PK_OBS_ENABLED, enabled, 0)   /* 0: tau2 = 0 (still estimating d_hat) */              \
+    SLOT(PK_OBS_OMEGA, omega, 4)                                                               \
+    SLOT(PK_OBS_TAU1, tau1, 4)                                                                 \
+    SLOT(PK_OBS_KNOWN, known, 4)       /* the known tension (T_cmd or T_meas) */               \
+    SLOT(PK_OBS_MEASURED, measured, 4) /* with MODEL: known = (KNOWN + MEASURED) - MODEL */    \
+    SLOT(PK_OBS_MODEL, model, 4)                                                               \
+    SLOT(PK_OBS_NULL, null, 4)         /* a null direction, normalized here, or -1 */          \
+    SLOT(PK_OBS_X, X, 3)               /* the straight-cable null vector there (NULL -1 or 0) */ \
+    SLOT(PK_OBS_OUT, out, 12)          /* tau[4], tau2[4], d_hat[4] in a row */
+
+#define PK_FEEDFORWARD_SLOTS(SLOT)                                                              \
+    SLOT(PK_FF_X_D, X_d, 3) SLOT(PK_FF_V_D, V_d, 3) SLOT(PK_FF_A_D, A_d, 3)                     \
+    SLOT(PK_FF_X, X, 3) SLOT(PK_FF_V, V, 3) SLOT(PK_FF_OMEGA, omega, 4) /* inputs */            \
+    SLOT(PK_FF_TAU, tau, 4) SLOT(PK_FF_T_CMD, T_cmd, 4) SLOT(PK_FF_X_EST, X_est, 3)             \
+    SLOT(PK_FF_T_NULL, T_null, 4) SLOT(PK_FF_T_MODEL, T_model, 4) /* outputs */
+
+#define PK_SLOT_ENUM(id, name, size) id,
+#define PK_SLOT_TEXT(id, name, size) #name ":" #size " "
+
+enum pk_observer_layout { PK_OBSERVER_SLOTS(PK_SLOT_ENUM) PK_OBS_LAYOUT };
+enum pk_feedforward_layout { PK_FEEDFORWARD_SLOTS(PK_SLOT_ENUM) PK_FF_LAYOUT };
+
+/* The slots of the layout of the kernel named (e.g. "pk_observer_element"), in order, as
+ * "name:size name:size ..."; NULL for a kernel without a layout. */
+PK_API const char *pk_layout(const char *kernel);
 
 /* pk_observer reading its inputs from and writing its outputs into a loop element's value
  * array (cosim/control/observer.py): one call per step. config: drive[12] as pk_observer's,
@@ -97,12 +115,6 @@ enum pk_observer_layout {
 PK_API void pk_observer_element(const double config[24], const int layout[PK_OBS_LAYOUT],
                                 const double *q_coef, double *q_z, const double *g_coef,
                                 double *g_z, double *values, double state[9]);
-
-enum pk_feedforward_layout {
-    PK_FF_X_D, PK_FF_V_D, PK_FF_A_D, PK_FF_X, PK_FF_V, PK_FF_OMEGA,       /* inputs */
-    PK_FF_TAU, PK_FF_T_CMD, PK_FF_X_EST, PK_FF_T_NULL, PK_FF_T_MODEL,     /* outputs */
-    PK_FF_LAYOUT
-};
 
 /* The paper controller's whole step on a loop element's value array (cosim/control/
  * feedforward.py, tracker measurement): the PD acceleration a = A_d + Kp (X_d - X) + Kd (V_d - V)
