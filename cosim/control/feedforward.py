@@ -21,12 +21,13 @@ from typing import Any, Literal
 
 import numpy as np
 
+from cosim.control.compiled_step import LAYOUT, VALUES, CompiledStep
 from cosim.control.element import LoopContext, LoopElement
 from cosim.control.estimation import WinchEstimator
 from cosim.control.filters import DiscreteFilter, q_filter, tustin
 from cosim.control.parameters import Schema, parameter
 from cosim.robot.cable_statics import CableStatics
-from cosim.robot.kernels import doubles
+from cosim.robot.kernels import doubles, layout
 from cosim.robot.pose import FeedForwardKernel
 
 __all__ = ["FeedForwardController", "critical_gains"]
@@ -123,19 +124,15 @@ class FeedForwardController(LoopElement):
                                                  self.h), 3)
             self._q_force = DiscreteFilter(*tustin(num, den, self.h), 3)
             self._a_prev = None
-        # with the tracker's measurement, the whole step is one call on the element's values
+        # with the tracker's measurement, the whole step is one call on the element's values,
+        # each of the kernel's slots bound to the port of its name
         self._compiled_step = None
-        ports = set(FeedForwardController.inputs) | set(FeedForwardController.outputs)
-        if (self.estimator is None and not self.platform_psi
-                and ports <= set(self.inputs) | set(self.outputs)):
-            ins = {stem: self.input_slice(stem).start for stem in self.inputs}
-            outs = {stem: self._n_inputs + self.output_slice(stem).start
-                    for stem in self.outputs}
-            layout = [ins["X_d"], ins["V_d"], ins["A_d"], ins["X"], ins["V"], ins["omega"],
-                      outs["tau"], outs["T_cmd"], outs["X_est"], outs["T_null"],
-                      outs["T_model"]]
-            self._compiled_step = self._kernel.on_values((self.Kp, self.Kd), layout,
-                                                         self._reals, self._state)
+        if self.estimator is None and not self.platform_psi:
+            self._compiled_step = CompiledStep(
+                self, "pk_feedforward_element",
+                {slot: slot for slot in layout("pk_feedforward_element")},
+                (self._kernel.robot_data, doubles(2, [self.Kp, self.Kd], "the gains"), LAYOUT,
+                 VALUES, self._state))
 
     def initial_outputs(self, t: float) -> None:
         """At rest at the start: the tensions the load cells read as the first choice (the

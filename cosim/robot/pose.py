@@ -12,13 +12,10 @@ solve and det factorize instead, so the two agree to a few ulp, not to the bit.
 from __future__ import annotations
 
 import ctypes
-from collections.abc import Callable, Sequence
-from functools import partial
+from collections.abc import Sequence
 from typing import TYPE_CHECKING, NamedTuple
 
-import numpy as np
-
-from cosim.robot.kernels import address, doubles, ints, library
+from cosim.robot.kernels import doubles, library
 
 if TYPE_CHECKING:
     from cosim.robot.camera_robot import CameraRobot
@@ -110,7 +107,9 @@ def distribute(pulleys: ctypes.Array, X: Sequence[float], f: Sequence[float],
 
 class FeedForwardKernel:
     """The paper controller's step after its PD law (``pk_feedforward`` in kernels.h), with its
-    own buffers: one per controller.
+    own buffers: one per controller. ``robot_data`` is the robot's array the kernels read
+    (``PK_FF_ROBOT``), also that of the whole step on an element's values
+    (``pk_feedforward_element``, bound in :mod:`cosim.control.feedforward`).
 
     Parameters
     ----------
@@ -127,7 +126,7 @@ class FeedForwardKernel:
                 robot.cable_rho, robot.T_min, robot.T_max, *robot.motor_A.tolist(),
                 *robot.motor_C.tolist(), *robot.lever.tolist(), float(winch_damping),
                 1.0 if cable_weight else 0.0]
-        self._robot = doubles(31, data, "the feed-forward's robot data")
+        self.robot_data = doubles(31, data, "the feed-forward's robot data")
         self._in, self._out = doubles(17), doubles(16)
         self._fn = library().pk_feedforward
 
@@ -137,18 +136,6 @@ class FeedForwardKernel:
         """(tau, pulley-end T, chord T, null vector h, feasible) for the platform position and
         velocity, the commanded acceleration, the winch speeds and the last chord tensions."""
         self._in[:] = X + V + a + omega + T_prev
-        feasible = self._fn(self._robot, self._in, self._out)
+        feasible = self._fn(self.robot_data, self._in, self._out)
         v = self._out[:]
         return v[0:4], v[4:8], v[8:12], v[12:16], bool(feasible)
-
-    def on_values(self, gains: tuple[float, float], layout: Sequence[int], values: np.ndarray,
-                  state: ctypes.Array) -> Callable[[], int]:
-        """The whole step (PD law included) on a loop element's value array, as one call
-        without arguments (``pk_feedforward_element`` in kernels.h): ``gains`` (Kp, Kd),
-        ``layout`` the ports' offsets in ``values`` (``PK_FF_*``), ``state`` 5 doubles (the
-        last chord tensions, started), updated in place; the call returns the feasibility."""
-        if len(layout) != 11:
-            raise ValueError(f"the feed-forward's layout has 11 offsets, got {len(layout)}")
-        return partial(library().pk_feedforward_element, self._robot,
-                       doubles(2, [float(g) for g in gains], "the gains"), ints(layout),
-                       address(values), state)
