@@ -327,9 +327,9 @@ def test_observer_ports_are_bound_by_name_and_checked():
 
 
 def test_an_overridden_null_vector_is_the_one_projected_out():
-    """A subclass's null_vector hook is honoured (the Python path): tau2 is orthogonal to its
-    direction, not to the straight-cable null vector; switching the projection off later
-    passes d_hat through."""
+    """A subclass's own direction, bound to the compiled step's null slot (kernel_ports), is
+    the one projected out: tau2 is orthogonal to it, not to the straight-cable null vector;
+    switching the projection off passes d_hat through."""
     obs = _OtherNull(psi=0.05)
     obs.initialize(0.0)
     out = _drive_observers([obs], 50)[0]

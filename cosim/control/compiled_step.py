@@ -17,7 +17,8 @@ to that port.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from functools import partial
 from typing import TYPE_CHECKING, TypeAlias
 
 from cosim.robot.kernels import address, ints, layout, library
@@ -49,7 +50,8 @@ VALUES = _Placeholder("VALUES")
 
 
 class CompiledStep:
-    """A kernel's whole step on an element's value array, one call without arguments.
+    """A kernel's whole step on an element's value array, one call without arguments
+    (:attr:`call`); its switches changed by name between steps (:meth:`switch`).
 
     Parameters
     ----------
@@ -84,14 +86,12 @@ class CompiledStep:
                              for name, size in slots.items()])
         self._switches = {name for name, size in slots.items() if size == 0}
         self.kernel = kernel
-        self._call = getattr(library(), kernel)
         values = address(element.value_array)
-        self._arguments = tuple(self._layout if a is LAYOUT else values if a is VALUES else a
-                                for a in arguments)
-
-    def __call__(self) -> int:
-        """One step; the kernel's return value (0 for a void kernel's undefined one)."""
-        return self._call(*self._arguments)
+        #: one step, the kernel's return value (undefined for a void kernel): the ctypes
+        #: function with its arguments bound, no Python frame in between (a hot path keeps it)
+        self.call: Callable[[], int] = partial(
+            getattr(library(), kernel),
+            *(self._layout if a is LAYOUT else values if a is VALUES else a for a in arguments))
 
     def offset(self, slot: str) -> int:
         """The bound offset (or switch value) of ``slot``."""

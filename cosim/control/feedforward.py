@@ -132,7 +132,7 @@ class FeedForwardController(LoopElement):
                 self, "pk_feedforward_element",
                 {slot: slot for slot in layout("pk_feedforward_element")},
                 (self._kernel.robot_data, doubles(2, [self.Kp, self.Kd], "the gains"), LAYOUT,
-                 VALUES, self._state))
+                 VALUES, self._state)).call
 
     def initial_outputs(self, t: float) -> None:
         """At rest at the start: the tensions the load cells read as the first choice (the
