@@ -316,6 +316,9 @@ def test_observer_ports_are_bound_by_name_and_checked():
     obs.initialize(0.0)
     assert obs._compiled.offset("null") == obs.index_of("null[1]")
     assert obs._compiled.offset("out") == obs.index_of("tau[1]")
+    assert np.shares_memory(obs.value_array, obs.output_values)  # the array the kernel writes
+    with pytest.raises(KeyError, match="no Real 'nothing'"):
+        obs.index_of("nothing")
     good = {"order": 3, "project": 1, "enabled": 1, **obs.kernel_ports()}
     for bad, message in (({**good, "known": "X"}, "needs 4 values"),
                          ({**good, "null": "nothing"}, "no port"),

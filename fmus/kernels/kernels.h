@@ -20,7 +20,7 @@
 #define PK_API
 #endif
 
-#define PK_ABI_VERSION 3 /* bump when an array layout below changes (the Python side checks) */
+#define PK_ABI_VERSION 3 /* bump when an array layout or a function below changes (Python checks) */
 
 /* The layouts of the arrays, in doubles. */
 #define PK_GEOMETRY 20     /* L[4], U[4][3], h[4] */
