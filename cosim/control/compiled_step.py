@@ -120,7 +120,8 @@ def _offset(element: LoopElement, slot: str, size: int, binding: Binding, where:
         positions = [element.index_of(n) for stem in stems for n in element.port_names(stem)]
     except KeyError as exc:
         raise ValueError(f"{where}: slot {slot!r}: {exc.args[0]}") from None
-    if positions != list(range(positions[0], positions[0] + size)):
+    first = positions[0] if positions else -1
+    if positions != list(range(first, first + size)):
         raise ValueError(f"{where}: slot {slot!r} needs {size} values in a row; "
                          f"{', '.join(stems)} hold {len(positions)}"
                          + ("" if len(positions) != size else " apart"))

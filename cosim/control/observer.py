@@ -166,7 +166,7 @@ class DisturbanceObserver(LoopElement):
              **self.kernel_ports()},
             (config, LAYOUT, q.coefficients, q.state, g.coefficients, g.state, VALUES,
              self._state))
-        self._step = self._compiled.call
+        self._kernel_step = self._compiled.call
 
     def initial_outputs(self, t: float) -> None:
         """At rest, before the first step: the controller's torques as they are (no
@@ -187,7 +187,7 @@ class DisturbanceObserver(LoopElement):
                 "out": ("tau", "tau2", "d_hat")}
 
     def step(self, t: float, h: float) -> None:
-        self._step()  # made in setup, before any step
+        self._kernel_step()  # made in setup, before any step
 
     def save(self) -> object:
         state = self._state[:]
