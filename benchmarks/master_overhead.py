@@ -122,7 +122,7 @@ def _bare_c(steps: int, nodes: int, pinned: bool) -> dict[str, float]:
 
     from cosim.loop.plant import per_axis
     from fmus import plant_fmu
-    from fmus.build import fmi_include_dir, shared_library_suffix
+    from fmus.build.compiler import fmi_include_dir, shared_library_suffix
 
     if shutil.which("cc") is None or (pinned and shutil.which("taskset") is None):
         return {"seconds": float("nan"), "cpu": float("nan")}

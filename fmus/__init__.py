@@ -3,11 +3,16 @@
 ``plant_fmu()`` returns the path of the CablePlatform FMU, building it on first use and again
 whenever its sources change (the binary is never committed); ``plant_fmu(fmi_version=3)`` is the
 same model as an FMI 3.0 FMU. ``statics_library()`` does the same
-for ``libcablestatics``, the FMU's chain statics (``CablePlatform/statics.c``) as a shared
-library for controllers, ``dynamics_library()`` for ``libcabledynamics``, the cables'
-inverse dynamics on the FMU's own physics (``CablePlatform/cable_dynamics.c`` with ``model.c``),
-and ``kernels_library()`` for ``libcablekernels`` (``kernels/kernels.c``: the loop elements'
+for ``libcablestatics``, the FMU's chain statics (``statics/``) as a shared library for
+controllers, ``dynamics_library()`` for ``libcabledynamics``, the cables' inverse dynamics on
+the FMU's own physics (``dynamics/cable_dynamics.c`` with ``physics/model.c``), and
+``kernels_library()`` for ``libcablekernels`` (``kernels/kernels.c``: the loop elements'
 per-step arithmetic).
+
+The folders say what their C is: ``CablePlatform/`` the FMU glue (``glue.c``, ``fmi2.c``,
+``fmi3.c``) and its variable table, ``physics/`` the plant's model (no FMI), ``statics/`` the
+chains' statics (one file per layer), ``dynamics/`` the cables' inverse dynamics, ``kernels/``
+the loop elements' arithmetic, ``harness/`` the C host; :mod:`fmus.build` builds them.
 """
 
 from __future__ import annotations
@@ -17,21 +22,20 @@ import os
 from collections.abc import Callable
 from pathlib import Path
 
-from fmus.build import (
-    BuildError,
+from fmus.build.compiler import BuildError
+from fmus.build.fmu import build_fmu, source_digest
+from fmus.build.libraries import (
     build_dynamics_library,
-    build_fmu,
     build_kernels_library,
     build_statics_library,
-    check_fmi_version,
     dynamics_digest,
     dynamics_library_name,
     kernels_digest,
     kernels_library_name,
-    source_digest,
     statics_digest,
     statics_library_name,
 )
+from fmus.build.sources import check_fmi_version
 
 __all__ = ["BuildError", "build_dir", "dynamics_library", "kernels_library", "plant_fmu",
            "plant_source_fmu", "statics_library"]

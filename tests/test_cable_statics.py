@@ -35,7 +35,7 @@ from cosim.robot import CameraRobot
 from cosim.robot.cable_statics import CableStatics, InfeasibleStatics, StaticsSolution
 from cosim.robot.trajectory import paper_triangle, plan
 from fmus import build_dir, statics_library
-from fmus.build import SOURCE_DIR
+from fmus.build.sources import PHYSICS_DIR, STATICS_SOURCES, c_sources
 from tests.reference.irvine import elastic_catenary
 
 ROBOT = CameraRobot.paper()
@@ -61,10 +61,12 @@ def test_library_is_built_once_and_the_fmu_compiles_the_same_source():
     before = (lib.stat().st_mtime_ns, stamp.read_text())
     assert statics_library() == lib
     assert (lib.stat().st_mtime_ns, stamp.read_text()) == before  # cached, not rebuilt
-    # one source of truth: the FMU's model.c has no statics of its own, it calls statics.c
-    model = (SOURCE_DIR / "model.c").read_text()
+    # one source of truth: the FMU's model.c has no statics of its own, it calls the statics'
+    # files, the library's own
+    model = (PHYSICS_DIR / "model.c").read_text()
     assert "chain_residual" not in model and "solve_mu" not in model
     assert '#include "statics.h"' in model and "cs_find_interval(" in model
+    assert {p.name for p in STATICS_SOURCES} <= set(c_sources(2)) & set(c_sources(3))
 
 
 def test_solution_fields_and_units():

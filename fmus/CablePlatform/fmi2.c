@@ -10,7 +10,7 @@
 #include "fmi2Functions.h"
 #include "glue.h"
 
-const uint32_t GLUE_SNAPSHOT_MAGIC = 0xCAB1E5A7UL;
+const uint32_t GLUE_FMU_STATE_MAGIC = 0xCAB1E5A7UL;
 
 /* The FMI 2.0 logger takes the message as a printf format (and #vr# references): no
  * conversions may reach it. */
@@ -78,7 +78,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     c->emit = emit2;
     c->host_logger = (void (*)(void))functions->logger;
     c->env = functions->componentEnvironment;
-    glue_register(c, fmuType == fmi2ModelExchange ? GLUE_ME : GLUE_CS, loggingOn);
+    glue_register(c, fmuType == fmi2ModelExchange ? GLUE_ME : GLUE_COSIM, loggingOn);
     return c;
 }
 
@@ -298,7 +298,7 @@ fmi2Status fmi2GetStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Status 
 
 fmi2Status fmi2GetRealStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Real *value) {
     Instance *c = LIVE(comp);
-    if (GLUE_CS_ONLY(c, "fmi2GetRealStatus")) return fmi2Error;
+    if (GLUE_COSIM_ONLY(c, "fmi2GetRealStatus")) return fmi2Error;
     if (s != fmi2LastSuccessfulTime || !value) return no_status(c, "fmi2GetRealStatus");
     *value = c->d.time;
     return fmi2OK;

@@ -19,7 +19,7 @@
 #include "fmi3Functions.h"
 #include "glue.h"
 
-const uint32_t GLUE_SNAPSHOT_MAGIC = 0xCAB1E5A3UL;
+const uint32_t GLUE_FMU_STATE_MAGIC = 0xCAB1E5A3UL;
 
 #define SET_PHASES (ST_INSTANTIATED | ST_INIT | ST_RUNNING)
 
@@ -106,7 +106,7 @@ fmi3Instance fmi3InstantiateCoSimulation(
             ? "requiredIntermediateVariables given, but this FMU provides no intermediate "
               "update (providesIntermediateUpdate = false)"
             : NULL;
-    return instantiate("fmi3InstantiateCoSimulation", GLUE_CS, instanceName, instantiationToken,
+    return instantiate("fmi3InstantiateCoSimulation", GLUE_COSIM, instanceName, instantiationToken,
                        loggingOn, instanceEnvironment, logMessage, refused);
 }
 
@@ -490,7 +490,7 @@ fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *nConti
 
 fmi3Status fmi3EnterStepMode(fmi3Instance instance) {
     Instance *c = LIVE(instance);
-    if (GLUE_CS_ONLY(c, "fmi3EnterStepMode")) return fmi3Error;
+    if (GLUE_COSIM_ONLY(c, "fmi3EnterStepMode")) return fmi3Error;
     /* Step Mode follows initialization directly: there is no event mode to leave */
     return glue_fail(c, GLUE_ERROR,
                      "fmi3EnterStepMode: this FMU has no event mode in Co-Simulation "
@@ -512,7 +512,7 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
                       fmi3Boolean *earlyReturn, fmi3Float64 *lastSuccessfulTime) {
     Instance *c = LIVE(instance);
     (void)noSetFMUStatePriorToCurrentPoint;
-    if (GLUE_CS_ONLY(c, "fmi3DoStep")) return fmi3Error;
+    if (GLUE_COSIM_ONLY(c, "fmi3DoStep")) return fmi3Error;
     if (!eventHandlingNeeded || !terminateSimulation || !earlyReturn || !lastSuccessfulTime)
         return glue_fail(c, GLUE_ERROR, "fmi3DoStep: NULL output argument");
     const int status =

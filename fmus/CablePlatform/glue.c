@@ -35,7 +35,7 @@ static void unlock(void) { pthread_mutex_unlock(&registry_lock); }
 #endif
 
 static Instance *live_instances;
-static Snapshot *live_states;
+static FmuState *live_states;
 
 Instance *glue_live(const void *comp) {
     Instance *found = NULL;
@@ -50,11 +50,11 @@ Instance *glue_live(const void *comp) {
     return found;
 }
 
-static Snapshot *live_state(const void *state) {
-    Snapshot *found = NULL;
+static FmuState *live_state(const void *state) {
+    FmuState *found = NULL;
     if (!state) return NULL;
     lock();
-    for (Snapshot *s = live_states; s; s = s->next)
+    for (FmuState *s = live_states; s; s = s->next)
         if ((const void *)s == state) {
             found = s;
             break;
@@ -89,7 +89,7 @@ void glue_register(Instance *c, int type, int logging) {
     unlock();
 }
 
-static void register_state(Snapshot *s) {
+static void register_state(FmuState *s) {
     lock();
     s->next = live_states;
     live_states = s;
@@ -97,10 +97,10 @@ static void register_state(Snapshot *s) {
 }
 
 /* Unlinks s if it is live; 1 = it was. */
-static int unregister_state(Snapshot *s) {
+static int unregister_state(FmuState *s) {
     int found = 0;
     lock();
-    for (Snapshot **p = &live_states; *p; p = &(*p)->next)
+    for (FmuState **p = &live_states; *p; p = &(*p)->next)
         if (*p == s) {
             *p = s->next;
             found = 1;
@@ -112,7 +112,7 @@ static int unregister_state(Snapshot *s) {
 
 void glue_free_instance(const void *comp) {
     Instance *c = NULL;
-    Snapshot *orphans = NULL;
+    FmuState *orphans = NULL;
     if (!comp) return;
     lock();
     for (Instance **p = &live_instances; *p; p = &(*p)->next)
@@ -122,8 +122,8 @@ void glue_free_instance(const void *comp) {
             break;
         }
     if (c) /* FMU states the host did not free go with their owner */
-        for (Snapshot **p = &live_states; *p;) {
-            Snapshot *s = *p;
+        for (FmuState **p = &live_states; *p;) {
+            FmuState *s = *p;
             if (s->owner == c) {
                 *p = s->next;
                 s->next = orphans;
@@ -136,7 +136,7 @@ void glue_free_instance(const void *comp) {
     if (!c) return; /* unknown or already freed: nothing to do */
     GlueRelease release = c->release;
     while (orphans) {
-        Snapshot *s = orphans;
+        FmuState *s = orphans;
         orphans = s->next;
         memset(s, 0, sizeof *s);
         release(s);
@@ -273,7 +273,7 @@ int glue_exit_initialization(Instance *c, const char *fn) {
     if (glue_not_allowed(c, fn, ST_INIT)) return GLUE_ERROR;
     if (glue_ensure_initialized(c) != GLUE_OK) return GLUE_ERROR;
     model_outputs(&c->d);
-    c->phase = c->type == GLUE_CS ? ST_STEP_COMPLETE : ST_EVENT;
+    c->phase = c->type == GLUE_COSIM ? ST_STEP_COMPLETE : ST_EVENT;
     return GLUE_OK;
 }
 
@@ -440,7 +440,7 @@ int glue_no_variables(Instance *c, const char *fn, int allowed, const unsigned v
 
 static void fill_payload(Payload *p, const Instance *c) {
     memset(p, 0, sizeof *p);
-    p->magic = GLUE_SNAPSHOT_MAGIC;
+    p->magic = GLUE_FMU_STATE_MAGIC;
     p->size = (uint32_t)sizeof(Payload);
     snprintf(p->guid, sizeof p->guid, "%s", MODEL_GUID);
     p->type = (int32_t)c->type;
@@ -466,11 +466,11 @@ static int valid_phase(int32_t phase) {
 /* Everything the model relies on in a deserialized state (the checksum only catches damage:
  * a crafted buffer can carry any bytes). NULL = fine, else what is wrong. */
 static const char *payload_problem(const Payload *p) {
-    if (p->magic != GLUE_SNAPSHOT_MAGIC || p->size != sizeof(Payload))
+    if (p->magic != GLUE_FMU_STATE_MAGIC || p->size != sizeof(Payload))
         return "not an FMU state of this model";
     if (strncmp(p->guid, MODEL_GUID, sizeof p->guid) != 0)
         return "an FMU state of another model version (GUID differs)";
-    if (p->type != GLUE_ME && p->type != GLUE_CS) return "unknown FMU type";
+    if (p->type != GLUE_ME && p->type != GLUE_COSIM) return "unknown FMU type";
     if (!valid_phase(p->phase)) return "invalid phase";
     const ModelData *d = &p->d;
     for (unsigned vr = 0; vr < N_INTEGERS; vr++)
@@ -492,7 +492,7 @@ static const char *payload_problem(const Payload *p) {
 int glue_get_state(Instance *c, const char *fn, void **state) {
     if (glue_not_allowed(c, fn, ST_ANY_BUT_FATAL)) return GLUE_ERROR;
     if (!state) return glue_fail(c, GLUE_ERROR, "%s: FMUstate pointer is NULL", fn);
-    Snapshot *s = NULL;
+    FmuState *s = NULL;
     if (*state) {
         s = live_state(*state);
         if (!s)
@@ -501,7 +501,7 @@ int glue_get_state(Instance *c, const char *fn, void **state) {
                              "(freed, or never returned by it)",
                              fn);
     } else {
-        s = (Snapshot *)c->alloc(1, sizeof(Snapshot));
+        s = (FmuState *)c->alloc(1, sizeof(FmuState));
         if (!s) return glue_fail(c, GLUE_ERROR, "%s: out of memory", fn);
         memset(s, 0, sizeof *s);
         s->owner = c;
@@ -517,7 +517,7 @@ int glue_get_state(Instance *c, const char *fn, void **state) {
 
 int glue_set_state(Instance *c, const char *fn, const void *state) {
     if (glue_not_allowed(c, fn, ST_ANY_BUT_FATAL)) return GLUE_ERROR;
-    const Snapshot *s = live_state(state);
+    const FmuState *s = live_state(state);
     if (!s)
         return glue_fail(c, GLUE_ERROR,
                          "%s: not a live FMU state of this model (NULL, freed, or never "
@@ -535,7 +535,7 @@ int glue_free_state(Instance *c, const char *fn, void **state) {
     if (glue_not_allowed(c, fn, ST_ANY_BUT_FATAL)) return GLUE_ERROR;
     if (!state) return glue_fail(c, GLUE_ERROR, "%s: FMUstate pointer is NULL", fn);
     if (!*state) return GLUE_OK;
-    Snapshot *s = (Snapshot *)*state;
+    FmuState *s = (FmuState *)*state;
     if (!unregister_state(s))
         return glue_fail(c, GLUE_ERROR,
                          "%s: not a live FMU state of this model (freed already, or never "
@@ -560,7 +560,7 @@ int glue_serialized_size(Instance *c, const char *fn, const void *state, size_t 
 int glue_serialize(Instance *c, const char *fn, const void *state, unsigned char data[],
                    size_t size) {
     if (glue_not_allowed(c, fn, ST_ANY_BUT_FATAL)) return GLUE_ERROR;
-    const Snapshot *s = live_state(state);
+    const FmuState *s = live_state(state);
     if (!s) return glue_fail(c, GLUE_ERROR, "%s: not a live FMU state of this model", fn);
     if (!data || size < SERIALIZED_SIZE)
         return glue_fail(c, GLUE_ERROR, "%s: buffer %s of %zu bytes, a state needs %zu", fn,
@@ -582,7 +582,7 @@ int glue_deserialize(Instance *c, const char *fn, const unsigned char data[], si
     memcpy(&sum, data + sizeof(Payload), sizeof sum);
     if (sum != checksum(data, sizeof(Payload)))
         return glue_fail(c, GLUE_ERROR, "%s: checksum mismatch (damaged or not a state)", fn);
-    Snapshot *s = (Snapshot *)c->alloc(1, sizeof(Snapshot));
+    FmuState *s = (FmuState *)c->alloc(1, sizeof(FmuState));
     if (!s) return glue_fail(c, GLUE_ERROR, "%s: out of memory", fn);
     memset(s, 0, sizeof *s);
     memcpy(&s->p, data, sizeof s->p);
@@ -698,7 +698,7 @@ int glue_get_nominals(Instance *c, const char *fn, double x_nominal[], size_t nx
 
 int glue_do_step(Instance *c, const char *fn, double t, double h) {
     char msg[512];
-    if (GLUE_CS_ONLY(c, fn)) return GLUE_ERROR;
+    if (GLUE_COSIM_ONLY(c, fn)) return GLUE_ERROR;
     if (glue_not_allowed(c, fn, ST_STEP_COMPLETE)) return GLUE_ERROR;
     if (!(h > 0.0) || !isfinite(h))
         return glue_fail(c, GLUE_ERROR, "%s: communication step size %g must be positive", fn, h);

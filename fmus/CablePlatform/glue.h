@@ -17,7 +17,7 @@
 #include "model.h"
 
 enum { GLUE_OK = 0, GLUE_WARNING = 1, GLUE_DISCARD = 2, GLUE_ERROR = 3, GLUE_FATAL = 4 };
-enum { GLUE_ME = 0, GLUE_CS = 1 };
+enum { GLUE_ME = 0, GLUE_COSIM = 1 };
 
 typedef enum {
     ST_INSTANTIATED = 1 << 0,
@@ -66,15 +66,15 @@ typedef struct {
     ModelData d;
 } Payload;
 
-typedef struct Snapshot {
+typedef struct FmuState {
     Payload p;
     Instance *owner;     /* freed with its owner at the latest; compared, never read */
     GlueRelease release; /* the owner's release, kept so freeing needs no owner */
-    struct Snapshot *next; /* registry */
-} Snapshot;
+    struct FmuState *next; /* registry */
+} FmuState;
 
 /* Defined by the version file: FMU states of one FMI version are foreign to the other. */
-extern const uint32_t GLUE_SNAPSHOT_MAGIC;
+extern const uint32_t GLUE_FMU_STATE_MAGIC;
 #define SERIALIZED_SIZE (sizeof(Payload) + sizeof(uint64_t))
 
 /* ------------------------------------------------------------------ registry */
@@ -103,7 +103,7 @@ int glue_ensure_outputs(Instance *c);
 int glue_ensure_initialized(Instance *c);
 
 #define GLUE_ME_ONLY(c, fn) (glue_not_allowed(c, fn, ST_ANY_BUT_FATAL) || glue_wrong_type(c, fn, GLUE_ME))
-#define GLUE_CS_ONLY(c, fn) (glue_not_allowed(c, fn, ST_ANY_BUT_FATAL) || glue_wrong_type(c, fn, GLUE_CS))
+#define GLUE_COSIM_ONLY(c, fn) (glue_not_allowed(c, fn, ST_ANY_BUT_FATAL) || glue_wrong_type(c, fn, GLUE_COSIM))
 
 /* ------------------------------------------------------------------ life cycle */
 

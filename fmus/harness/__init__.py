@@ -37,7 +37,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from fmus import build_dir, plant_fmu
-from fmus.build import BuildError, check_fmi_version, fmi_include_dir, platform_folder
+from fmus.build.compiler import BuildError, c_compiler, fmi_include_dir, platform_folder
+from fmus.build.sources import check_fmi_version
 
 __all__ = [
     "SANITIZE_FLAGS",
@@ -191,9 +192,7 @@ def build_host(variant: str = "asan", max_nodes: int | None = None,
                          "checked by fmi2_host's (build_host('tsan'))")
     fmu = (sanitized_fmu(max_nodes, rebuild, variant, fmi_version) if extra
            else plant_fmu(max_nodes, rebuild, fmi_version=fmi_version))
-    cc = os.environ.get("CC", "cc")
-    if shutil.which(cc) is None:
-        raise BuildError(f"C compiler {cc!r} not found: install gcc or set CC")
+    cc = c_compiler()
     flags = HOST_FLAGS + extra
     host_sources = HOST_SOURCES[fmi_version]
     sources = [(HERE / name).read_bytes()

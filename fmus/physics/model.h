@@ -1,11 +1,11 @@
-/* CablePlatform: the physics core's interface (no FMI types here; the glue lives in fmi2.c). */
+/* CablePlatform: the physics core's interface (no FMI types here; the glue is glue.c). */
 #ifndef CABLEPLATFORM_MODEL_H
 #define CABLEPLATFORM_MODEL_H
 
 #include <stddef.h>
 #include "variables.h"
 
-/* Kinds of variables (generated REAL_KIND etc. use these numbers; see fmus/build.py KIND). */
+/* Kinds of variables (generated REAL_KIND etc. use these numbers: fmus/build/codegen.py KIND). */
 enum { KIND_PARAMETER = 0, KIND_CALCULATED = 1, KIND_INPUT = 2, KIND_STATE = 3, KIND_COMPUTED = 4 };
 
 /* Size of the compact state vector: platform r, v (6), motor phi, omega (8), the three energy

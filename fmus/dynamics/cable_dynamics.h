@@ -1,6 +1,6 @@
 /* The heavy cables' inverse dynamics along a prescribed platform path, for controllers
- * (cosim/robot/cable_dynamics.py through ctypes; compiled with model.c, statics.c and the
- * generated variables.c into libcabledynamics by fmus/build.py).
+ * (cosim/robot/cable_dynamics.py through ctypes; compiled with physics/model.c, statics/ and
+ * the generated variables.c into libcabledynamics by fmus/build/libraries.py).
  *
  * A cd_model holds one instance of the plant's model (a ModelData, parameters set by value
  * reference from the variable table) whose platform is prescribed to move along a reference;
