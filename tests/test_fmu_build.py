@@ -16,6 +16,7 @@ from fmpy.validation import validate_fmu
 from cosim import Plant
 from cosim.loop.plant import per_axis
 from fmus import plant_fmu, plant_source_fmu
+from fmus.build.sources import c_sources
 from fmus.table import load_table
 from tests.conftest import run_torques
 
@@ -42,8 +43,9 @@ def test_fmpy_validate_finds_no_problem(plant_path):
 def test_binary_and_sources_are_in_the_archive(plant_path):
     names = zipfile.ZipFile(plant_path).namelist()
     assert "binaries/linux64/CablePlatform.so" in names
-    assert {"sources/model.c", "sources/fmi2.c", "sources/variables.c",
+    assert {"sources/model.c", "sources/fmi2.c", "sources/statics_api.c", "sources/variables.c",
             "sources/variables.h", "modelDescription.xml"} <= set(names)
+    assert {f"sources/{name}" for name in c_sources(2)} <= set(names)  # all it compiles
 
 
 def test_variable_contract(plant_path):

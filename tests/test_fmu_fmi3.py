@@ -10,7 +10,11 @@ trajectories must agree to 1e-12 (they agree bit for bit, measured).
 from __future__ import annotations
 
 import ctypes
+import shutil
+import subprocess
+import sys
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -22,7 +26,9 @@ from fmpy.validation import validate_fmu
 from cosim import Plant
 from cosim.engine.fmu_slave import FmuSlave
 from cosim.loop.plant import per_axis, per_cable
-from fmus import plant_fmu
+from fmus import plant_fmu, plant_source_fmu
+from fmus.build.compiler import platform_folder, shared_library_suffix
+from fmus.build.sources import c_sources
 from fmus.table import default_array
 from tests.conftest import run_torques
 
@@ -64,7 +70,31 @@ def test_archive_holds_the_fmi3_binary_and_the_shared_sources(fmu3):
     assert "binaries/x86_64-linux/CablePlatform.so" in names
     assert {"sources/model.c", "sources/glue.c", "sources/fmi3.c", "sources/variables.c",
             "sources/buildDescription.xml"} <= names
+    assert {f"sources/{name}" for name in c_sources(3)} <= names  # all it compiles
     assert "sources/fmi2.c" not in names
+
+
+def test_source_fmu_compiles_with_fmpy_and_hides_the_internals(tmp_path, fmu3):
+    """The FMI 3.0 source FMU compiles alone from its buildDescription.xml (fmpy, warnings as
+    errors), without the project's flags: it behaves like the binary FMU, and the statics'
+    functions shared between their files stay hidden (as static ones would)."""
+    src = tmp_path / "CablePlatform.fmu"
+    shutil.copy(plant_source_fmu(fmi_version=3), src)
+    proc = subprocess.run([sys.executable, "-m", "fmpy", "compile", "--all-warnings",
+                           "--warning-as-error", str(src)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    binary = extract(str(src), str(tmp_path / "unzipped"))
+    lib = ctypes.CDLL(str(Path(binary) / "binaries" / platform_folder(3)
+                          / f"CablePlatform{shared_library_suffix()}"))
+    assert hasattr(lib, "fmi3InstantiateCoSimulation")
+    for internal in ("chain_solve", "setup", "walk", "evaluate", "find_interval"):
+        assert not hasattr(lib, internal), internal
+    paths = []
+    for fmu in (fmu3, src):
+        with Plant({"N_nodes": 5}, fmu=fmu) as plant:
+            plant.initialize()
+            paths.append(run_torques(plant, 0.5, lambda t: STEP, per_axis("platform.r[{k}]")))
+    np.testing.assert_allclose(paths[0], paths[1], rtol=0, atol=1e-9)  # other flags
 
 
 def test_same_variables_units_and_structure_as_fmi2(md2, md3):

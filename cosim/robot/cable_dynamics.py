@@ -32,7 +32,7 @@ f = EA (len - l_s)/l_s + c (len_dot - l_s_dot), the platform end carrying half a
 The platform acceleration the FMU returns for the chosen lengths is the check of steps 1-2: it
 equals the reference's to round-off (``residual``).
 
-The whole step runs in C (``fmus/CablePlatform/cable_dynamics.c``, built with ``model.c`` into
+The whole step runs in C (``fmus/dynamics/cable_dynamics.c``, built with ``model.c`` into
 ``libcabledynamics`` by :func:`fmus.dynamics_library`): the model is the FMU's own ``ModelData``
 with its parameters set by value reference from the variable table, started by
 ``model_initialize`` and evaluated by ``model_outputs`` (the right-hand side and the tensions)

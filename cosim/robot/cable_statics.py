@@ -1,7 +1,7 @@
 """The plant's own heavy-cable statics, for controllers: ``libcablestatics`` through ctypes.
 
 The equilibrium of the discrete heavy chains that the plant FMU solves at its start
-(``fmus/CablePlatform/statics.c``, compiled alone by :func:`fmus.statics_library`): one source of
+(``fmus/statics/``, compiled alone by :func:`fmus.statics_library`): one source of
 truth, no second implementation here. For a platform position ``X``, an external force ``F`` on
 the platform and a null-space coordinate ``lam``:
 

@@ -104,8 +104,12 @@ static inline void restore(Work *W, const Snapshot *s) {
     W->solved = s->solved;
 }
 
-/* The layers' functions used by the layers above (hidden: -fvisibility=hidden keeps them out of
- * the libraries' and the FMU's exports). */
+/* The layers' functions used by the layers above: hidden, also where an importer compiles the
+ * FMU's sources without -fvisibility=hidden (as static functions were in one file), so no
+ * other library can interpose them. */
+#if defined(__GNUC__)
+#pragma GCC visibility push(hidden)
+#endif
 
 /* statics_chain.c: one chain */
 void chain_residual(const Chain *c, double H, double V0, double l, double F[2], double J[2][2],
@@ -130,5 +134,9 @@ int evaluate(Work *W, double lam, Eval *e, int allow_cold);
 /* statics_interval.c: the feasible interval */
 int search_best(Work *W, const cs_warm *w, Eval *e, Snapshot *snap, int *cold);
 int find_interval(Work *W, cs_warm *w, cs_interval *out);
+
+#if defined(__GNUC__)
+#pragma GCC visibility pop
+#endif
 
 #endif
