@@ -163,7 +163,7 @@ def test_dob_design_finds_a_stable_psi_for_the_default_loop(rho, tmp_path):
 def test_cable_model_at_rest_holds_the_plants_static_torques(rho):
     """The controller's cable model held at rest at the start: its lengths stay (to 1e-9 rad)
     and the torques it feeds forward are the holding torques the plant's statics computed
-    (another code path, statics.c; measured within 4e-5 relative)."""
+    (another code path, fmus/statics/; measured within 4e-5 relative)."""
     robot = CameraRobot.paper().replace(cable_rho=rho)
     with Plant({"cable.rho": rho, "N_nodes": 10}) as plant:
         plant.initialize()

@@ -101,7 +101,7 @@ _STRUCTS = (_Robot, _Warm, _Solution, _Interval)
 
 def statics_struct_sizes() -> tuple[int, ...]:
     """Sizes of cs_robot, cs_warm, cs_solution and cs_interval as this module lays them out
-    (cs_sizeof's order), for another library built with statics.c to check against."""
+    (cs_sizeof's order), for another library built with fmus/statics/ to check against."""
     return tuple(ctypes.sizeof(s) for s in _STRUCTS)
 
 
@@ -298,7 +298,7 @@ def _vec3(x, what: str) -> np.ndarray:
 
 
 class CableStatics:
-    """The plant's own heavy-cable chain statics (model.c, statics.c) for a robot.
+    """The plant's own heavy-cable chain statics (fmus/statics/) for a robot.
 
     Parameters
     ----------

@@ -54,8 +54,7 @@ def _initial_unknown(v: Variable) -> bool:
             or bool(v.derivative_of))
 
 
-
-def _variable_attributes(v, vr: int) -> dict[str, str]:
+def _variable_attributes(v: Variable, vr: int) -> dict[str, str]:
     """name, value reference, description, causality, variability and initial of a variable
     (the same in FMI 2.0 and 3.0; the value references differ)."""
     attrs = {"name": v.name, "valueReference": str(vr)}
@@ -68,7 +67,7 @@ def _variable_attributes(v, vr: int) -> dict[str, str]:
     return attrs
 
 
-def _value_attributes(v) -> dict[str, str]:
+def _value_attributes(v: Variable) -> dict[str, str]:
     """unit, nominal, min, max and start of a variable as model-description attributes (the
     same in FMI 2.0 and 3.0)."""
     attrs: dict[str, str] = {}
@@ -83,6 +82,7 @@ def _value_attributes(v) -> dict[str, str]:
     if v.start is not None and v.initial != "calculated":
         attrs["start"] = _fmt(v.start if v.type != "Real" else float(v.start))
     return attrs
+
 
 def render_model_description(table: Table) -> str:
     """``modelDescription.xml`` (FMI 2.0, Model Exchange and Co-Simulation)."""

@@ -484,7 +484,7 @@ static int check_parameters(const ModelData *m, const Params *p, ModelLog log, v
     return 0;
 }
 
-/* ------------------------------------------------------------------ statics (statics.c) */
+/* ------------------------------------------------------------------ statics (fmus/statics/) */
 
 _Static_assert(N_CABLES == CS_CABLES, "statics.h and the variable table disagree on cables");
 _Static_assert(N_MAX_NODES <= CS_MAX_NODES, "the statics accept fewer nodes than the FMU");
