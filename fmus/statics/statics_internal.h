@@ -47,7 +47,6 @@ typedef struct {
     double Hs;      /* the H of the solution */
 } Chain;
 
-
 /* ------------------------------------------------------------------ the platform */
 
 typedef struct {
