@@ -105,6 +105,7 @@ def test_the_prior_weighs_the_density_by_the_precisions():
     assert 0.4 < weight < 0.7
 
 
+@pytest.mark.slow
 def test_the_prior_keeps_a_mast_surveyed_off_from_biasing_the_rope():
     """A pulley 5 cm off at the rope's high start biases the fit alone to a density 13 % low,
     the estimate with the prior to 7 %; on that path the controller with the estimate at rest
@@ -219,6 +220,7 @@ def test_the_estimate_in_motion_converges_to_the_robot_that_made_the_tensions(rh
     assert motion.theta == pytest.approx([26.0, 1.05 * rho], rel=5e-4)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("rho, plant, name", [
     (LIGHT, {"cable.rho": 1.1 * LIGHT}, "cable.rho"),
     (TABLE1, {"pulley[1].r[1]": 0.05}, "platform.m")])
