@@ -97,7 +97,7 @@ from cosim.robot.identification import (
 
 __all__ = ["HeavyCableController"]
 
-IDENTIFY_PERIOD = 0.02
+IDENTIFY_PERIOD = 0.1
 """s: how often the estimate in motion takes the load cells (its sensitivities cost three
 statics solves)."""
 
