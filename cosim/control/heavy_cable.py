@@ -20,19 +20,17 @@ so the internal tension never drifts to a limit. Where no tensions within the li
 reference's acceleration (a short edge run too fast), the last ones are held until the branch
 is feasible again. The whole step (velocity-jump check, statics, cable model, servos) is one C
 call that reads the element's inputs and writes its outputs in place
-(:class:`~cosim.robot.cable_dynamics.ControlStep`, ``cd_control_step``): 7.5 us CPU per 1 ms
-step with Table 1's cables, 9 us with the light rope, where the same in Python around the two
-kernels took 33.
+(:class:`~cosim.robot.cable_dynamics.ControlStep`, ``cd_control_step``): a step in Python
+around the two kernels cost several times the call (``benchmarks/closed_loop.py`` measures it).
 
-Why: Table 1's cables weigh twice the platform and their first transverse modes sit at 1-5 rad/s,
-barely damped (0.5 % at each cable's fundamental); quasi-static lengths leave them swinging after
-every edge, and the swing moves the platform by tens of centimetres (0.25 m mean with
-quasi-static lengths and the same servo). A stiff feedback on the platform cannot fix it: the
-platform loop, non-collocated across the swinging cables, destabilizes those modes (sampled-loop
-eigenvalues). Lengths that already contain the swing do, and winch servos on them are
-collocated, hence stable at any stiffness; a gentle tracker feedback through the same servos
-then corrects what the model gets wrong (below). Measured numbers are in
-``docs/control-defaults.md``.
+Why: Table 1's cables weigh twice the platform and their first transverse modes sit at 1-5
+rad/s, barely damped (0.5 % at each cable's fundamental); quasi-static lengths leave them
+swinging after every edge, and the swing moves the platform by tens of centimetres. A stiff
+feedback on the platform cannot fix it: the platform loop, non-collocated across the swinging
+cables, destabilizes those modes (sampled-loop eigenvalues). Lengths that already contain the
+swing do, and winch servos on them are collocated, hence stable at any stiffness; a gentle
+tracker feedback through the same servos then corrects what the model gets wrong (below).
+Measured numbers are in ``docs/control-defaults.md``.
 
 **What it knows and what it measures.** Its model is the nominal robot (Table 1 with the
 loop's cable density); it never sees the plant's parameters or its solved equilibrium. At the
