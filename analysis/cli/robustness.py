@@ -46,10 +46,11 @@ def add_command(sub: argparse._SubParsersAction, argv: Sequence[str] = ()
         "(its model nominal), robustness.md, .json and .png",
         description="Run the loop's controller (the loop flags: --controller, "
         "--cable-density, ...) on plants that differ from its model: each mismatch of the "
-        "named set (platform mass +-20 %%, cable density +-10 %%, E -20 %%, rotor inertia "
+        "named set (platform mass +-20 %, cable density +-10 %, E -20 %, rotor inertia "
         "x1.5, pulley 1 moved 5 cm, 30 plant nodes, 0.3 N m drive friction) alone and all "
         "at half size together, and at further sizes for the figure; the verdict against "
         "the limits of the issue. A failing case is a failed row and the study goes on.")
+    # (argparse %-formats the usage and the flags' help, never the description)
     add_loop_flags(rb, argv)
     rb.add_argument("--paths", default=None, metavar="NAME,...|all",
                     help=f"paths to run on, of {', '.join(PATHS)} (all: every one) and "
