@@ -13,19 +13,16 @@ from lxml import etree
 
 from cosim.engine.ssp import (
     NS,
-    SSC_NS,
-    SSD_NS,
-    SSV_NS,
     SspComponent,
     SspConnection,
     SspSystemDescription,
     SspWarning,
-    _decode,
-    _encode,
     read_ssp,
     validate_ssd,
     write_ssp,
 )
+from cosim.engine.ssp.description import SSC_NS, SSD_NS, SSV_NS
+from cosim.engine.ssp.variables import decode_value, encode_value
 from fmus import plant_fmu
 
 SOURCE = "resources/plant.fmu"
@@ -365,25 +362,25 @@ def test_schema_errors_are_listed(folder):
 
 
 def test_value_literals():
-    assert _encode(True, "Boolean", "x") == ("Boolean", "true")
-    assert _encode("abc", "String", "x") == ("String", "abc")
-    assert _encode(float("inf"), "Real", "x") == ("Real", "INF")
-    assert _encode(3, "Real", "x") == ("Real", "3.0")
+    assert encode_value(True, "Boolean", "x") == ("Boolean", "true")
+    assert encode_value("abc", "String", "x") == ("String", "abc")
+    assert encode_value(float("inf"), "Real", "x") == ("Real", "INF")
+    assert encode_value(3, "Real", "x") == ("Real", "3.0")
     with pytest.raises(ValueError, match="does not fit an Integer"):
-        _encode(True, "Integer", "x")
+        encode_value(True, "Integer", "x")
     with pytest.raises(ValueError, match="32-bit"):
-        _encode(2**40, "Integer", "x")
+        encode_value(2**40, "Integer", "x")
 
     class P:
         def __init__(self, type_, value, unit=None):
             self.type, self.value, self.unit = type_, value, unit
 
-    assert _decode(P("Boolean", "1"), "Boolean", None, "x") is True
-    assert _decode(P("Boolean", "false"), "Boolean", None, "x") is False
-    assert _decode(P("String", " a b "), "String", None, "x") == " a b "
-    assert _decode(P("Integer", "7"), "Real", None, "x") == 7.0
-    assert _decode(P("Real", "-INF"), "Real", None, "x") == float("-inf")
+    assert decode_value(P("Boolean", "1"), "Boolean", None, "x") is True
+    assert decode_value(P("Boolean", "false"), "Boolean", None, "x") is False
+    assert decode_value(P("String", " a b "), "String", None, "x") == " a b "
+    assert decode_value(P("Integer", "7"), "Real", None, "x") == 7.0
+    assert decode_value(P("Real", "-INF"), "Real", None, "x") == float("-inf")
     with pytest.raises(ValueError, match="Enumeration parameter values are not supported"):
-        _decode(P("Enumeration", "red"), "Integer", None, "x")
+        decode_value(P("Enumeration", "red"), "Integer", None, "x")
     with pytest.raises(ValueError, match="bad Boolean value 'yes'"):
-        _decode(P("Boolean", "yes"), "Boolean", None, "x")
+        decode_value(P("Boolean", "yes"), "Boolean", None, "x")

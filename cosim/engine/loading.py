@@ -31,7 +31,8 @@ from cosim.engine.connection_file import read_connection_file
 from cosim.engine.fmu_slave import FmuError, FmuSlave
 from cosim.engine.osp import OspWarning, read_osp_system_structure
 from cosim.engine.slave import Port
-from cosim.engine.ssp import SSD_NAME, SspWarning, _extract
+from cosim.engine.ssp import SSD_NAME, SspWarning
+from cosim.engine.ssp.read import extract_archive
 from cosim.engine.system import System
 from cosim.errors import EngineError
 
@@ -182,7 +183,7 @@ def _ssp(path: Path, kind: str, interface: str) -> LoadedSystem:
     folder = None
     if zipfile.is_zipfile(path):  # extracted here, so that closing the system removes it
         folder = tempfile.TemporaryDirectory(prefix="cablecam-ssp-")
-        _extract(path, Path(folder.name))
+        extract_archive(path, Path(folder.name))
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", SspWarning)
