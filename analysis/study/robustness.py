@@ -109,8 +109,8 @@ MISMATCHES: dict[str, Mismatch] = {m.name: m for m in (
 TOGETHER = ("mass-20%", "rho-10%", "E-20%", "inertia x1.5", "pulley 5 cm", "30 nodes",
             "friction 0.3 N m")
 """The mismatches of the combined case: one direction per parameter (a plant cannot be heavier
-and lighter at once). The lighter one: before identification, -20 % mass and -10 % density
-cost more than +20 % and +10 % (issue 20: 473 against 396 mm, 231 against 210 mm)."""
+and lighter at once). The lighter one: without identification, -20 % mass and -10 % density
+cost more than +20 % and +10 % (the figures are in docs/control-defaults.md)."""
 
 ALL = "all"
 ALL_AT_HALF = "all at half size"
@@ -332,7 +332,7 @@ def run_robustness(opts: LoopOptions, out: Path, paths: Iterable[str] = ("paper"
     Every case is checked before anything runs or ``out`` is made (:func:`robustness_cases`
     raises ValueError naming what is wrong); a case that fails is a failed row. ``cases``:
     those of ``robustness_cases(opts, paths, sizes)`` when the caller has built them already
-    (about 30 ms each).
+    (so that they are not built and checked twice).
     """
     from analysis.study.identification import (
         identification_figure,

@@ -261,10 +261,10 @@ def _serial(cases: list[Case], runner: Runner, check: bool) -> Iterator[dict]:
 
 
 def _start_method() -> str:
-    """How the LocalCluster starts its workers: forked on Linux, where a worker then starts in
-    a tenth of a second with the case code already imported and the plant FMU's model
-    description parsed (spawned, each re-imported Python, Dask and the package: 1.5-4 s of a
-    64-case sweep that computes for 5-30 s); spawned elsewhere (Dask's default)."""
+    """How the LocalCluster starts its workers: forked on Linux, where a worker then starts
+    with the case code already imported and the plant FMU's model description parsed (a
+    spawned one imports Python, Dask and the package anew, a large share of a short sweep);
+    spawned elsewhere (Dask's default)."""
     return "fork" if sys.platform.startswith("linux") else "spawn"
 
 

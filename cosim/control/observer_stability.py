@@ -27,8 +27,8 @@ def _df2t(b: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, ...]:
 
 def _zoh(inertia: float, friction: float, step: float) -> tuple[float, float]:
     """omega+ = ad omega + bd u of the drive 1/(inertia s + friction), u held over the step:
-    the closed form of the matrix exponential (scipy's expm of the 2 x 2 augmented matrix took
-    milliseconds a call and agrees with it to a few ulp)."""
+    the closed form of the matrix exponential (it agrees to a few ulp with scipy's expm of
+    the 2 x 2 augmented matrix, which costs far more per call)."""
     x = -friction * step / inertia
     return float(np.exp(x)), float(-np.expm1(x) / friction)
 

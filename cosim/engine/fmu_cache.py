@@ -2,7 +2,7 @@
 description, the archive's platforms and its extracted folder.
 
 A sweep or the reproduce matrix builds hundreds of instances of one FMU in each worker; fmpy
-parses the model description (about 50 ms for the plant's 1,941 variables) and extracts the
+parses the model description (the plant's has thousands of variables) and extracts the
 archive for every one. Here each FMU file version (path, size, modification time) is parsed
 once per process; it is extracted once per process when its model description allows several
 instances in one process (``canBeInstantiatedOnlyOncePerProcess`` false: every instance then

@@ -230,7 +230,8 @@ class FmuSlave(Slave):
 
     def _prepare_step(self) -> None:
         """The per-step call untyped, with its arguments made once (only t and h change):
-        ctypes then converts nothing, ~0.3 us less per step than the typed call."""
+        ctypes then converts and checks nothing per step (its argument checks cost more than
+        the call)."""
         self._do_step_bare = bare(self, "DoStep")
         if self.fmi_version == 3:
             self._flags = [ctypes.c_bool() for _ in range(3)]

@@ -3,8 +3,8 @@
 The text is what :class:`csv.writer` with ``QUOTE_NONNUMERIC`` gives for the row values as
 Python numbers (names quoted, ``"`` doubled, floats as ``repr``, integers and booleans as
 integers, rows ended by ``\\r\\n``), but each column is converted at once: ``tolist()`` and
-``map(repr, ...)`` over a column take half the time of the per-row, per-value
-conversion (the rest is the float formatting itself: about 0.5 us a value).
+``map(repr, ...)`` over a column spare the per-row, per-value calls and checks of the
+writer, which leaves the float formatting itself as the cost.
 """
 
 from __future__ import annotations

@@ -36,8 +36,8 @@ The whole step runs in C (``fmus/dynamics/cable_dynamics.c``, built with ``model
 ``libcabledynamics`` by :func:`fmus.dynamics_library`): the model is the FMU's own ``ModelData``
 with its parameters set by value reference from the variable table, started by
 ``model_initialize`` and evaluated by ``model_outputs`` (the right-hand side and the tensions)
-at every sub-step; one call per controller step. Through the FMU's Model Exchange interface
-(fmpy and ctypes per sub-step) the same step cost some 100 us; the kernel a few.
+at every sub-step; one call per controller step, not the fmpy and ctypes round trips per
+sub-step that the FMU's Model Exchange interface would take.
 """
 
 from __future__ import annotations
