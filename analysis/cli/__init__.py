@@ -330,7 +330,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     finally:
         if whole_process:  # the interpreter's shutdown collections then skip every object
-            gc.freeze()  # built so far (0.2-0.3 s of CPU after a run's figures)
+            gc.freeze()  # built so far (they would only walk what the exit frees anyway)
 
 
 if __name__ == "__main__":  # pragma: no cover
