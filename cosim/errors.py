@@ -11,7 +11,7 @@ the domain layers, the analysis and the FMUs' build all import it)::
     ├── EngineError       cosim.engine: SlaveError (FmuError), SimulationError
     │                     (InitializationError), AlgebraicLoopError, ConnectionSpecError,
     │                     ConnectionFileError, SystemFileError, OspError (OspSourceNotFound),
-    │                     TbbMissing
+    │                     TbbMissing, MalformedXml
     ├── RobotError        cosim.robot: InfeasibleWrench, InfeasibleStatics, CableDynamicsError
     ├── ControlError      cosim.control: ParameterError
     ├── AnalysisError     analysis: ConfigError, MetricError
