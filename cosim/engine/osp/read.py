@@ -1,76 +1,32 @@
-"""OSP system structures (``OspSystemStructure.xml``, libcosim's native configuration): read one
-into a :class:`~cosim.engine.system.System` with its run settings, write a System back as one.
-
-What is read, and how it maps onto our engine (libcosim's rules, from its configuration parser
-and fixed-step algorithm, so that the same file runs the same here):
-
-* ``Simulators/Simulator``: an :class:`~cosim.engine.fmu_slave.FmuSlave` per simulator,
-  ``source`` a path or ``file:`` URI relative to the xml file.
-* ``stepSize``: the simulator's rate, a whole number of base steps. libcosim takes the whole
-  part of ``stepSize / BaseStepSize`` (at least 1; both first truncated to integer
-  nanoseconds) and only warns when something is left over (OSP's own crane case has 2.03e-4 s
-  on a 1e-4 s base). By default so do we, with an :class:`OspWarning` and the message in
-  :attr:`OspSystemStructure.notes`; ``strict=True`` refuses such a step size instead.
-* ``InitialValues``: Real, Integer, Boolean and String values, set on the slave before
-  initialization (:meth:`~cosim.engine.system.System.set`).
-* ``Connections``: a ``VariableConnection`` runs from whichever of its two variables is an
-  output (or calculated parameter), as in libcosim; a ``SignalConnection`` joins a variable and
-  a function's signal (``in``/``in[i]`` into the function, ``out`` from it).
-* ``Functions``: ``LinearTransformation`` (factor, offset; libcosim's defaults 1 and 0) and
-  ``Sum`` (``inputCount``), as the function slaves of :mod:`cosim.engine.functions`: no delay
-  of their own, every input and the output must be connected (libcosim refuses otherwise).
-  They come first in the System (as the master's Jacobi order puts them); their rate is the
-  least common multiple of their targets' rates (libcosim's decimation factor).
-* ``BaseStepSize`` (libcosim's default 0.1 s), ``StartTime`` (0), ``EndTime`` (none),
-  ``Algorithm``: ``fixedStep`` only; ``ecco`` (libcosim's adaptive energy-based step) is
-  refused by name.
-
-Refused with :class:`OspError`, naming the line: vector sums and variable or signal groups
-(they need OSP model descriptions), unknown elements and functions, connections to unknown
-variables, a missing FMU (:class:`OspSourceNotFound`, also a ``FileNotFoundError``).
-
-libcosim's fixed-step algorithm is Jacobi-like: every slave steps from the outputs of the last
-communication point. Our master reproduces it with ``algorithm="jacobi"``
-(:attr:`OspSystemStructure.master_algorithm`): values from the outputs of the step's start
-even where a slave's outputs follow its own new inputs at once, functions first, and with
-rates a connection carried only where both its ends are due, as libcosim does
-(:mod:`cosim.engine.master`). The crane agrees with libcosim to 3e-13 of each variable's
-magnitude (the times and steps handed to the FMUs differ in the last bits: libcosim computes
-them from integer nanoseconds), the Reference-FMU case of ``tests/test_osp.py`` to the last
-bit. Gauss-Seidel is no order for the crane: its FMUs declare no output dependencies, so its
-loop through the Sum is algebraic. As libcosim (which sets its slaves up with no stop time),
-:meth:`OspSystemStructure.master` tells the FMUs no stop time: the crane's FMUs refuse a step
-that ends past theirs, and a last step from ``start + k * step`` can end an ulp beyond it.
-Where rates differ, libcosim's observers show a
-slave's outputs only once its long step is finished, our recorder its outputs as soon as it
-stepped: compare the two at the points where every slave is due (multiples of
-``lcm(rates)``).
-"""
+"""Reading an ``OspSystemStructure.xml`` into an :class:`OspSystemStructure`: simulators,
+initial values, functions and connections checked as libcosim's parser checks them, errors
+naming the line; the functions' rates as libcosim derives them."""
 
 from __future__ import annotations
 
 import math
-import os
 import warnings
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Mapping
 from pathlib import Path
-from urllib.parse import quote, unquote, urlsplit
+from urllib.parse import unquote, urlsplit
 
-import numpy as np
 from lxml import etree
 
 from cosim.engine.functions import FunctionSlave, LinearTransformation, Sum
-from cosim.engine.master import Master
+from cosim.engine.osp.structure import (
+    NAMESPACE,
+    OspError,
+    OspSourceNotFound,
+    OspSystemStructure,
+    OspWarning,
+    ns,
+)
 from cosim.engine.slave import SlaveError
 from cosim.engine.suggest import did_you_mean
 from cosim.engine.system import System
-from cosim.errors import EngineError
 
-__all__ = ["NAMESPACE", "OspError", "OspSourceNotFound", "OspSystemStructure", "OspWarning",
-           "function_rates", "read_osp_system_structure", "write_osp_system_structure"]
+__all__ = ["DEFAULT_BASE_STEP", "function_rates", "read_osp_system_structure"]
 
-NAMESPACE = "http://opensimulationplatform.com/MSMI/OSPSystemStructure"
 _TOP = ("StartTime", "EndTime", "BaseStepSize", "Algorithm", "Simulators", "Functions",
         "Connections", "EccoConfiguration")
 _TYPES = ("Real", "Integer", "Boolean", "String")
@@ -78,96 +34,6 @@ _TYPES = ("Real", "Integer", "Boolean", "String")
 DEFAULT_BASE_STEP = 0.1
 
 
-class OspError(EngineError, ValueError):
-    """An OSP system structure that cannot be read or written; the message names the file,
-    the line and what is wrong."""
-
-
-class OspSourceNotFound(OspError, FileNotFoundError):
-    """A simulator's ``source`` names no file."""
-
-
-class OspWarning(UserWarning):
-    """Something libcosim accepts with a warning (a step size that is no whole multiple of
-    the base step)."""
-
-
-def _ns(seconds: float) -> int:
-    """Seconds as libcosim's integer nanoseconds: ``duration_cast`` of a double truncates
-    toward zero (so 0.3 s is 299999999 ns)."""
-    return int(seconds * 1e9)
-
-
-@dataclass
-class OspSystemStructure:
-    """An OSP system structure read into our engine.
-
-    Attributes
-    ----------
-    system : System
-        The simulators (FMU slaves named as in the file) and the functions (function slaves
-        under their own names, first), connected, initial values set.
-    step : float
-        The base step (s): ``BaseStepSize`` as libcosim runs it (integer nanoseconds).
-    start : float
-        ``StartTime`` (s), 0 when absent.
-    stop : float or None
-        ``EndTime`` (s), None when absent.
-    rates : dict of str to int
-        Every slave's rate, in base steps: simulators from ``stepSize`` (1 without one),
-        functions the least common multiple of their targets' rates.
-    algorithm : str
-        The file's algorithm: ``"fixedStep"`` (the only one accepted).
-    path : Path
-        The file read.
-    sources : dict of str to Path
-        Each simulator's FMU file.
-    notes : list of str
-        What libcosim would warn about (step sizes rounded down to whole base steps).
-    """
-
-    system: System
-    step: float
-    start: float
-    stop: float | None
-    rates: dict[str, int]
-    algorithm: str
-    path: Path
-    sources: dict[str, Path] = field(default_factory=dict)
-    notes: list[str] = field(default_factory=list)
-
-    #: the coupling scheme of our master that matches libcosim's fixed-step algorithm
-    master_algorithm = "jacobi"
-
-    @property
-    def functions(self) -> dict[str, FunctionSlave]:
-        """The function slaves by name."""
-        return {n: s for n, s in self.system.slaves.items() if isinstance(s, FunctionSlave)}
-
-    def master(self, algorithm: str | None = None, **options: object) -> Master:
-        """A :class:`~cosim.engine.master.Master` with the file's base step and rates
-        (``algorithm`` default: :attr:`master_algorithm`; ``options`` go to the Master). As
-        libcosim, it tells the FMUs no stop time (``stop_time_defined=False`` unless given)."""
-        options.setdefault("stop_time_defined", False)
-        return Master(self.system, self.step, algorithm=algorithm or self.master_algorithm,
-                      rates=self.rates, **options)
-
-    def run(self, stop: float | None = None, record: Sequence[str] = (),
-            algorithm: str | None = None, **options: object) -> np.ndarray:
-        """Run from :attr:`start` to ``stop`` (default: :attr:`stop`) and return the recorded
-        variables (``options`` go to :meth:`Master.run <cosim.engine.master.Master.run>`)."""
-        stop = self.stop if stop is None else stop
-        if stop is None:
-            raise ValueError(f"{self.path} has no EndTime: give stop")
-        return self.master(algorithm).run(stop, record=list(record), start_time=self.start,
-                                          **options)
-
-    def close(self) -> None:
-        """Terminate every slave."""
-        self.system.close()
-
-
-# ------------------------------------------------------------------ reading
 def _local(el: etree._Element) -> str:
     return etree.QName(el).localname
 
@@ -266,7 +132,7 @@ def _initial_value(reader: _Reader, el: etree._Element) -> tuple[str, object]:
 def _rate(reader: _Reader, el: etree._Element, name: str, step_size: float, base_ns: int,
           strict: bool, notes: list[str]) -> int:
     """libcosim's decimation factor: the whole part of the step over the base (at least 1)."""
-    own_ns = _ns(step_size)
+    own_ns = ns(step_size)
     rate, rest = divmod(own_ns, base_ns)
     if rest or rate < 1:
         rate = max(1, rate)
@@ -381,7 +247,7 @@ def read_osp_system_structure(path: str | Path, strict: bool = False,
         raise reader.error(top["Algorithm"], f"unknown algorithm {algorithm!r}: libcosim's "
                            "are fixedStep and ecco, and only fixedStep is supported")
     base = seconds("BaseStepSize", DEFAULT_BASE_STEP)
-    base_ns = _ns(base)
+    base_ns = ns(base)
     if base_ns <= 0:
         raise reader.error(top.get("BaseStepSize"), f"BaseStepSize {base!r} s must be "
                            "positive (at least 1 ns)")
@@ -431,7 +297,7 @@ def read_osp_system_structure(path: str | Path, strict: bool = False,
         system.close()  # the FMUs loaded so far
         raise
     rates = function_rates(system, rates)
-    return OspSystemStructure(system, base_ns / 1e9, _ns(start) / 1e9, stop, rates, algorithm,
+    return OspSystemStructure(system, base_ns / 1e9, ns(start) / 1e9, stop, rates, algorithm,
                               reader.path, sources, notes)
 
 
@@ -497,179 +363,3 @@ def _read_connections(reader: _Reader, el: etree._Element | None, system: System
             raise reader.error(f_el, f"function {name!r}: signal(s) {', '.join(loose)} not "
                                "connected (libcosim needs every input and the output "
                                "connected)")
-
-
-# ------------------------------------------------------------------ writing
-def _seconds_text(ns: int) -> str:
-    """The shortest decimal whose libcosim truncation to nanoseconds is ``ns``."""
-    value = ns / 1e9
-    while _ns(value) < ns:  # 0.3 s would truncate to 299999999 ns: nudge up an ulp
-        value = math.nextafter(value, math.inf)
-    return repr(value)
-
-
-def _source_text(fmu: Path, folder: Path) -> str:
-    """A simulator's source: relative to the file where it can be (URI-quoted), else a
-    ``file:`` URI."""
-    fmu = fmu.resolve()
-    try:
-        relative = os.path.relpath(fmu, folder.resolve())
-    except ValueError:  # another drive
-        return fmu.as_uri()
-    return quote(Path(relative).as_posix())
-
-
-def _value_element(kind: str, value: object, what: str) -> etree._Element:
-    el = etree.Element(f"{{{NAMESPACE}}}{kind}")
-    if kind == "Real":
-        text = repr(float(value))
-    elif kind == "Integer":
-        text = str(int(value))
-    elif kind == "Boolean":
-        text = "true" if value else "false"
-    elif kind == "String":
-        text = str(value)
-    else:
-        raise OspError(f"{what} is a {kind}: OSP initial values are Real, Integer, Boolean or "
-                       "String")
-    el.set("value", text)
-    return el
-
-
-def write_osp_system_structure(system: System | OspSystemStructure, path: str | Path,
-                               step: float | None = None,
-                               rates: Mapping[str, int] | None = None,
-                               start: float | None = None,
-                               stop: float | None = None) -> Path:
-    """Write ``system`` as an ``OspSystemStructure.xml`` that libcosim runs.
-
-    FMU slaves become simulators (their files named relative to ``path``, their set values
-    initial values, their rates ``stepSize``); :class:`~cosim.engine.functions.LinearTransformation`
-    and :class:`~cosim.engine.functions.Sum` slaves become functions with signal connections;
-    the other connections become variable connections.
-
-    Parameters
-    ----------
-    system : System or OspSystemStructure
-        What to write; an :class:`OspSystemStructure` brings its step, rates, start and stop
-        (each overridden by an argument given here).
-    path : str or Path
-        The file to write (a folder: ``OspSystemStructure.xml`` in it).
-    step : float
-        Base step (s); required with a bare System.
-    rates : dict, optional
-        Slave name -> rate in base steps (default 1). Function rates are not written: libcosim
-        derives them from their targets.
-    start, stop : float, optional
-        ``StartTime`` (default 0) and ``EndTime`` (default none).
-
-    Returns
-    -------
-    Path of the file written.
-
-    Raises
-    ------
-    OspError
-        A slave is neither an FMU nor an OSP function, a function is not connected as OSP
-        needs, or a value has no OSP type.
-    """
-    from cosim.engine.fmu_slave import FmuSlave
-
-    if isinstance(system, OspSystemStructure):
-        read = system
-        system = read.system
-        step = read.step if step is None else step
-        rates = read.rates if rates is None else rates
-        start = read.start if start is None else start
-        stop = read.stop if stop is None else stop
-    if step is None:
-        raise ValueError("give step: the base step of the run (s)")
-    base_ns = _ns(step)
-    if base_ns <= 0:
-        raise ValueError(f"step {step!r} s must be at least 1 ns")
-    path = Path(path)
-    if path.is_dir():
-        path = path / "OspSystemStructure.xml"
-    rates = dict(rates or {})
-    unknown = sorted(set(rates) - set(system.slaves))
-    if unknown:
-        raise KeyError(f"rates name unknown slaves {unknown}")
-    functions = {n: s for n, s in system.slaves.items() if isinstance(s, FunctionSlave)}
-    for name, slave in system.slaves.items():
-        if name not in functions and not isinstance(slave, FmuSlave):
-            raise OspError(f"slave {name!r} is a {type(slave).__name__}, neither an FMU nor an "
-                           "OSP function (LinearTransformation, Sum): export it as an FMU first")
-        if name in functions and not isinstance(slave, LinearTransformation | Sum):
-            raise OspError(f"function slave {name!r} is a {type(slave).__name__}: OSP files "
-                           "have LinearTransformation and Sum only")
-
-    def sub(parent: etree._Element, tag: str, text: str | None = None,
-            **attrs: str) -> etree._Element:
-        el = etree.SubElement(parent, f"{{{NAMESPACE}}}{tag}", attrs)
-        if text is not None:
-            el.text = text
-        return el
-
-    root = etree.Element(f"{{{NAMESPACE}}}OspSystemStructure", nsmap={None: NAMESPACE},
-                         version="0.1")
-    sub(root, "StartTime", _seconds_text(_ns(start or 0.0)))
-    if stop is not None:
-        sub(root, "EndTime", repr(float(stop)))
-    sub(root, "BaseStepSize", _seconds_text(base_ns))
-    sub(root, "Algorithm", "fixedStep")
-    simulators = sub(root, "Simulators")
-    for name, slave in system.slaves.items():
-        if name in functions:
-            continue
-        rate = int(rates.get(name, 1))
-        if rate != rates.get(name, 1) or rate < 1:
-            raise ValueError(f"rate of {name!r} must be a positive integer, got "
-                             f"{rates[name]!r}")
-        el = sub(simulators, "Simulator", name=name,
-                 source=_source_text(slave.path, path.parent),
-                 stepSize=_seconds_text(rate * base_ns))
-        values = sub(el, "InitialValues")
-        for var, value in system.values[name].items():
-            iv = sub(values, "InitialValue", variable=var)
-            iv.append(_value_element(slave.port(var).type, value, f"{name}.{var}"))
-    if functions:
-        group = sub(root, "Functions")
-        # the schema's order: every LinearTransformation before every Sum
-        for kind in (LinearTransformation, Sum):
-            for name, slave in functions.items():
-                if isinstance(slave, kind) and kind is LinearTransformation:
-                    sub(group, "LinearTransformation", name=name, factor=repr(slave.factor),
-                        offset=repr(slave.offset))
-                elif isinstance(slave, kind):
-                    sub(group, "Sum", name=name, inputCount=str(slave.input_count))
-    connections = sub(root, "Connections") if system.connections else None
-    driven: set[tuple[str, str]] = set()
-    for c in system.connections:
-        if c.source in functions and c.target in functions:
-            raise OspError(f"{c}: OSP joins functions to simulators only, not to each other")
-        if c.source in functions:
-            if (c.source, c.source_var) in driven:
-                raise OspError(f"{c}: a function's output drives one variable in OSP (libcosim "
-                               "uses only the first connection)")
-            driven.add((c.source, c.source_var))
-            conn = sub(connections, "SignalConnection")
-            sub(conn, "Signal", function=c.source, name=c.source_var)
-            sub(conn, "Variable", simulator=c.target, name=c.target_var)
-        elif c.target in functions:
-            conn = sub(connections, "SignalConnection")
-            sub(conn, "Variable", simulator=c.source, name=c.source_var)
-            sub(conn, "Signal", function=c.target, name=c.target_var)
-            driven.add((c.target, c.target_var))
-        else:
-            conn = sub(connections, "VariableConnection")
-            sub(conn, "Variable", simulator=c.source, name=c.source_var)
-            sub(conn, "Variable", simulator=c.target, name=c.target_var)
-    for name, slave in functions.items():
-        loose = [s for s in slave.ports if (name, s) not in driven]
-        if loose:
-            raise OspError(f"function {name!r}: signal(s) {', '.join(loose)} not connected "
-                           "(libcosim needs every input and the output connected)")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    etree.ElementTree(root).write(str(path), xml_declaration=True, encoding="utf-8",
-                                  pretty_print=True)
-    return path
