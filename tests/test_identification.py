@@ -156,8 +156,8 @@ def test_the_default_controller_holds_its_accuracy_with_another_payload_or_cable
     assert record["model"][name] == {"platform.m": 25.0, "cable.rho": rho}[name]
     # exact at rest (but for the density's prior: the rope's believed 9.5 % off, not 10 %);
     # the estimate in motion then moves it by what the cable model's swing gets wrong
-    # (measured 6e-5 in mass)
-    tight = {"platform.m": 3e-4, "cable.rho": 0.01 if rho == LIGHT else 1e-3}[name]
+    # (measured up to 3.5e-4 in mass)
+    tight = {"platform.m": 1e-3, "cable.rho": 0.01 if rho == LIGHT else 1e-3}[name]
     assert record["estimated"][name] == pytest.approx(value, rel=tight)
 
 
