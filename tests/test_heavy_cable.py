@@ -205,8 +205,8 @@ def test_winch_estimate_finds_the_plant_where_it_hangs(rho):
                        durations=[4.0])
     ctrl = HeavyCableController(opts.context(eq), **opts.element("ctrl").params.model_dump())
     ctrl.initialize(0.0)
-    ctrl._X = pose + np.array([0.3, -0.2, 0.1])  # start the search away from it
-    X = ctrl._estimate(np.zeros(4), np.zeros(3))
+    ctrl.position.X = pose + np.array([0.3, -0.2, 0.1])  # start the search away from it
+    X = ctrl.position.estimate(np.zeros(4), np.zeros(3), ctrl._kernel.lam)
     np.testing.assert_allclose(X, pose, atol=1e-6)
     ctrl.terminate()
 

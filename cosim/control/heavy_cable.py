@@ -79,11 +79,12 @@ from typing import Any, Literal
 import numpy as np
 
 from cosim.control.element import FrozenState, LoopContext, LoopElement
-from cosim.control.feedforward import FeedForwardController, critical_gains
+from cosim.control.feedforward import FeedForwardController
 from cosim.control.parameters import Schema, parameter
+from cosim.control.quasi_static import ChainPosition, QuasiStaticStep
 from cosim.control.tracker_feedback import FEEDBACK_GAINS, default_gains
 from cosim.robot.cable_dynamics import CableDynamics, ControlStep
-from cosim.robot.cable_statics import CableStatics, RegulatedTensions, StaticsSolution
+from cosim.robot.cable_statics import CableStatics
 from cosim.robot.identification import (
     DENSITY_PRIOR,
     DENSITY_RANGE,
@@ -227,19 +228,19 @@ class HeavyCableController(LoopElement):
 
     def __init__(self, context: LoopContext | None = None, **parameters: Any) -> None:
         super().__init__(context, **parameters)
-        p = self.params
         self.model = self.robot  # the nominal model until the start's estimate
         self.estimate: RestEstimate | None = None
         self._start_time = 0.0
         self._plain = False
         # the measurements the model was started from (None: the nominal start)
         self._started_from: tuple[np.ndarray, np.ndarray] | None = None
-        self.Kp, self.Kd = critical_gains(p.bandwidth) if p.bandwidth > 0 else (0.0, 0.0)
         self.h = self.context.step
         self.dynamics: CableDynamics | None = None
         self._kernel: ControlStep | None = None
         self.motion: MotionEstimate | None = None
         self._every = self._count = 0
+        self.quasi_static: QuasiStaticStep | None = None
+        self.position: ChainPosition | None = None
 
     def setup(self, start_time: float) -> None:
         self.terminate()  # a model of an earlier run
@@ -282,28 +283,23 @@ class HeavyCableController(LoopElement):
                 model = self.estimate.robot(model)
         self.model = model = model.replace(start=start)
         self.statics = CableStatics(model, n_nodes=p.nodes)
-        # the quasi-static references, with their own warm start at X_d ('static' only)
-        self.reference = (CableStatics(model, n_nodes=p.nodes) if p.dynamics == "static"
-                          else None)
         reflected = model.motor_A + model.lever ** 2 * model.mass / 4
         self.Kp_w = reflected * p.servo_bandwidth ** 2
         self.Kd_w = 2.0 * reflected * p.servo_bandwidth + p.winch_damping
-        _, self._lam, _ = self.statics.interval(start)
+        _, lam, _ = self.statics.interval(start)
         if self.estimate is not None:  # the measured internal tension
-            self._lam = self.estimate.lam
-        first = self._last = self.statics.solve(start, lam=self._lam)
-        if self.reference is not None:
-            self.reference.solve(start, lam=self._lam)
+            lam = self.estimate.lam
+        first = self.statics.solve(start, lam=lam)
         self.L0_start = first.L0
-        # the filtered length reference and its rate (state of the reference filter)
-        self._L0, self._L0_dot = first.L0.copy(), np.zeros(4)
-        self._X_ref_prev = start.copy()
         self._moving_mass = p.cable_inertia * first.L0.sum()  # kg per kg/m of density
         self._mass = model.mass + self._moving_mass * model.cable_rho
-        self._correction = np.zeros(3)
         # the step is the kernel's call alone (no winch estimate; the tracker feedback is in it)
         self._plain = p.dynamics == "dynamic" and p.measure == "tracker"
-        self._X = start.copy()
+        self.position = (ChainPosition(self.statics, first.L0, model.lever, start)
+                         if p.measure == "winch" else None)
+        self.quasi_static = (QuasiStaticStep(model, self.statics, first, lam, p, self._mass,
+                                             self.Kp_w, self.Kd_w, self.position)
+                             if p.dynamics == "static" else None)
         if p.dynamics == "dynamic":
             self.terminate()
             self.dynamics = CableDynamics(model, max(p.nodes, 1), p.substeps or None)
@@ -320,7 +316,7 @@ class HeavyCableController(LoopElement):
                                       else 0.0),
                 # the model's internal tension is measured against its own start
                 target_offset=self.dynamics.end_tensions() - first.T_platform,
-                lam=self._lam, T_platform=first.T_platform,
+                lam=lam, T_platform=first.T_platform,
                 null_direction=first.null_direction,
                 feedback=(p.position_gain, p.position_integral, p.velocity_gain))
         self.motion = None
@@ -338,60 +334,6 @@ class HeavyCableController(LoopElement):
                     "T_null": first.null_direction, "T_model": first.T_pulley,
                     "m_hat": model.mass, "rho_hat": model.cable_rho})
         self._started_from = None if T_meas is None else (start, T_meas)
-
-    def _estimate(self, phi: np.ndarray, force: np.ndarray) -> np.ndarray:
-        """The pose whose heavy chains have the unstretched lengths the winches paid out
-        (Newton on pose and lambda, warm-started from the last estimate)."""
-        r = self.model
-        target = self.L0_start - r.lever * phi
-        z = np.r_[self._X, self._lam]
-        for _ in range(3):
-            base = self.statics.solve(z[:3], force=force, lam=z[3]).L0
-            J = np.empty((4, 4))
-            for j, d in enumerate((1e-6, 1e-6, 1e-6, 1e-3)):
-                dz = np.zeros(4)
-                dz[j] = d
-                J[:, j] = (self.statics.solve(z[:3] + dz[:3], force=force,
-                                              lam=z[3] + dz[3]).L0 - base) / d
-            step = np.linalg.solve(J, target - base)
-            z = z + step
-            if np.abs(step[:3]).max() < 1e-9:
-                break
-        self._X = z[:3]
-        return z[:3].copy()
-
-    def _filtered(self, L0: np.ndarray, L0_dot: np.ndarray,
-                  h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The length reference (and its rate) through the critically damped filter:
-        (L0, L0_dot, L0_ddot)."""
-        w = self.params.reference_filter
-        if w <= 0:
-            L0_ddot = (L0_dot - self._L0_dot) / h
-        else:  # x'' = w^2 (u - x) - 2 w x', semi-implicit Euler
-            L0_ddot = w * w * (L0 - self._L0) - 2.0 * w * self._L0_dot
-            L0_dot = self._L0_dot + h * L0_ddot
-            L0 = self._L0 + h * L0_dot
-        self._L0, self._L0_dot = L0, L0_dot
-        return L0, L0_dot, L0_ddot
-
-    def _tensions(self, X: np.ndarray, force_d: np.ndarray, A_d: np.ndarray,
-                  feedback: np.ndarray | None, h: float) -> RegulatedTensions | StaticsSolution:
-        """The heavy-cable equilibrium at X for the acceleration A_d + feedback (force_d =
-        -m A_d), lambda moved toward the interval's most robust point at the limited rate.
-        Where no tensions within the limits give that acceleration, the feedback is dropped for
-        this step (the cables can only pull), and where none give even the reference's, the
-        last tensions are held. The search follows the branch of equilibria it started on,
-        from the last feasible interval (no cold scan for another branch: on a path too fast
-        for the cables such a scan took up to 0.25 s per step)."""
-        force, fallback = force_d, None
-        if feedback is not None and feedback.any():  # else the fallback is the same force
-            force, fallback = -self._mass * (A_d + feedback), force_d
-        sol = self.statics.regulate(X, force, self._lam, self.params.tension_rate * h,
-                                    fallback, local=True)
-        if sol is None:  # nothing feasible even at the reference: hold the last tensions
-            return self._last
-        self._lam, self._last = sol.lam, sol
-        return sol
 
     def _identify(self, dt: float) -> None:
         """The estimate in motion takes the load cells (the reference moving), and the model
@@ -442,35 +384,9 @@ class HeavyCableController(LoopElement):
                 self._start(*measured)
         if self._kernel is not None:
             return self._dynamic_step(h)
-        r, p = self.model, self.params
-        X_d, V_d, A_d = self.input("X_d"), self.input("V_d"), self.input("A_d")
-        phi, omega = self.input("phi"), self.input("omega")
-        force_d = -self._mass * A_d
-        pd = self.Kp > 0 or self.Kd > 0  # the platform PD ('static' only)
-        if p.measure == "tracker":
-            X = self.input("X")
-            V = self.input("V") if pd else V_d
-            if p.correction_bandwidth > 0:
-                self._correction += p.correction_bandwidth * (X_d - X) * h
-        else:
-            X = self._estimate(phi, force_d)
-            V = V_d
-        X_ref = X_d + self._correction if p.correction_bandwidth > 0 else X_d
-        feedback = self.Kp * (X_d - X) + self.Kd * (V_d - V) if pd else None
-        at = X if self.Kp > 0 else X_ref  # the tensions that hold the platform where it is
-        sol = self._tensions(at, force_d, A_d, feedback, h)
-        if p.rates == "kinematic":  # the same force and lambda a step back along the path
-            back = self.reference.solve(self._X_ref_prev, force=force_d, lam=self._lam).L0
-        ref = self.reference.solve(X_ref, force=force_d, lam=self._lam)
-        rate = (ref.L0 - (back if p.rates == "kinematic" else self._L0)) / h
-        self._X_ref_prev = X_ref
-        L0, L0_dot, L0_ddot = self._filtered(ref.L0, rate, h)
-        phi_ref = (self.L0_start - L0) / r.lever
-        phi_dot_ref, phi_ddot_ref = -L0_dot / r.lever, -L0_ddot / r.lever
-        tau = (r.lever * sol.T_pulley + r.motor_A * phi_ddot_ref + r.motor_C * phi_dot_ref
-               + self.Kp_w * (phi_ref - phi) + self.Kd_w * (phi_dot_ref - omega))
-        return {"tau": tau, "T_cmd": sol.T_pulley, "X_est": X, "T_null": sol.null_direction,
-                "T_model": sol.T_pulley}
+        return self.quasi_static.step(
+            {name: self.input(name) for name in ("X_d", "V_d", "A_d", "X", "V", "phi",
+                                                 "omega")}, h)
 
     def _dynamic_step(self, h: float) -> None:
         """The whole dynamic step in one kernel call (:class:`ControlStep`): the regulated
@@ -479,9 +395,9 @@ class HeavyCableController(LoopElement):
         load the commanded tension; the outputs written in place."""
         kernel = self._kernel
         X = None
-        if self.params.measure == "winch":  # the estimate is warm-started at lambda now
-            self._lam = kernel.lam
-            X = self._estimate(self.input("phi"), -self._mass * self.input("A_d"))
+        if self.position is not None:  # the estimate is warm-started at lambda now
+            X = self.position.estimate(self.input("phi"), -self._mass * self.input("A_d"),
+                                       kernel.lam)
         if not kernel.step(h):
             self._refuse_jump()
         if X is not None:
@@ -507,21 +423,20 @@ class HeavyCableController(LoopElement):
         # payload and density) as they are
         motion = None if self.motion is None else FrozenState((
             self.motion.save(), (self.model.mass, self.model.cable_rho, self._count)))
-        return (np.array([self._lam]), self._L0.copy(), self._L0_dot.copy(),
-                self._correction.copy(), self._X.copy(), self._X_ref_prev.copy(),
+        return (None if self.quasi_static is None else self.quasi_static.save(),
+                None if self.position is None else self.position.X.copy(),
                 None if self._kernel is None else self._kernel.save(), motion)
 
     def restore(self, state: object) -> None:
-        (lam, L0, L0_dot, correction, X, X_ref_prev, kernel,
-         motion) = state  # type: ignore[misc]
+        quasi_static, X, kernel, motion = state  # type: ignore[misc]
         if self._kernel is not None:
             self._kernel.restore(kernel)
+        if self.quasi_static is not None:
+            self.quasi_static.restore(quasi_static)
+        if self.position is not None:
+            self.position.X = np.array(X)
         if motion is not None and self.motion is not None:
             estimate, (mass, rho, count) = motion.value
             self._retune(float(mass), float(rho))
             self.motion.restore(estimate)
             self._count = int(count)
-        self._lam = float(np.asarray(lam).ravel()[0])
-        self._L0, self._L0_dot = np.array(L0), np.array(L0_dot)
-        self._correction, self._X = np.array(correction), np.array(X)
-        self._X_ref_prev = np.array(X_ref_prev)
