@@ -104,7 +104,7 @@ MOVING = 0.05
 """m/s: the reference's speed above which the platform counts as moving (the estimate in
 motion learns; at rest the estimate at rest stands)."""
 
-RETUNE_RATE = 0.05
+RETUNE_RATE = 0.01
 """1/s: the largest relative rate at which the controller's model takes the estimate in motion
 (a gentle change of its payload and density, never a step)."""
 
