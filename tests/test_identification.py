@@ -227,9 +227,9 @@ def test_the_estimate_in_motion_converges_to_the_robot_that_made_the_tensions(rh
 def test_the_estimate_in_motion_refines_what_the_estimate_at_rest_leaves(rho, plant, name):
     """On the robustness set's high path (it starts where the rest fit sees least): the rope
     10 % denser, which the fit at rest sees only 5.7 % of through its prior, is found to within
-    1 % along the path (measured 9.7 %); a pulley 5 cm off, which biases the payload at rest
-    1.2 % with Table 1's cables, leaves it within 0.2 % (measured -0.02 %), and the tracking
-    error falls (measured 11.2 / 31.1 mm at rest only, 6.5 / 13.8 mm in motion)."""
+    1 % along the path (measured 9.95 %); a pulley 5 cm off, which biases the payload at rest
+    1.15 % with Table 1's cables, leaves it within 0.2 % (measured -0.06 %), and the tracking
+    error falls (measured 11.2 / 31.1 mm at rest only, 6.6 / 14.5 mm in motion)."""
     path = {"waypoints": [[15.0, 15.0, 10.0], [28.0, 10.0, 6.0], [25.0, 24.0, 4.0],
                           [15.0, 15.0, 10.0]], "durations": [7.0, 7.0, 6.0],
             "cable_density": rho, "plant_parameters": plant}

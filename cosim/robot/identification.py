@@ -214,8 +214,8 @@ def identify_at_rest(nominal: CameraRobot, X: np.ndarray, T_pulley: np.ndarray,
 
 RESIDUAL_CORRELATION = 5.0
 """s: how long the moving load cells' residual stays correlated (the swing's periods are 1-6 s
-with Table 1's cables): :class:`MotionEstimate` counts that much of it as one sample (1 s let
-drive friction's length errors move the payload 1.2 % within seconds; 5 s 0.5 %)."""
+with Table 1's cables): :class:`MotionEstimate` counts that much of it as one sample (shorter,
+drive friction's length errors move the payload within seconds: docs/control-defaults.md)."""
 
 MASS_PRIOR = 0.2
 """The payload's prior standard deviation relative to the nominal mass, the floor that
@@ -241,8 +241,7 @@ class MotionEstimate:
     estimate at rest and its covariance.
 
     Poses differ in how a pulley the model has wrong shows in the tensions, so a fit over the
-    path averages what one pose cannot tell apart (measured with a pulley 5 cm off, Table 1's
-    cables, the paper's path: the payload 0.40 % off at rest, 0.06 % over the path).
+    path averages what one pose cannot tell apart.
 
     Parameters
     ----------
