@@ -192,6 +192,7 @@ class CableDynamics:
         self._k = handle
         self._finalizer = weakref.finalize(self, lib.cd_free, handle)
         variables = load_table().by_name()
+        self._retunable = tuple(variables[name].vr for name in ("platform.m", "cable.rho"))
         for name, value in {**robot.fmu_parameters(), "N_nodes": self.n}.items():
             v = variables[name]
             if v.type == "Integer":
@@ -214,9 +215,8 @@ class CableDynamics:
     def retune(self, mass: float, cable_rho: float) -> None:
         """A new platform mass (kg) and cable density (kg/m) for the running model (an
         estimate taken; the state stays as it is). ValueError when the model refuses one."""
-        variables = load_table().by_name()
-        for name, value in (("platform.m", mass), ("cable.rho", cable_rho)):
-            if self._lib.cd_retune(self._k, variables[name].vr, float(value)):
+        for vr, value in zip(self._retunable, (mass, cable_rho), strict=True):
+            if self._lib.cd_retune(self._k, vr, float(value)):
                 raise ValueError(f"cable model: {self._message()}")
         self.robot = self.robot.replace(mass=float(mass), cable_rho=float(cable_rho))
 

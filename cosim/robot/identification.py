@@ -271,6 +271,7 @@ class MotionEstimate:
         m0, rho0 = nominal.mass, nominal.cable_rho
         self._prior_mean = np.array([m0, rho0])
         self._prior = np.diag([(MASS_PRIOR * m0) ** -2, (density_prior * rho0) ** -2])
+        self._prior_mean_information = self._prior @ self._prior_mean
         self.theta = np.array([model.mass, model.cable_rho])
         if start is not None and start.covariance is not None:
             self.information = np.linalg.inv(start.covariance[:2, :2])
@@ -309,14 +310,15 @@ class MotionEstimate:
             return False
         S = np.c_[(T_m - b.T_pulley) / self._steps[0], (T_r - b.T_pulley) / self._steps[1]]
         n = np.asarray(b.dT_pulley_dlam, dtype=float)
-        P = np.eye(4) - np.outer(n, n) / float(n @ n)
-        y = P @ (np.asarray(T_meas, dtype=float) - T_model) + P @ S @ np.array([mass, rho])
+        # P = I - n n^T / n^T n takes out the null direction; P S and P y without forming P
+        PS = S - np.outer(n, n @ S) / float(n @ n)
+        y = np.asarray(T_meas, dtype=float) - T_model + S @ np.array([mass, rho])
+        Py = y - n * (float(n @ y) / float(n @ n))
         a = np.exp(-dt / self.memory)
         w = dt / (self.noise ** 2 * RESIDUAL_CORRELATION)
-        self.information = (a * self.information + (1 - a) * self._prior
-                            + w * S.T @ P @ S)
-        self._moment = (a * self._moment + (1 - a) * self._prior @ self._prior_mean
-                        + w * S.T @ P @ y)
+        self.information = (a * self.information + (1 - a) * self._prior + w * (PS.T @ PS))
+        self._moment = (a * self._moment + (1 - a) * self._prior_mean_information
+                        + w * (PS.T @ Py))
         self.theta = np.linalg.solve(self.information, self._moment)
         return True
 
