@@ -96,7 +96,7 @@ from cosim.robot.identification import (
 
 __all__ = ["HeavyCableController"]
 
-IDENTIFY_PERIOD = 0.2
+IDENTIFY_PERIOD = 0.1
 """s: how often the estimate in motion takes the load cells (its sensitivities cost three
 statics solves)."""
 
