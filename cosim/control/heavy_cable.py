@@ -62,14 +62,16 @@ The reference must be planned with its acceleration: a velocity jump (``planner 
 would ask the cables for an infinite force, and the run stops there with an error that says so.
 
 The tracker is not needed: ``measure = "winch"`` only reports the position whose heavy chains
-have the lengths the winches paid out (sag-aware forward kinematics through the same statics).
+have the lengths the winches paid out (sag-aware forward kinematics through the same statics,
+:class:`~cosim.control.quasi_static.ChainPosition`).
 ``bandwidth`` (a platform PD on the tracker) and ``correction_bandwidth`` (a slow correction of
 the reference pose) are off by default.
 
 ``dynamics = "static"`` is the first step kept for comparison: the lengths, their rates and the
 drum loads from the quasi-static chains at the reference (d'Alembert force -m a, a share
 ``cable_inertia`` of the cables' mass moving with the platform), with an optional critically
-damped filter on them (``reference_filter``).
+damped filter on them (``reference_filter``), in
+:class:`~cosim.control.quasi_static.QuasiStaticStep`.
 """
 
 from __future__ import annotations
