@@ -236,3 +236,43 @@ def test_run_paced_to_real_time_records_what_it_is_asked(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main([*base, "--durations", "1", "--real-time", "0"])
     assert "'0' is not a positive number" in capsys.readouterr().err
+
+
+def test_version_is_the_installed_package_s(capsys):
+    """``cablecam --version`` prints the version the package was installed with."""
+    from importlib.metadata import version
+
+    with pytest.raises(SystemExit) as exit_:
+        main(["--version"])
+    assert exit_.value.code == 0
+    assert capsys.readouterr().out.strip() == f"cablecam {version('cablecam')}"
+
+
+def test_every_command_s_help_ends_with_an_example_that_parses(capsys):
+    """Each command (and the cosim group) shows its example as the last line of its --help,
+    on one line to copy, and the example is a valid command line of that command (parsed,
+    not run: it cannot rot unnoticed)."""
+    import shlex
+
+    from analysis.cli import build_parser
+    from analysis.cli.examples import EXAMPLES, PREFIX
+
+    for words, example in EXAMPLES.items():
+        with pytest.raises(SystemExit):
+            main([*words.split(), "--help"])
+        assert capsys.readouterr().out.rstrip().splitlines()[-1] == PREFIX + example, words
+        argv = shlex.split(example)[1:]
+        args = build_parser(argv).parse_args(argv)
+        assert args.command == words.split()[0] and callable(args.func), words
+
+
+def test_a_command_without_an_example_is_refused_by_name():
+    """A new command must bring its example (analysis/cli/examples.py)."""
+    import argparse
+
+    from analysis.cli.examples import add_examples
+
+    parser = argparse.ArgumentParser(prog="cablecam")
+    parser.add_subparsers().add_parser("teleport")
+    with pytest.raises(KeyError, match=r"without an example.*teleport"):
+        add_examples(parser)

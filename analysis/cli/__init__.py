@@ -16,12 +16,14 @@ import json
 import os
 import sys
 from collections.abc import Sequence
+from importlib.metadata import version as package_version
 from pathlib import Path
 
 import numpy as np
 
 from analysis.cli.argtypes import position, positive_float
 from analysis.cli.cosim import add_cosim_commands
+from analysis.cli.examples import add_examples
 from analysis.cli.flags import add_loop_flags, options_from_args
 from analysis.cli.sweep import run_sweep_command, sweep_runner_flags
 from analysis.study.statics import equilibrium_report, format_report
@@ -209,7 +211,10 @@ def build_parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
     the loop commands get (default: the paper's controller and observer)."""
     parser = argparse.ArgumentParser(
         prog="cablecam",
-        description="Simulate and design the motion control of cable-driven camera robots.")
+        description="Simulate and design the motion control of cable-driven camera robots.",
+        epilog="example: cablecam run --out out/run   (then cablecam COMMAND --help)")
+    parser.add_argument("--version", action="version",
+                        version=f"%(prog)s {package_version('cablecam')}")
     sub = parser.add_subparsers(dest="command", required=True)
 
     fmu = sub.add_parser("fmu", help="build the CablePlatform plant FMU or print its path")
@@ -309,6 +314,7 @@ def build_parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
     from analysis.cli.modes import add_command as add_modes
 
     add_modes(sub)
+    add_examples(parser)
     return parser
 
 
