@@ -91,6 +91,7 @@ from cosim.robot.identification import (
     DENSITY_PRIOR,
     DENSITY_RANGE,
     LOAD_CELL_NOISE,
+    MASS_RANGE,
     MotionEstimate,
     RestEstimate,
     identify_at_rest,
@@ -327,6 +328,8 @@ class HeavyCableController(LoopElement):
             self.motion = MotionEstimate(
                 model, self.robot, max(p.nodes, 1), self.estimate if trusted else None,
                 memory=p.identify_memory, tension_noise=p.load_cell_noise,
+                # density_prior 0 (the tensions alone): a floor of 100 % keeps the estimate
+                # from winding up where the motion does not excite the density
                 density_prior=p.density_prior or 1.0, moving_mass=self._moving_mass)
         self._every = max(1, round(IDENTIFY_PERIOD / self.h))
         self._count = 0
@@ -352,8 +355,8 @@ class HeavyCableController(LoopElement):
         nominal = self.robot
         step = RETUNE_RATE * dt
         now = np.array([self.model.mass, self.model.cable_rho])
-        lo = np.array([0.2 * nominal.mass, DENSITY_RANGE[0] * nominal.cable_rho])
-        hi = np.array([5.0 * nominal.mass, DENSITY_RANGE[1] * nominal.cable_rho])
+        lo, hi = (np.array([m * nominal.mass, r * nominal.cable_rho])
+                  for m, r in zip(MASS_RANGE, DENSITY_RANGE, strict=True))
         target = np.clip(motion.theta, lo, hi)
         new = np.clip(target, now * (1 - step), now * (1 + step))
         if np.array_equal(new, now):

@@ -33,7 +33,7 @@ import numpy as np
 from cosim.robot.cable_statics import CableStatics
 from cosim.robot.camera_robot import CameraRobot
 
-__all__ = ["DENSITY_PRIOR", "DENSITY_RANGE", "LOAD_CELL_NOISE", "MASS_PRIOR",
+__all__ = ["DENSITY_PRIOR", "DENSITY_RANGE", "LOAD_CELL_NOISE", "MASS_PRIOR", "MASS_RANGE",
            "RESIDUAL_CORRELATION", "RESIDUAL_TOLERANCE", "MotionEstimate", "RestEstimate",
            "identify_at_rest"]
 
@@ -46,6 +46,10 @@ DENSITY_RANGE = (0.5, 2.0)
 """The cable density an estimate may take, as multiples of the nominal one: a rope is known
 to a few percent, and a fit far outside (a plant with massless cables fits 1e-12 kg/m) would
 give the controller's cable model no mass to work with."""
+
+MASS_RANGE = (0.2, 5.0)
+"""The payload an estimate in motion may take, as multiples of the nominal one (beyond it the
+platform is another machine, not a camera of another weight)."""
 
 DENSITY_PRIOR = 0.10
 """The cable density's prior standard deviation relative to the nominal one (the heavy-cable
