@@ -180,7 +180,7 @@ class ChainModes:
         family are the transverse modes Irvine's theory describes.
     purity : ndarray
         How cleanly each mode is its family (0..1): the out-of-plane share of the motion for
-        out-of-plane modes, else the in-plane share times |mirror correlation|.
+        out-of-plane modes, else the in-plane share times ``|mirror correlation|``.
     shapes : ndarray
         Mode shapes, ``(3 N, N, 3)``: node displacements (unit norm).
     n_nodes : int
@@ -378,7 +378,7 @@ def nodes_within(case: Case, tol: float = 0.01, n: int = 3,
 
 
 def convergence_order(counts: Sequence[int], error: Sequence[float]) -> float:
-    """Observed order p of ``error ~ (N + 1)^-p``: least squares of log |error| on
+    """Observed order p of ``error ~ (N + 1)^-p``: least squares of ``log |error|`` on
     log(N + 1) (N + 1 segments of length l_s: the chain's mesh size)."""
     x, y = np.log(np.asarray(counts, dtype=float) + 1), np.log(np.abs(error))
     return float(-np.polyfit(x, y, 1)[0])

@@ -14,7 +14,7 @@ FMU's initial equilibrium with the holding torques applied:
 
 Both are run undamped (``motor[i].C`` and ``cable.c`` set to 0, Coulomb friction is 0 by
 default): the analytic modes are those of the conservative system, and with the dampers in, a
-damped eigenvalue's |lambda| or imaginary part is not the undamped frequency exactly (the
+damped eigenvalue's ``|lambda|`` or imaginary part is not the undamped frequency exactly (the
 damping is non-proportional); the undamped response is also stationary, which keeps the
 sinusoid fit clean. :func:`damped_frequencies` gives the FMU's Table 1 damping for the record.
 """
@@ -72,7 +72,7 @@ def linearized_frequencies(pose: np.ndarray | list[float], parameters: dict | No
     """Natural frequencies (rad/s, ascending) of the FMU's linearization at ``pose``, undamped.
 
     The eigenvalues come in pairs +-i omega (real parts at the level of the difference
-    error); omega is |lambda| of the upper half-plane ones.
+    error); omega is ``|lambda|`` of the upper half-plane ones.
     """
     lam = _eigenvalues(undamped(with_pose(pose, parameters)), drives)
     return np.sort(np.abs(lam[lam.imag > 0]))
@@ -80,7 +80,7 @@ def linearized_frequencies(pose: np.ndarray | list[float], parameters: dict | No
 
 def damped_frequencies(pose: np.ndarray | list[float], parameters: dict | None = None,
                        drives: Drives = "locked") -> np.ndarray:
-    """|lambda| (rad/s, ascending) of the oscillatory eigenvalues with the FMU's own damping."""
+    """``|lambda|`` (rad/s, ascending) of the oscillatory eigenvalues with the FMU's own damping."""
     lam = _eigenvalues(with_pose(pose, parameters), drives)
     return np.sort(np.abs(lam[lam.imag > 0]))
 
@@ -206,7 +206,7 @@ def comparison(poses: dict[str, np.ndarray], parameters: dict | None = None) -> 
 
     Returns one dict per (pose, drives) with the keys ``pose``, ``name``, ``drives``,
     ``analytic`` (exact EA/L0), ``chord`` (the EA/L form), ``linearized``, ``cosim`` and
-    ``damped`` (|lambda| with the FMU's damping), lists in the analytic modes' order.
+    ``damped`` (``|lambda|`` with the FMU's damping), lists in the analytic modes' order.
     """
     rows = []
     for name, pose in poses.items():

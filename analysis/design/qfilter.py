@@ -42,7 +42,7 @@ class QFacts:
 
 
 def q_facts(q: ct.TransferFunction) -> QFacts:
-    """Largest |Q(j w)|, where it occurs, and the -3 dB bandwidth."""
+    """Largest ``|Q(j w)|``, where it occurs, and the -3 dB bandwidth."""
     def mag(w: float) -> float:
         return float(abs(q(1j * w)))
 

@@ -239,7 +239,7 @@ class LoopVerdict:
     """Eigenvalue verdict of a sampled loop."""
 
     spectral_radius: float
-    """Largest |z| apart from the tension-memory eigenvalue at 1."""
+    """Largest ``|z|`` apart from the tension-memory eigenvalue at 1."""
     memory_modes: int
     """Eigenvalues within ``tol`` of z = 1 (the tension distribution's memory)."""
     stable: bool
@@ -349,7 +349,7 @@ def loop_matrix(point: OperatingPoint, outer: bool = True, frozen: Iterable[str]
 
 
 def growth_rate(M: np.ndarray, step: float) -> float:
-    """Largest growth rate ln|z| / h (1/s), the tension-memory eigenvalue set aside."""
+    """Largest growth rate ``ln|z| / h`` (1/s), the tension-memory eigenvalue set aside."""
     return float(np.log(loop_verdict(M, memory_modes=1).spectral_radius) / step)
 
 

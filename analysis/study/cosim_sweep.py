@@ -81,21 +81,28 @@ class VariableParameter:
 
     @property
     def kind(self) -> str:
+        """The value's kind from the port's type: ``float``, ``int``, ``bool``, ``str`` (else
+        the type's own name)."""
         return _KINDS.get(self.port.type, self.port.type)
 
     @property
     def key(self) -> str:
+        """The name the sweep's tables use: the ``slave.variable`` itself."""
         return self.name
 
     def sets(self) -> set[str]:
+        """The names this parameter sets: its own."""
         return {self.name}
 
     def expected(self) -> str:
+        """What a value must be, for an error message (``a number in m``)."""
         unit = f" in {self.port.unit}" if self.port.unit else ""
         return {"float": f"a number{unit}", "int": "a whole number",
                 "bool": "true or false", "str": "text"}.get(self.kind, self.kind)
 
     def coerce(self, value: Any, where: str) -> Any:
+        """``value`` as the port's type; :class:`ConfigError` naming ``where`` when it is not
+        one."""
         try:
             return coerce_value(self.port, value, where)
         except SystemFileError as exc:

@@ -16,7 +16,7 @@ def _stack(result: np.ndarray, pattern: str, n: int) -> np.ndarray:
 
 
 def tracking_error(result: np.ndarray, believed: bool = False) -> np.ndarray:
-    """|X - X_d| per sample (m); ``believed`` uses the controller's position instead of the
+    """``|X - X_d|`` per sample (m); ``believed`` uses the controller's position instead of the
     plant's."""
     X = _stack(result, "ctrl.X_est[{}]" if believed else "plant.platform.r[{}]", 3)
     return np.linalg.norm(X - _stack(result, "traj.X_d[{}]", 3), axis=1)
@@ -46,7 +46,7 @@ def plant_and_model(run: LoopRun) -> dict[str, dict]:
 def loop_metrics(run: LoopRun) -> dict:
     """The metrics of ``run`` (the keys of ``metrics.json``).
 
-    ``turning_point_errors_m``: for each interior waypoint, the largest |X - X_d| within 1 s
+    ``turning_point_errors_m``: for each interior waypoint, the largest ``|X - X_d|`` within 1 s
     either side of the time the platform should be there (the overshoot of the paper's Fig. 7).
     """
     r, opts = run.result, run.options

@@ -23,7 +23,7 @@ class WorkspaceResponse:
     static : ndarray of bool (nx, ny, nz)
         A tension distribution within [T_min, T_max] holds the platform at rest.
     dynamic : ndarray of bool (nx, ny, nz)
-        ... and also for every acceleration with |a_k| <= ``acceleration`` (the feasible wrench
+        ... and also for every acceleration with ``|a_k| <= acceleration`` (the feasible wrench
         set is convex, so the 8 corners of the acceleration box decide).
     width : ndarray (nx, ny, nz)
         Width of the static feasible null-space interval (N), a robustness margin (0 outside).

@@ -6,7 +6,7 @@ with the load the controller already fed forward (its commanded pulley-end tensi
 counted as known. So the disturbance d is only what differs from the feed-forward: the tension
 deviation (r_w/n)(T - T_cmd), parameter mismatch (A - A_n) omega_dot + (C - C_n) omega, friction
 beyond viscous and external torque disturbances. Estimating the whole cable load instead would
-compensate the feed-forward tension a second time.
+compensate the feed-forward tension a second time. The observer::
 
     d_hat = Q [u - (r_w/n) T_cmd] - (Q/Gn) [omega]        (Q of eq. 13, both filters Tustin)
     tau_2 = P d_hat,   u = tau_1 + tau_2                    (the paper's tau_2 = -d_f, eq. 11,

@@ -264,11 +264,14 @@ class WrappedSlaveFmu(Fmi2Slave):
 
     def setup_experiment(self, start_time: float, stop_time: float | None = None,
                          tolerance: float | None = None) -> None:
+        """fmi2SetupExperiment: the start time; the slave is built when initialization ends."""
         self._start_time = float(start_time)
         self._dirty = True
         self._initializing, self._inputs_changed = True, True
 
     def exit_initialization_mode(self) -> None:
+        """fmi2ExitInitializationMode: build the slave from the final parameters and set its
+        outputs at the start; a failure is logged and refuses every step after it."""
         try:
             self._slave = self._build()  # the final parameters, at the start time
             # the outputs at the start from the inputs set in initialization (as our master's
@@ -280,6 +283,8 @@ class WrappedSlaveFmu(Fmi2Slave):
             self._fail("initialization failed", exc)
 
     def do_step(self, current_time: float, step_size: float) -> bool:
+        """fmi2DoStep: the Python slave's step; False (fmi2Error) after a failure, with the
+        Python traceback in the log."""
         if self._error is not None:
             self.log(f"no step taken: {self._error}", Fmi2Status.error)
             return False

@@ -143,6 +143,7 @@ class ElementFactory:
                            + _defaults(self.cls.Parameters, "", params))
 
     def make(self, values: dict[str, object]) -> PySlave:
+        """The element for these FMU parameter values (its context and its parameters)."""
         context = LoopContext(**_from_fmu(LoopContext, values, CONTEXT_PREFIX))
         return self.cls(context, **_from_fmu(self.cls.Parameters, values, ""))
 
@@ -171,6 +172,7 @@ class TrajectoryFactory:
         )
 
     def make(self, values: dict[str, object]) -> PySlave:
+        """The element for these FMU parameter values (its context and its parameters)."""
         waypoints = parse_points(str(values["waypoints"]), "waypoints")
         durations = parse_numbers(str(values["durations"]), "durations")
         return TrajectorySlave(plan(waypoints, durations, str(values["planner"])))

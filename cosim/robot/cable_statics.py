@@ -428,7 +428,7 @@ class CableStatics:
     def interval(self, X, force=(0.0, 0.0, 0.0)) -> tuple[float, float, float]:
         """``(lam_lo, lam_best, lam_hi)``: the feasible interval of the null-space coordinate
         and its most robust point. At the ends the smallest margin is zero (1e-9 of the force
-        scale m g + |F| + the cables' weight, positive, so the ends solve as feasible).
+        scale ``m g + |F|`` + the cables' weight, positive, so the ends solve as feasible).
 
         The ends are followed along the branch of equilibria through the best point. For heavy
         cables that branch can end at a fold before a limit is reached (a chain hanging deeper

@@ -232,7 +232,7 @@ class CameraRobot:
         Returns
         -------
         L, L_dot, L_ddot : ndarray (..., 4)
-            L_dot = -u.V and L_ddot = -u.A + (|V|^2 - (u.V)^2) / L.
+            ``L_dot = -u.V`` and ``L_ddot = -u.A + (|V|^2 - (u.V)^2) / L``.
         """
         L, U = self.inverse_kinematics(X)
         V = np.asarray(V, dtype=float)

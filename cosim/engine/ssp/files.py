@@ -21,6 +21,8 @@ class MalformedXml(EngineError, ValueError):
 
 
 def parse_xml(data: bytes, label: str) -> etree._Element:
+    """The root element of ``data``, entities unresolved; :class:`MalformedXml` naming ``label``
+    when it does not parse."""
     try:
         return etree.fromstring(data, parser=etree.XMLParser(resolve_entities=False))
     except etree.XMLSyntaxError as exc:
@@ -28,6 +30,7 @@ def parse_xml(data: bytes, label: str) -> etree._Element:
 
 
 def is_ssd(root: etree._Element) -> bool:
+    """Whether ``root`` is an SSP ``SystemStructureDescription``."""
     return root.tag == f"{{{SSD_NS}}}SystemStructureDescription"
 
 

@@ -42,12 +42,15 @@ class FmuVariables:
         self.units = {u.name: u for u in md.unitDefinitions}
 
     def variable(self, name: str, where: str) -> Any:
+        """The FMU's variable ``name``; ValueError naming ``where`` and the FMU when it has none."""
         try:
             return self.variables[name]
         except KeyError:
             raise ValueError(f"{where}: {self.path.name} has no variable '{name}'") from None
 
     def ssp_type(self, var: Any, where: str) -> str:
+        """The SSP type (``Real``, ``Integer``, ...) of ``var``; ValueError for an FMI type without
+        an SSP 1.0 counterpart (``Int64``, ``Binary``, ...)."""
         kind = _SSP_TYPE.get(var.type)
         if kind is None:
             raise ValueError(f"{where}: variable '{var.name}' has unsupported type {var.type}")
@@ -55,6 +58,7 @@ class FmuVariables:
 
     @staticmethod
     def unit(var: Any) -> str | None:
+        """The unit of ``var``: its own, else its declared type's, else None."""
         if var.unit:
             return var.unit
         return var.declaredType.unit if var.declaredType is not None else None

@@ -1,0 +1,304 @@
+"""The API reference's pages, generated from the packages themselves, and the check that every
+public name is documented.
+
+What is public (the rule the reference page states):
+
+- a module or package of :data:`PACKAGES` whose dotted name has no part starting with ``_``
+  (``__main__`` and ``_build`` are out);
+- in a module with ``__all__``: the names it lists;
+- in a module without: the classes and functions whose ``__module__`` is that module (defined
+  there, not imported), whose names do not start with ``_``;
+- in a public class: the methods and properties it defines itself, not starting with ``_``.
+
+At ``builder-inited`` one reStructuredText page per public module is written into
+``docs/api/generated/`` (gitignored): the module's docstring, a toctree of its public
+submodules, a table of what it re-exports (linked to where each name is documented) and an
+autodoc entry for each name defined there. At ``env-check-consistency`` every public module,
+class, function, method and property must have a docstring (``inspect.getdoc``, so a method
+that overrides a documented one inherits its docstring, as autodoc shows it) and must have
+been documented by autodoc: each one missing is a warning naming it, an error under ``-W``.
+"""
+
+from __future__ import annotations
+
+import ast
+import functools
+import importlib
+import inspect
+import pkgutil
+import re
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import ModuleType
+
+from sphinx.application import Sphinx
+from sphinx.pycode import ModuleAnalyzer
+from sphinx.util import logging
+
+logger = logging.getLogger(__name__)
+
+OUT_DIR = "api/generated"
+
+
+@dataclass
+class ModuleApi:
+    """The public face of one module: what it defines and what it re-exports."""
+
+    name: str
+    module: ModuleType
+    submodules: list[str] = field(default_factory=list)
+    defined: dict[str, object] = field(default_factory=dict)
+    reexported: dict[str, str] = field(default_factory=dict)  # name -> canonical dotted name
+
+
+def _is_public_module(name: str) -> bool:
+    return not any(part.startswith("_") for part in name.split("."))
+
+
+def public_module_names(packages: list[str]) -> list[str]:
+    """Every public module of ``packages``, packages first, sorted by name.
+
+    Raises
+    ------
+    ImportError
+        A package or module that does not import (the reference cannot be built without it).
+    """
+    names: set[str] = set()
+    for package in packages:
+        pkg = importlib.import_module(package)
+        names.add(package)
+        for info in pkgutil.walk_packages(pkg.__path__, prefix=f"{package}.",
+                                          onerror=_raise_import_error):
+            if _is_public_module(info.name):
+                names.add(info.name)
+    return sorted(names)
+
+
+def _raise_import_error(name: str) -> None:
+    raise ImportError(f"the API reference cannot import {name}")
+
+
+def _defined_here(obj: object, module: str) -> bool:
+    return ((inspect.isclass(obj) or inspect.isfunction(obj))
+            and getattr(obj, "__module__", None) == module)
+
+
+def _canonical(obj: object) -> str | None:
+    """``module.qualname`` of a class or function, None for data."""
+    if inspect.isclass(obj) or inspect.isfunction(obj):
+        return f"{obj.__module__}.{obj.__qualname__}"
+    return None
+
+
+def module_api(name: str, all_modules: set[str]) -> ModuleApi:
+    """The public names of module ``name`` (see the module docstring for the rule)."""
+    module = importlib.import_module(name)
+    api = ModuleApi(name, module)
+    api.submodules = sorted(m for m in all_modules
+                            if m.rpartition(".")[0] == name)
+    listed = getattr(module, "__all__", None)
+    names = (list(listed) if listed is not None
+             else [n for n, v in vars(module).items()
+                   if not n.startswith("_") and _defined_here(v, name)])
+    for attr in names:
+        obj = getattr(module, attr)
+        if inspect.ismodule(obj):
+            continue
+        canonical = _canonical(obj)
+        home = canonical.rpartition(".")[0] if canonical else name
+        # a name defined in another public module is documented there, linked from here
+        if canonical and home != name and home in all_modules and "." not in obj.__qualname__:
+            api.reexported[attr] = canonical
+        else:
+            api.defined[attr] = obj
+    return api
+
+
+def public_members(cls: type) -> list[str]:
+    """The methods and properties ``cls`` defines itself, not starting with ``_``."""
+    found = []
+    for attr, value in vars(cls).items():
+        if attr.startswith("_"):
+            continue
+        if isinstance(value, (staticmethod, classmethod, property)) or inspect.isfunction(value):
+            found.append(attr)
+    return found
+
+
+def _is_alias(obj: object) -> bool:
+    """A type alias (``tuple[str, int]``, ``Callable[[], object]``, ``int | None``)."""
+    return isinstance(obj, (types.GenericAlias, types.UnionType, typing._GenericAlias))
+
+
+def _is_class(obj: object) -> bool:
+    return inspect.isclass(obj) and not _is_alias(obj)
+
+
+def _is_function(obj: object) -> bool:
+    return inspect.isfunction(obj) or inspect.isbuiltin(obj)
+
+
+def _role(obj: object) -> str:
+    if _is_class(obj):
+        return "exc" if issubclass(obj, BaseException) else "class"
+    return "func" if _is_function(obj) else "data"
+
+
+def _summary(obj: object) -> str:
+    doc = inspect.getdoc(obj) or ""
+    return doc.split("\n\n")[0].replace("\n", " ").strip()
+
+
+def module_page(api: ModuleApi) -> str:
+    """The reStructuredText of one module's page."""
+    title = f"``{api.name}``"
+    lines = [title, "=" * len(title), "", f".. automodule:: {api.name}", ""]
+    if api.submodules:
+        lines += [".. rubric:: Modules", "", ".. toctree::", "   :maxdepth: 1", ""]
+        lines += [f"   {sub}" for sub in api.submodules] + [""]
+    if api.reexported:
+        lines += [".. rubric:: Re-exported here", "",
+                  "Importable from this module, documented where they are defined:", ""]
+        for attr, canonical in sorted(api.reexported.items()):
+            role = _role(importlib.import_module(canonical.rpartition(".")[0])
+                         .__dict__[canonical.rpartition(".")[2]])
+            role = "class" if role == "exc" else role
+            lines.append(f"- :py:{role}:`{attr} <{canonical}>`")
+        lines.append("")
+    for attr, obj in api.defined.items():
+        target = f"{api.name}.{attr}"
+        if _is_class(obj):
+            kind = "autoexception" if issubclass(obj, BaseException) else "autoclass"
+            lines += [f".. {kind}:: {target}", "   :members:", "   :show-inheritance:", ""]
+        elif _is_function(obj):
+            lines += [f".. autofunction:: {target}", ""]
+        elif _is_alias(obj):  # autodoc takes tuple[...] for the class tuple: written by hand
+            lines += [f".. py:data:: {target}", "", *_alias_doc(api.name, attr, obj), ""]
+        else:  # a table's value can be pages long: its docstring says what it holds
+            lines += [f".. autodata:: {target}", "   :no-value:", ""]
+    return "\n".join(lines)
+
+
+def _alias_doc(module: str, attr: str, obj: object) -> list[str]:
+    """A type alias' ``#:`` comment and what it aliases, indented as directive content."""
+    comments = ModuleAnalyzer.for_module(module).find_attr_docs().get(("", attr), [])
+    text = [*comments, "", f"Alias of ``{obj!r}``."]
+    return [f"   {line}" if line else "" for line in text]
+
+
+def _write_if_changed(path: Path, text: str) -> None:
+    # an unchanged page keeps its mtime, so Sphinx does not re-read it
+    if not path.is_file() or path.read_text() != text:
+        path.write_text(text)
+
+
+def generate(app: Sphinx) -> None:
+    """Write a page per public module into ``api/generated`` and remember what is public."""
+    packages = app.config.public_api_packages
+    names = public_module_names(packages)
+    all_modules = set(names)
+    out = Path(app.srcdir) / OUT_DIR
+    out.mkdir(parents=True, exist_ok=True)
+    apis = [module_api(name, all_modules) for name in names]
+    for api in apis:
+        _write_if_changed(out / f"{api.name}.rst", module_page(api))
+    for stale in out.glob("*.rst"):
+        if stale.stem not in all_modules:
+            stale.unlink()
+    # kept on the application, not the pickled environment: it holds the objects themselves
+    app.public_api_expected = _expected(apis)  # type: ignore[attr-defined]
+
+
+def _expected(apis: list[ModuleApi]) -> dict[str, object]:
+    """Every public module, class, function, method and property, by its documented name."""
+    expected: dict[str, object] = {}
+    for api in apis:
+        expected[api.name] = api.module
+        for attr, obj in api.defined.items():
+            if not (_is_class(obj) or _is_function(obj)):
+                continue  # data: documented where a module lists it, a docstring optional
+            target = f"{api.name}.{attr}"
+            expected[target] = obj
+            if _is_class(obj):
+                for member in public_members(obj):
+                    expected[f"{target}.{member}"] = getattr(obj, member)
+    return expected
+
+
+def record(app: Sphinx, what: str, name: str, obj: object, options: object,
+           lines: list[str]) -> None:
+    """autodoc-process-docstring: note each object autodoc documented."""
+    if not hasattr(app.env, "public_api_documented"):
+        app.env.public_api_documented = set()  # type: ignore[attr-defined]
+    app.env.public_api_documented.add(name)  # type: ignore[attr-defined]
+
+
+def check(app: Sphinx, env: object) -> None:
+    """Warn, naming it, for each public name without a docstring or missing from the pages."""
+    expected = getattr(app, "public_api_expected", {})
+    documented = getattr(env, "public_api_documented", set())
+    for name, obj in sorted(expected.items()):
+        if not (inspect.getdoc(obj) or "").strip():
+            logger.warning("public name without a docstring: %s", name, type="public_api")
+        elif name not in documented:
+            logger.warning("public name not in the API reference: %s", name, type="public_api")
+
+
+def merge(app: Sphinx, env: object, docnames: set[str], other: object) -> None:
+    """Parallel reads: the documented names of the other process too."""
+    mine = getattr(env, "public_api_documented", set())
+    env.public_api_documented = mine | getattr(other, "public_api_documented", set())
+
+
+@functools.cache
+def type_checking_names(module_name: str) -> dict[str, str]:
+    """Names a module imports only ``if TYPE_CHECKING:``, to their dotted names."""
+    try:
+        tree = ast.parse(inspect.getsource(importlib.import_module(module_name)))
+    except (OSError, TypeError):
+        return {}
+    names = {}
+    for node in tree.body:
+        test = getattr(node, "test", None)
+        if not (isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(test)):
+            continue
+        for imp in node.body:
+            if isinstance(imp, ast.ImportFrom) and imp.module and imp.level == 0:
+                for alias in imp.names:
+                    names[alias.asname or alias.name] = f"{imp.module}.{alias.name}"
+    return names
+
+
+def qualify_signature(app: Sphinx, what: str, name: str, obj: object, options: object,
+                      signature: str | None, return_annotation: str | None
+                      ) -> tuple[str | None, str | None] | None:
+    """autodoc-process-signature: qualify the names imported only for type checking.
+
+    autodoc cannot evaluate them, so it leaves them bare (``Case``), and a bare name defined in
+    several modules is an ambiguous reference; the module's own import says which one it is.
+    """
+    module = inspect.getmodule(obj)
+    if module is None or not (signature or return_annotation):
+        return None
+    names = type_checking_names(module.__name__)
+    if not names:
+        return None
+    pattern = re.compile(r"(?<![\w.])(" + "|".join(map(re.escape, names)) + r")(?!\w)")
+
+    def qualify(text: str | None) -> str | None:
+        return pattern.sub(lambda m: names[m.group(1)], text) if text else text
+
+    return qualify(signature), qualify(return_annotation)
+
+
+def setup(app: Sphinx) -> dict:
+    """Register the configuration value and the hooks."""
+    app.add_config_value("public_api_packages", [], "env")
+    app.connect("builder-inited", generate)
+    app.connect("autodoc-process-docstring", record)
+    app.connect("autodoc-process-signature", qualify_signature)
+    app.connect("env-merge-info", merge)
+    app.connect("env-check-consistency", check)
+    return {"version": "1", "parallel_read_safe": True, "parallel_write_safe": True}
