@@ -1,19 +1,11 @@
 """The API reference's pages, generated from the packages themselves, and the check that every
-public name is documented.
+public name is documented (what is public: :mod:`public_names`, also stated on the reference's
+index page).
 
-What is public (the rule the reference page states):
-
-- a module or package of :data:`PACKAGES` whose dotted name has no part starting with ``_``
-  (``__main__`` and ``_build`` are out);
-- in a module with ``__all__``: the names it lists;
-- in a module without: the classes and functions whose ``__module__`` is that module (defined
-  there, not imported), whose names do not start with ``_``;
-- in a public class: the methods and properties it defines itself, not starting with ``_``.
-
-At ``builder-inited`` one reStructuredText page per public module is written into
-``docs/api/generated/`` (gitignored): the module's docstring, a toctree of its public
-submodules, a table of what it re-exports (linked to where each name is documented) and an
-autodoc entry for each name defined there. At ``env-check-consistency`` every public module,
+At ``builder-inited`` one reStructuredText page per public module of ``public_api_packages`` is
+written into ``docs/api/generated/`` (gitignored): the module's docstring, a toctree of its
+public submodules, a list of what it re-exports (linked to where each name is documented) and
+an autodoc entry for each name defined there. At ``env-check-consistency`` every public module,
 class, function, method and property must have a docstring (``inspect.getdoc``, so a method
 that overrides a documented one inherits its docstring, as autodoc shows it) and must have
 been documented by autodoc: each one missing is a warning naming it, an error under ``-W``.
@@ -25,14 +17,18 @@ import ast
 import functools
 import importlib
 import inspect
-import pkgutil
 import re
-import types
-import typing
-from dataclasses import dataclass, field
 from pathlib import Path
-from types import ModuleType
 
+from public_names import (
+    ModuleApi,
+    expected_names,
+    is_alias,
+    is_class,
+    is_function,
+    module_api,
+    public_module_names,
+)
 from sphinx.application import Sphinx
 from sphinx.pycode import ModuleAnalyzer
 from sphinx.util import logging
@@ -42,113 +38,10 @@ logger = logging.getLogger(__name__)
 OUT_DIR = "api/generated"
 
 
-@dataclass
-class ModuleApi:
-    """The public face of one module: what it defines and what it re-exports."""
-
-    name: str
-    module: ModuleType
-    submodules: list[str] = field(default_factory=list)
-    defined: dict[str, object] = field(default_factory=dict)
-    reexported: dict[str, str] = field(default_factory=dict)  # name -> canonical dotted name
-
-
-def _is_public_module(name: str) -> bool:
-    return not any(part.startswith("_") for part in name.split("."))
-
-
-def public_module_names(packages: list[str]) -> list[str]:
-    """Every public module of ``packages``, packages first, sorted by name.
-
-    Raises
-    ------
-    ImportError
-        A package or module that does not import (the reference cannot be built without it).
-    """
-    names: set[str] = set()
-    for package in packages:
-        pkg = importlib.import_module(package)
-        names.add(package)
-        for info in pkgutil.walk_packages(pkg.__path__, prefix=f"{package}.",
-                                          onerror=_raise_import_error):
-            if _is_public_module(info.name):
-                names.add(info.name)
-    return sorted(names)
-
-
-def _raise_import_error(name: str) -> None:
-    raise ImportError(f"the API reference cannot import {name}")
-
-
-def _defined_here(obj: object, module: str) -> bool:
-    return ((inspect.isclass(obj) or inspect.isfunction(obj))
-            and getattr(obj, "__module__", None) == module)
-
-
-def _canonical(obj: object) -> str | None:
-    """``module.qualname`` of a class or function, None for data."""
-    if inspect.isclass(obj) or inspect.isfunction(obj):
-        return f"{obj.__module__}.{obj.__qualname__}"
-    return None
-
-
-def module_api(name: str, all_modules: set[str]) -> ModuleApi:
-    """The public names of module ``name`` (see the module docstring for the rule)."""
-    module = importlib.import_module(name)
-    api = ModuleApi(name, module)
-    api.submodules = sorted(m for m in all_modules
-                            if m.rpartition(".")[0] == name)
-    listed = getattr(module, "__all__", None)
-    names = (list(listed) if listed is not None
-             else [n for n, v in vars(module).items()
-                   if not n.startswith("_") and _defined_here(v, name)])
-    for attr in names:
-        obj = getattr(module, attr)
-        if inspect.ismodule(obj):
-            continue
-        canonical = _canonical(obj)
-        home = canonical.rpartition(".")[0] if canonical else name
-        # a name defined in another public module is documented there, linked from here
-        if canonical and home != name and home in all_modules and "." not in obj.__qualname__:
-            api.reexported[attr] = canonical
-        else:
-            api.defined[attr] = obj
-    return api
-
-
-def public_members(cls: type) -> list[str]:
-    """The methods and properties ``cls`` defines itself, not starting with ``_``."""
-    found = []
-    for attr, value in vars(cls).items():
-        if attr.startswith("_"):
-            continue
-        if isinstance(value, (staticmethod, classmethod, property)) or inspect.isfunction(value):
-            found.append(attr)
-    return found
-
-
-def _is_alias(obj: object) -> bool:
-    """A type alias (``tuple[str, int]``, ``Callable[[], object]``, ``int | None``)."""
-    return isinstance(obj, (types.GenericAlias, types.UnionType, typing._GenericAlias))
-
-
-def _is_class(obj: object) -> bool:
-    return inspect.isclass(obj) and not _is_alias(obj)
-
-
-def _is_function(obj: object) -> bool:
-    return inspect.isfunction(obj) or inspect.isbuiltin(obj)
-
-
 def _role(obj: object) -> str:
-    if _is_class(obj):
+    if is_class(obj):
         return "exc" if issubclass(obj, BaseException) else "class"
-    return "func" if _is_function(obj) else "data"
-
-
-def _summary(obj: object) -> str:
-    doc = inspect.getdoc(obj) or ""
-    return doc.split("\n\n")[0].replace("\n", " ").strip()
+    return "func" if is_function(obj) else "data"
 
 
 def module_page(api: ModuleApi) -> str:
@@ -169,12 +62,12 @@ def module_page(api: ModuleApi) -> str:
         lines.append("")
     for attr, obj in api.defined.items():
         target = f"{api.name}.{attr}"
-        if _is_class(obj):
+        if is_class(obj):
             kind = "autoexception" if issubclass(obj, BaseException) else "autoclass"
             lines += [f".. {kind}:: {target}", "   :members:", "   :show-inheritance:", ""]
-        elif _is_function(obj):
+        elif is_function(obj):
             lines += [f".. autofunction:: {target}", ""]
-        elif _is_alias(obj):  # autodoc takes tuple[...] for the class tuple: written by hand
+        elif is_alias(obj):  # autodoc takes tuple[...] for the class tuple: written by hand
             lines += [f".. py:data:: {target}", "", *_alias_doc(api.name, attr, obj), ""]
         else:  # a table's value can be pages long: its docstring says what it holds
             lines += [f".. autodata:: {target}", "   :no-value:", ""]
@@ -208,23 +101,7 @@ def generate(app: Sphinx) -> None:
         if stale.stem not in all_modules:
             stale.unlink()
     # kept on the application, not the pickled environment: it holds the objects themselves
-    app.public_api_expected = _expected(apis)  # type: ignore[attr-defined]
-
-
-def _expected(apis: list[ModuleApi]) -> dict[str, object]:
-    """Every public module, class, function, method and property, by its documented name."""
-    expected: dict[str, object] = {}
-    for api in apis:
-        expected[api.name] = api.module
-        for attr, obj in api.defined.items():
-            if not (_is_class(obj) or _is_function(obj)):
-                continue  # data: documented where a module lists it, a docstring optional
-            target = f"{api.name}.{attr}"
-            expected[target] = obj
-            if _is_class(obj):
-                for member in public_members(obj):
-                    expected[f"{target}.{member}"] = getattr(obj, member)
-    return expected
+    app.public_api_expected = expected_names(apis)  # type: ignore[attr-defined]
 
 
 def record(app: Sphinx, what: str, name: str, obj: object, options: object,
