@@ -67,17 +67,21 @@ def module_page(api: ModuleApi) -> str:
             lines += [f".. {kind}:: {target}", "   :members:", "   :show-inheritance:", ""]
         elif is_function(obj):
             lines += [f".. autofunction:: {target}", ""]
-        elif is_alias(obj):  # autodoc takes tuple[...] for the class tuple: written by hand
-            lines += [f".. py:data:: {target}", "", *_alias_doc(api.name, attr, obj), ""]
-        else:  # a table's value can be pages long: its docstring says what it holds
-            lines += [f".. autodata:: {target}", "   :no-value:", ""]
+        else:  # data by hand: autodoc shows a str's docstring for an undocumented str
+            lines += [f".. py:data:: {target}", "", *_data_doc(api.name, attr, obj), ""]
     return "\n".join(lines)
 
 
-def _alias_doc(module: str, attr: str, obj: object) -> list[str]:
-    """A type alias' ``#:`` comment and what it aliases, indented as directive content."""
+def _data_doc(module: str, attr: str, obj: object) -> list[str]:
+    """A module constant's ``#:`` comment or docstring, and its value when short or an alias
+    (a table's value can be pages long: its comment says what it holds)."""
     comments = ModuleAnalyzer.for_module(module).find_attr_docs().get(("", attr), [])
-    text = [*comments, "", f"Alias of ``{obj!r}``."]
+    text = list(comments)
+    value = repr(obj)
+    if is_alias(obj):
+        text += ["", f"Alias of ``{value}``."]
+    elif len(value) <= 80:
+        text += ["", f"Value: ``{value}``"]
     return [f"   {line}" if line else "" for line in text]
 
 
@@ -170,11 +174,51 @@ def qualify_signature(app: Sphinx, what: str, name: str, obj: object, options: o
     return qualify(signature), qualify(return_annotation)
 
 
+def declared_parameters(app: Sphinx, what: str, name: str, obj: object, options: object,
+                        lines: list[str]) -> None:
+    """autodoc-process-docstring: a table of the parameters a :class:`Schema` declares.
+
+    The fields of an options schema or of an element's ``Parameters`` are what a user sets
+    (``--psi``, ``obs.psi``); pydantic keeps them out of the class, so autodoc alone shows none.
+    """
+    from cosim.control.parameters import Schema, parameter_infos
+
+    if what != "class" or not (inspect.isclass(obj) and issubclass(obj, Schema)):
+        return
+    infos = parameter_infos(obj)
+    if not infos:
+        return
+    lines += ["", ".. rubric:: Declared parameters", "", ".. list-table::",
+              "   :header-rows: 1", "", "   * - name", "     - default", "     - unit",
+              "     - range", "     - description"]
+    for info in infos.values():
+        bounds = ", ".join(f"{key} {value:g}" for key, value in info.bounds)
+        lines += [f"   * - ``{info.name}``", f"     - ``{info.default!r}``",
+                  f"     - {info.unit}", f"     - {bounds}", f"     - {info.description}"]
+
+
+def schema_signature(app: Sphinx, what: str, name: str, obj: object, options: object,
+                     signature: str | None, return_annotation: str | None
+                     ) -> tuple[str, None] | None:
+    """autodoc-process-signature: a :class:`Schema` takes its declared parameters by keyword.
+
+    pydantic's signature spells out every field's validators (lines of ``Annotated[...]``);
+    the table of :func:`declared_parameters` says the same readably.
+    """
+    from cosim.control.parameters import Schema
+
+    if what == "class" and inspect.isclass(obj) and issubclass(obj, Schema):
+        return "(**parameters)", None
+    return None
+
+
 def setup(app: Sphinx) -> dict:
     """Register the configuration value and the hooks."""
     app.add_config_value("public_api_packages", [], "env")
     app.connect("builder-inited", generate)
     app.connect("autodoc-process-docstring", record)
+    app.connect("autodoc-process-docstring", declared_parameters)
+    app.connect("autodoc-process-signature", schema_signature)  # the first answer counts
     app.connect("autodoc-process-signature", qualify_signature)
     app.connect("env-merge-info", merge)
     app.connect("env-check-consistency", check)
