@@ -212,6 +212,47 @@ def schema_signature(app: Sphinx, what: str, name: str, obj: object, options: ob
     return None
 
 
+def _lookup(dotted: str) -> object | None:
+    """The object a dotted name denotes, importing its longest module prefix; None if none."""
+    parts = dotted.split(".")
+    for cut in range(len(parts), 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:cut]))
+        except ImportError:
+            continue
+        try:
+            for attr in parts[cut:]:
+                obj = getattr(obj, attr)
+        except AttributeError:
+            return None
+        return obj
+    return None
+
+
+def resolve_by_import(app: Sphinx, env: object, node: object, contnode: object) -> object:
+    """missing-reference: a Python name that is not where the reference looks for it.
+
+    ``cosim.control.LoopElement`` (a re-export) or ``LoopOptions`` written in a module that
+    imports it: the name is looked up as Python would (as written, then in the module the
+    reference is written in) and the reference goes to where the object is defined and
+    documented. Returns None (the reference stays unresolved) when that is not documented.
+    """
+    if node.get("refdomain") != "py":
+        return None
+    target, module = node["reftarget"], node.get("py:module")
+    for dotted in (target, f"{module}.{target}" if module else None):
+        obj = _lookup(dotted) if dotted else None
+        if obj is None or not (is_class(obj) or is_function(obj)):
+            continue
+        canonical = f"{inspect.unwrap(obj).__module__}.{obj.__qualname__}"
+        if canonical == dotted:
+            return None
+        domain = env.get_domain("py")
+        return domain.resolve_xref(env, node["refdoc"], app.builder, node["reftype"],
+                                   canonical, node, contnode)
+    return None
+
+
 def setup(app: Sphinx) -> dict:
     """Register the configuration value and the hooks."""
     app.add_config_value("public_api_packages", [], "env")
@@ -222,4 +263,5 @@ def setup(app: Sphinx) -> dict:
     app.connect("autodoc-process-signature", qualify_signature)
     app.connect("env-merge-info", merge)
     app.connect("env-check-consistency", check)
+    app.connect("missing-reference", resolve_by_import)
     return {"version": "1", "parallel_read_safe": True, "parallel_write_safe": True}
