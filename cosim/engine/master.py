@@ -75,6 +75,7 @@ from cosim.engine.master_pacing import progress_bar
 from cosim.engine.master_record import Recorder
 from cosim.engine.master_step import Due, Run, jacobi_snapshots, schedule
 from cosim.engine.master_transfer import Outputs, read_once
+from cosim.engine.result import Result, as_result
 from cosim.engine.result_csv import write_csv
 from cosim.engine.system import System
 from cosim.errors import EngineError
@@ -90,13 +91,16 @@ class AlgebraicLoopError(EngineError, ValueError):
 
 
 class SimulationError(EngineError, RuntimeError):
-    """A run failed part-way; ``result`` holds everything recorded up to the failure, ``slave``
-    names the failing slave and ``messages`` holds its last log messages (also in the text)."""
+    """A run failed part-way; ``result`` holds everything recorded up to the failure (a
+    :class:`~cosim.engine.result.Result` whose ``info.failure`` is this error's text),
+    ``slave`` names the failing slave and ``messages`` holds its last log messages (also in
+    the text)."""
 
     def __init__(self, message: str, result: np.ndarray, time: float, slave: str,
                  messages: Sequence[str] = ()) -> None:
         super().__init__(message)
-        self.result, self.time, self.slave = result, time, slave
+        self.result: Result = as_result(result).with_info(failure=message)
+        self.time, self.slave = time, slave
         self.messages = list(messages)
 
     def __reduce__(self) -> tuple:
@@ -240,7 +244,7 @@ class Master:
     def run(self, stop_time: float, record: Sequence[str] = (), start_time: float = 0.0,
             csv_path: str | Path | None = None,
             callback: Callable[[float], bool | None] | None = None,
-            progress: bool | None = None) -> np.ndarray:
+            progress: bool | None = None) -> Result:
         """Initialize every slave (values exchanged to a fixed point), step to ``stop_time``
         and return the recorded variables.
 
@@ -260,9 +264,13 @@ class Master:
 
         Returns
         -------
-        numpy structured array with ``time`` first. When a slave ends the simulation itself
-        (:class:`~cosim.engine.slave.SlaveTerminated`), the run ends after that step, whose
-        row is the last, and ``self.terminated`` says ``(slave, time)``.
+        Result
+            The numpy structured array with ``time`` first (a
+            :class:`~cosim.engine.result.Result`: it also knows the slaves, the step and the
+            variables' units, and makes a DataFrame, a plot and an HTML summary). When a slave
+            ends the simulation itself (:class:`~cosim.engine.slave.SlaveTerminated`), the run
+            ends after that step, whose row is the last, and ``self.terminated`` (and
+            ``result.info.terminated``) says ``(slave, time)``.
 
         Raises
         ------
@@ -278,7 +286,7 @@ class Master:
                 1.0, abs(span)):
             raise ValueError(f"stop_time - start_time = {span!r} s must be a positive whole "
                              f"number of steps of {self.step} s")
-        recorder = Recorder(self.system, record, n_steps + 1)
+        recorder = Recorder(self.system, record, n_steps + 1, self.step, self.algorithm)
         run = self.last_run = Run(self, start_time, recorder)
         try:
             sweeps, moved = initialize(
@@ -320,7 +328,7 @@ class Master:
             if bar is not None:  # it moves in chunks of steps: the rest at the end
                 bar.update(run.reported - bar.n)
                 bar.close()
-        result = recorder.result()
+        result = recorder.result(run.terminated)
         if csv_path is not None:
             write_csv(csv_path, result)
         return result

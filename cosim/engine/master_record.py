@@ -1,16 +1,31 @@
 """The master's recording: chosen variables at every communication point, into arrays
-preallocated for the run; a numpy structured array (fmpy's convention) at the end."""
+preallocated for the run; a numpy structured array (fmpy's convention) at the end, as a
+:class:`~cosim.engine.result.Result` that knows the slaves and the variables' units."""
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import replace
 
 import numpy as np
 
+from cosim.engine.fmu_slave import FmuSlave
 from cosim.engine.master_transfer import Outputs
+from cosim.engine.result import Result, RunInfo, as_result
+from cosim.engine.slave import Slave
 from cosim.engine.system import System
 
-__all__ = ["Recorder"]
+__all__ = ["Recorder", "describe"]
+
+
+def describe(slave: Slave) -> str:
+    """What ``slave`` is, for a result's summary: its class, and an FMU's file, FMI version
+    and interface."""
+    kind = type(slave).__name__
+    if isinstance(slave, FmuSlave):
+        version = slave.model_description.fmiVersion
+        return f"{kind} {slave.path.name} (FMI {version}, {slave.interface})"
+    return kind
 
 
 class Recorder:
@@ -21,12 +36,15 @@ class Recorder:
     columns of both are taken out at the end); other Reals, Integers and Booleans by one
     preallocated reader per slave and kind."""
 
-    def __init__(self, system: System, names: Sequence[str], rows: int) -> None:
+    def __init__(self, system: System, names: Sequence[str], rows: int,
+                 step: float | None = None, algorithm: str = "") -> None:
         self.names = list(names)
         self.fields: list[tuple[str, type]] = [("time", np.float64)]
         groups: dict[tuple[str, bool], list[tuple[int, str]]] = {}
+        units: dict[str, str] = {}
         for col, full in enumerate(self.names):
             slave, port = system.resolve(full)
+            units[full] = port.unit or ""
             kind = {"Real": np.float64, "Integer": np.int64, "Boolean": np.bool_}.get(port.type)
             if kind is None:
                 raise TypeError(f"{full} is a {port.type}: only Real, Integer and Boolean "
@@ -35,6 +53,9 @@ class Recorder:
             groups.setdefault((slave, port.type == "Real"), []).append((col, port.name))
         self._groups = groups
         self._rows = rows
+        #: what the result carries besides its rows (:class:`~cosim.engine.result.RunInfo`)
+        self.info = RunInfo({n: describe(s) for n, s in system.slaves.items()}, units, step,
+                            algorithm)
         # (block's flat memoryview, the array's memoryview, its length): a stable array (a
         # slave's own) copied whole into row n at [n * width, (n + 1) * width), half the cost
         # of numpy's block[n] = array
@@ -100,10 +121,12 @@ class Recorder:
         self.time[n] = t
         self.count = n + 1
 
-    def result(self) -> np.ndarray:
-        """The rows recorded so far: ``time`` first, then the chosen variables."""
+    def result(self, terminated: tuple[str, float] | None = None) -> Result:
+        """The rows recorded so far: ``time`` first, then the chosen variables (``terminated``:
+        the slave that ended the run and when, if one did)."""
         out = np.zeros(self.count, dtype=self.fields)
         out["time"] = self.time[:self.count]
         for block, j, col in self._columns:
             out[self.names[col]] = block[:self.count, j]
-        return out
+        info = self.info if terminated is None else replace(self.info, terminated=terminated)
+        return as_result(out, info)

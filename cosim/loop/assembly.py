@@ -14,19 +14,24 @@ are what they are: ``docs/control-defaults.md``.
 
 from __future__ import annotations
 
+import html
 import re
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import cache
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from cosim.control.element import Equilibrium, LoopElement
 from cosim.engine.master import Master, SimulationError
+from cosim.engine.result import Result, as_result, summary_html
 from cosim.engine.suggest import did_you_mean
 from cosim.engine.system import Connection, System
 from cosim.loop.options import LoopOptions
 from cosim.loop.plant import Plant, per_axis, per_cable
+from cosim.loop.summary import TENSIONS, headline, tracking_error
 from cosim.loop.trajectory_slave import TrajectorySlave
 from cosim.loop.wiring import (
     PLANT_INPUTS,
@@ -36,6 +41,10 @@ from cosim.loop.wiring import (
     route,
 )
 from cosim.robot.trajectory import plan
+
+if TYPE_CHECKING:  # loaded only when a run is shown
+    import pandas as pd
+    from matplotlib.figure import Figure
 
 __all__ = [
     "RECORD_ELEMENTS",
@@ -117,7 +126,9 @@ class Loop:
 
 @dataclass
 class LoopRun:
-    """The outcome of :func:`run_closed_loop`."""
+    """The outcome of :func:`run_closed_loop`; in a notebook it shows a summary of the run
+    (options, outcome, wall time, headline metrics) and makes a DataFrame
+    (:meth:`to_pandas`) and a figure (:meth:`plot`) of what it recorded."""
 
     options: LoopOptions
     result: np.ndarray
@@ -136,6 +147,110 @@ class LoopRun:
     def message(self) -> str | None:
         """The failure's text (as ``metrics.json`` records it), or None."""
         return None if self.error is None else str(self.error)
+
+    @property
+    def recorded(self) -> Result:
+        """:attr:`result` as a :class:`~cosim.engine.result.Result` (a run's own is one
+        already; a bare structured array gets one without units)."""
+        return as_result(self.result)
+
+    @property
+    def sim_time_s(self) -> float:
+        """The simulated time the run covered (s; 0 without rows)."""
+        t = self.result["time"]
+        return float(t[-1] - t[0]) if len(t) else 0.0
+
+    def metrics(self) -> dict[str, float]:
+        """The run's headline numbers (:func:`cosim.loop.summary.headline`): mean, largest
+        and final tracking error (m), tension range (N), slack and saturation fractions."""
+        return headline(self.result)
+
+    def to_pandas(self, unit_level: bool = False) -> pd.DataFrame:
+        """What the run recorded as a DataFrame, time as the index, units in
+        ``df.attrs["units"]`` (:meth:`cosim.engine.result.Result.to_pandas`).
+
+        Raises
+        ------
+        ImportError
+            pandas is not installed (``pip install "cablecam[pandas]"``).
+        """
+        return self.recorded.to_pandas(unit_level=unit_level)
+
+    def plot(self, *names: str) -> Figure:
+        """Plot the run: by default the tracking error |X - X_d| and the tensions at the
+        pulleys; else the recorded variables ``names`` (names or glob patterns such as
+        ``"plant.cable[*].sag"``, :meth:`cosim.engine.result.Result.plot`). One axis per
+        unit; returns the Figure.
+
+        Raises
+        ------
+        KeyError
+            A name matches no recorded variable.
+        """
+        result = self.recorded
+        title = f"{self.options.controller.rpartition(':')[2]} ({self.status})"
+        if names:
+            return result.plot(*names, title=title)
+        return result.plot(*[n for n in TENSIONS if n in (result.dtype.names or ())],
+                           series={"|X - X_d|": (tracking_error(result), "m")}, title=title)
+
+    @property
+    def status(self) -> str:
+        """``completed``, or ``failed at t = ... s``."""
+        if self.error is None:
+            return "completed"
+        return f"failed at t = {self.error.time:.6g} s"
+
+    def _repr_html_(self) -> str:
+        rows = [("controller", self.options.controller),
+                ("observer", str(self.options.observer)),
+                ("planner", self.options.planner),
+                ("step, stop time", f"{self.options.step:g} s, {self.options.stop_time:g} s"),
+                ("plant nodes per cable", str(self.options.nodes))]
+        changed = _changed_options(self.options)
+        if changed:
+            rows.append(("other options", ", ".join(f"{k} = {v}" for k, v in changed.items())))
+        rows.append(("outcome", self.status if self.error is None
+                     else f"{self.status}: {self.error}"))
+        rows.append(("wall time", f"{self.wall_time_s:.3g} s"))
+        if self.sim_time_s > 0:
+            paced = ("" if self.real_time_factor is None else
+                     f" (paced at {self.real_time_factor:g}, {self.overruns} overruns)")
+            rows.append(("real-time factor", f"{self.wall_time_s / self.sim_time_s:.3g} wall s "
+                         f"per simulated s{paced}"))
+        for key, value in self.metrics().items():
+            rows.append(_METRIC_ROWS[key](value))
+        table = "".join(f"<tr><th style='text-align:left'>{html.escape(k)}</th>"
+                        f"<td style='text-align:left'>{html.escape(v)}</td></tr>"
+                        for k, v in rows)
+        return (f"<div><strong>Closed-loop run</strong></div><table>{table}</table>"
+                + summary_html(self.recorded, "Recorded"))
+
+
+_METRIC_ROWS = {  # headline key -> (label, text)
+    "mean_error_m": lambda v: ("mean tracking error", f"{v * 1e3:.4g} mm"),
+    "max_error_m": lambda v: ("largest tracking error", f"{v * 1e3:.4g} mm"),
+    "final_error_m": lambda v: ("final tracking error", f"{v * 1e3:.4g} mm"),
+    "tension_min_N": lambda v: ("lowest tension", f"{v:.5g} N"),
+    "tension_max_N": lambda v: ("highest tension (pulley)", f"{v:.5g} N"),
+    "slack_fraction": lambda v: ("rows with a slack cable", f"{v:.3%}"),
+    "saturation_fraction": lambda v: ("rows with a saturated motor", f"{v:.3%}"),
+}
+
+
+@cache
+def _defaults() -> dict[str, Any]:
+    return LoopOptions().as_dict()
+
+
+def _changed_options(opts: LoopOptions) -> dict[str, Any]:
+    """The options (and element parameters) of ``opts`` that differ from the defaults, but
+    those the summary shows anyway."""
+    shown = {"controller", "observer", "planner", "step", "nodes", "durations", "params"}
+    base, mine = _defaults(), opts.as_dict()
+    out = {k: v for k, v in mine.items() if k not in shown and v != base.get(k)}
+    out.update({k: v for k, v in mine["params"].items() if v != base["params"].get(k)})
+    return out
 
 
 def _equilibrium(opts: LoopOptions) -> Equilibrium:
