@@ -158,6 +158,8 @@ def test_it_is_still_the_structured_array(fmu_result):
     assert isinstance(part, Result) and part.info == r.info and len(part) == 10
     masked = r[r["ball.h"] < 0.5]
     assert masked.info == r.info and np.all(masked["ball.h"] < 0.5)
+    assert r[["time", "py.y"]].units == {"time": "s", "py.y": "m/s"}
+    assert type(r[["ball.h", "py.y"]]) is np.ndarray  # without time: no run's rows
     back = pickle.loads(pickle.dumps(r, protocol=5))
     assert back.info == r.info and np.array_equal(back, r)
 
@@ -304,7 +306,8 @@ def test_loop_run_repr_html(loop_run):
     failed = LoopRun(loop_run.options, loop_run.result[:10], 0.1,
                      SimulationError("the plant broke", loop_run.result[:10], 0.009, "plant"))
     text = valid_html_text(failed._repr_html_())
-    assert "failed at t = 0.009 s: the plant broke" in text and "9 steps" in text
+    assert "failed: the plant broke" in text and "9 steps" in text
+    assert text.count("the plant broke") == 1
 
 
 def test_a_loop_run_of_a_bare_array_still_shows(loop_run):

@@ -91,15 +91,18 @@ class AlgebraicLoopError(EngineError, ValueError):
 
 
 class SimulationError(EngineError, RuntimeError):
-    """A run failed part-way; ``result`` holds everything recorded up to the failure (a
-    :class:`~cosim.engine.result.Result` whose ``info.failure`` is this error's text),
+    """A run failed part-way; ``result`` holds everything recorded up to the failure (the
+    master's :class:`~cosim.engine.result.Result`, this error's text as its ``info.failure``),
     ``slave`` names the failing slave and ``messages`` holds its last log messages (also in
     the text)."""
 
     def __init__(self, message: str, result: np.ndarray, time: float, slave: str,
                  messages: Sequence[str] = ()) -> None:
         super().__init__(message)
-        self.result: Result = as_result(result).with_info(failure=message)
+        try:
+            self.result: Result | np.ndarray = as_result(result).with_info(failure=message)
+        except ValueError:  # no run's array (time first): kept as given
+            self.result = result
         self.time, self.slave = time, slave
         self.messages = list(messages)
 

@@ -28,7 +28,8 @@ if TYPE_CHECKING:  # pandas and matplotlib load only when asked for
     import pandas as pd
     from matplotlib.figure import Figure
 
-__all__ = ["Result", "RunInfo", "as_result", "match_names"]
+__all__ = ["PANDAS_HINT", "Result", "RunInfo", "as_result", "import_pandas", "match_names",
+           "summary_html"]
 
 PANDAS_HINT = 'pip install "cablecam[pandas]"'
 """How to get the optional pandas dependency (the error of :func:`import_pandas` says it)."""
@@ -81,8 +82,9 @@ class Result(np.ndarray):
 
     def __getitem__(self, key: Any) -> Any:
         out = super().__getitem__(key)
-        if isinstance(out, Result) and out.dtype.names is None:
-            return out.view(np.ndarray)  # a field: plain numbers, plain reductions
+        if isinstance(out, Result) and (out.dtype.names or ("",))[0] != "time":
+            # a field (plain numbers, plain reductions), or fields without time: no run's rows
+            return out.view(np.ndarray)
         return out
 
     def __reduce__(self) -> tuple:
@@ -225,7 +227,9 @@ class Result(np.ndarray):
             fig.suptitle(title)
         return fig
 
-    def _repr_html_(self) -> str:
+    def _repr_html_(self) -> str | None:
+        if (self.dtype.names or ("",))[0] != "time":  # made by a numpy function: no rows
+            return None  # (IPython shows the text repr then)
         return summary_html(self)
 
 
@@ -313,9 +317,11 @@ def _number(x: float) -> str:
     return f"{x:.6g}"
 
 
-def summary_html(result: Result, heading: str = "Co-simulation result") -> str:
-    """A compact HTML summary of ``result``: rows and steps, time span, how the run ended,
-    and per slave what it is and its recorded variables with their units."""
+def summary_html(result: Result, heading: str = "Co-simulation result",
+                 failure: bool = True) -> str:
+    """A compact HTML summary of ``result``: rows and steps, time span, how the run ended
+    (the failure only with ``failure``: a caller may show it itself), and per slave what it
+    is and its recorded variables with their units."""
     info = result.info
     rows = len(result)
     parts = [f"<div><strong>{html.escape(heading)}</strong>: {rows} rows"]
@@ -327,7 +333,7 @@ def summary_html(result: Result, heading: str = "Co-simulation result") -> str:
     if info.algorithm:
         parts.append(f" ({html.escape(info.algorithm)})")
     parts.append("</div>")
-    if info.failure:
+    if info.failure and failure:
         parts.append(f"<div><strong>failed</strong>: {html.escape(info.failure)}</div>")
     elif info.terminated:
         slave, when = info.terminated

@@ -203,15 +203,14 @@ class LoopRun:
 
     def _repr_html_(self) -> str:
         rows = [("controller", self.options.controller),
-                ("observer", str(self.options.observer)),
+                ("observer", self.options.observer or "none"),
                 ("planner", self.options.planner),
                 ("step, stop time", f"{self.options.step:g} s, {self.options.stop_time:g} s"),
                 ("plant nodes per cable", str(self.options.nodes))]
         changed = _changed_options(self.options)
         if changed:
             rows.append(("other options", ", ".join(f"{k} = {v}" for k, v in changed.items())))
-        rows.append(("outcome", self.status if self.error is None
-                     else f"{self.status}: {self.error}"))
+        rows.append(("outcome", "completed" if self.error is None else f"failed: {self.error}"))
         rows.append(("wall time", f"{self.wall_time_s:.3g} s"))
         if self.sim_time_s > 0:
             paced = ("" if self.real_time_factor is None else
@@ -224,7 +223,7 @@ class LoopRun:
                         f"<td style='text-align:left'>{html.escape(v)}</td></tr>"
                         for k, v in rows)
         return (f"<div><strong>Closed-loop run</strong></div><table>{table}</table>"
-                + summary_html(self.recorded, "Recorded"))
+                + summary_html(self.recorded, "Recorded", failure=False))
 
 
 _METRIC_ROWS = {  # headline key -> (label, text)
