@@ -39,6 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from cosim.engine.master import Master
+from cosim.engine.result import Result, RunInfo, as_result
 from cosim.engine.ssp import read_ssp
 from cosim.engine.system import System
 from cosim.engine.tbb import load_tbb
@@ -74,12 +75,15 @@ def _experiment(ssp: Path, stop: float | None, step: float | None) -> tuple[floa
     return float(stop), float(step)
 
 
-def _structured(times: np.ndarray, names: Sequence[str], values: np.ndarray) -> np.ndarray:
+def _structured(times: np.ndarray, names: Sequence[str], values: np.ndarray, step: float,
+                engine: str) -> Result:
+    """Another engine's samples as our master's :class:`Result` (no units: the engines do not
+    report them), so that ``to_pandas`` / ``plot`` work on either."""
     out = np.zeros(len(times), dtype=[("time", float)] + [(n, float) for n in names])
     out["time"] = times
     for j, n in enumerate(names):
         out[n] = values[:, j]
-    return out
+    return as_result(out, RunInfo(slaves={}, step=step, algorithm=f"jacobi ({engine})"))
 
 
 def _split(name: str) -> tuple[str, str]:
@@ -150,7 +154,8 @@ def run_libcosim(ssp: str | Path, record: Sequence[str], stop: float | None = No
     wall = time.perf_counter() - start
     del execution, observer  # libcosim does not call fmi2Terminate; free in this order
     times = np.arange(1, n_steps + 1) * step_ns * 1e-9
-    return EngineRun("libcosim", "jacobi", _structured(times, record, values), wall)
+    return EngineRun("libcosim", "jacobi", _structured(times, record, values, step, "libcosim"),
+                     wall)
 
 
 def run_ecos(ssp: str | Path, record: Sequence[str], stop: float | None = None,
@@ -181,4 +186,4 @@ def run_ecos(ssp: str | Path, record: Sequence[str], stop: float | None = None,
         sim.free()
     wall = time.perf_counter() - start
     times = np.arange(n_steps + 1) * step
-    return EngineRun("ecos", "jacobi", _structured(times, record, values), wall)
+    return EngineRun("ecos", "jacobi", _structured(times, record, values, step, "ecos"), wall)
