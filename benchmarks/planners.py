@@ -15,29 +15,24 @@ Run: ``python benchmarks/planners.py [--rate 1000] [--repeat 51]``.
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
 from collections.abc import Callable
 
 import numpy as np
 
+from analysis.study.reproduce import PAPER
+from analysis.study.timing import median_time
 from cosim.loop.trajectory_slave import TrajectorySlave
 from cosim.robot.trajectory import PLANNERS, paper_triangle, plan
 
-PAPER_SECONDS = {"parabolic": 0.33, "cubic": 0.48, "quintic": 0.68}
+PAPER_SECONDS = PAPER["planner_time_s"]
 TARGET_PLAN_AND_SAMPLE_MS = 1.0
 TARGET_SLAVE_STEP_US = 2.0
 
 
 def median_ms(func: Callable[[], object], repeat: int) -> tuple[float, float]:
     """Median wall and CPU time of ``repeat`` calls, in ms."""
-    wall, cpu = [], []
-    for _ in range(repeat):
-        start, used = time.perf_counter(), time.thread_time()
-        func()
-        cpu.append(time.thread_time() - used)
-        wall.append(time.perf_counter() - start)
-    return statistics.median(wall) * 1e3, statistics.median(cpu) * 1e3
+    wall, cpu = median_time(func, repeat)
+    return wall * 1e3, cpu * 1e3
 
 
 def main() -> None:

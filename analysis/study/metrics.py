@@ -1,5 +1,11 @@
-"""Metrics of a closed-loop run: tracking errors (true and believed), turning points, tensions,
-torques, smoothness."""
+"""Metrics of a closed-loop run: tracking errors (true, and as the controller sees them),
+turning points, tensions, torques, smoothness.
+
+The controller's position ``ctrl.X_est`` recorded at t is the one it worked with in its step
+from t - h to t (h the communication step): the measurement of t - h. Set beside X_d(t) it
+would show an error of h |V| that nobody makes (3.75 mm at the path's speed); it is compared
+with the reference and the platform at t - h.
+"""
 
 from __future__ import annotations
 
@@ -8,18 +14,42 @@ import numpy as np
 from cosim.loop.assembly import LoopRun
 from fmus.table import load_table
 
-__all__ = ["loop_metrics", "tracking_error"]
+__all__ = ["estimation_error", "loop_metrics", "tracking_error"]
 
 
 def _stack(result: np.ndarray, pattern: str, n: int) -> np.ndarray:
     return np.stack([result[pattern.format(j)] for j in range(1, n + 1)], axis=1)
 
 
+def _step_earlier(X: np.ndarray) -> np.ndarray:
+    """``X`` one row (one communication step: the loop records every step) earlier; the
+    first row, which has none before it, stays itself."""
+    return np.concatenate([X[:1], X[:-1]])
+
+
 def tracking_error(result: np.ndarray, believed: bool = False) -> np.ndarray:
-    """|X - X_d| per sample (m); ``believed`` uses the controller's position instead of the
-    plant's."""
-    X = _stack(result, "ctrl.X_est[{}]" if believed else "plant.platform.r[{}]", 3)
-    return np.linalg.norm(X - _stack(result, "traj.X_d[{}]", 3), axis=1)
+    """|X - X_d| per sample (m).
+
+    Parameters
+    ----------
+    result
+        A closed-loop run's recorded result (one row per communication step).
+    believed
+        The error as the controller sees it: its position ``ctrl.X_est`` at t (measured at
+        t - h) against the reference at t - h, instead of the plant's position against the
+        reference at t.
+    """
+    Xd = _stack(result, "traj.X_d[{}]", 3)
+    if believed:
+        return np.linalg.norm(_stack(result, "ctrl.X_est[{}]", 3) - _step_earlier(Xd), axis=1)
+    return np.linalg.norm(_stack(result, "plant.platform.r[{}]", 3) - Xd, axis=1)
+
+
+def estimation_error(result: np.ndarray) -> np.ndarray:
+    """|X_est(t) - X(t - h)| per sample (m): how far the controller's position is from the
+    platform's at the instant it stands for (zero with the tracker's measurement)."""
+    return np.linalg.norm(_stack(result, "ctrl.X_est[{}]", 3)
+                          - _step_earlier(_stack(result, "plant.platform.r[{}]", 3)), axis=1)
 
 
 def plant_and_model(run: LoopRun) -> dict[str, dict]:
@@ -48,6 +78,9 @@ def loop_metrics(run: LoopRun) -> dict:
 
     ``turning_point_errors_m``: for each interior waypoint, the largest |X - X_d| within 1 s
     either side of the time the platform should be there (the overshoot of the paper's Fig. 7).
+    ``mean_error_estimate_m``: the mean error as the controller sees it
+    (:func:`tracking_error` with ``believed``); ``max_estimation_error_m``: the largest
+    :func:`estimation_error`; both None for a controller without ``X_est``.
     """
     r, opts = run.result, run.options
     what = {
@@ -76,6 +109,7 @@ def loop_metrics(run: LoopRun) -> dict:
     dt = np.diff(t)
     jerk = np.linalg.norm(np.diff(acc, axis=0), axis=1) / dt if len(t) > 1 else np.zeros(1)
     slack = _stack(r, "plant.cable[{}].slack", 4).astype(bool)
+    estimated = "ctrl.X_est[1]" in r.dtype.names
     sat = _stack(r, "plant.motor[{}].saturated", 4).astype(bool)
     return {
         **what,
@@ -86,7 +120,8 @@ def loop_metrics(run: LoopRun) -> dict:
         "mean_error_m": float(e.mean()),
         "max_error_m": float(e.max()),
         "mean_error_estimate_m": float(tracking_error(r, believed=True).mean())
-        if "ctrl.X_est[1]" in r.dtype.names else None,
+        if estimated else None,
+        "max_estimation_error_m": float(estimation_error(r).max()) if estimated else None,
         "tension_min_N": float(T_low.min()),
         "tension_max_N": float(T_pulley.max()),
         "torque_max_abs_Nm": float(np.abs(tau_cmd).max()),

@@ -16,17 +16,27 @@ from __future__ import annotations
 
 import json
 import os
-import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
-from analysis.study.figures import compare_planners, compare_tracking, run_figures
+from analysis.study.figures import RUN_FIGURES, compare_planners, compare_tracking, run_figures
 from analysis.study.metrics import loop_metrics
+from analysis.study.report_document import (
+    BulletList,
+    Document,
+    Figure,
+    Heading,
+    Paragraph,
+    Table,
+    from_markdown,
+)
 from analysis.study.robustness import Case, case_index, robustness_cases, row, run_case
 from analysis.study.robustness import report as robustness_report
+from analysis.study.timing import median_time
 from cosim.control.element import load_element
 from cosim.engine.fmu_cache import model_description
 from cosim.loop.assembly import LoopRun, run_closed_loop
@@ -34,7 +44,8 @@ from cosim.loop.options import LoopOptions
 from cosim.robot.trajectory import PLANNERS, paper_triangle, plan
 from fmus import plant_fmu
 
-__all__ = ["PAPER", "experiment_matrix", "planner_times", "reproduce", "robustness_matrix"]
+__all__ = ["PAPER", "FigureJob", "experiment_matrix", "planner_times", "reproduce",
+           "robustness_matrix"]
 
 PAPER = {"turning_none_m": (0.1138, 0.1111), "turning_quintic_m": (0.0129, 0.0159),
          "mean_without_dob_m": 0.16, "mean_with_dob_m": 0.04,
@@ -44,6 +55,40 @@ PAPER_LOOP = {"controller": "paper", "observer": "dob"}
 EXTRA_CONTROLLERS = ("heavy",)
 FRICTION = {"drive_friction": 0.3, "plant_parameters": {"motor[*].C": 2 * 1.88e-4}}
 """The drive friction of the extra controllers' friction rows (the plant only)."""
+WHY_OURS_DIFFER = (
+    "The observer acts at the drives (eqs. 11-13): it cancels what differs from the feed-"
+    "forward at each winch. In the pure model-mismatch scenario the drives already deliver "
+    "the commanded tension closely; the remaining error is made on the platform side of the "
+    "cables (their swing and inertia), which a drive-level observer cannot see, so it does "
+    "not cut the true error there. Against the disturbances it exists for (torque "
+    "disturbance, drive mismatch) it does.",
+    "With psi of 0.05-0.1 s our observer let interior cable segments chatter slack (its "
+    "compensation reaches the cable-stretch modes); at psi = 0.3 s every segment stays taut "
+    "on the light cables, as the eigenvalue check of the observer loop on the FMU-linearized "
+    "plant predicts. With Table 1's heavy cables that check needs psi >= 0.63 s, and even at "
+    "1 s the observer makes the error worse than without it (large-signal effects of 6-7 m of"
+    " sag).",
+    "What the observer does do at rest (cablecam dob-design, the sampled loop linearized as "
+    "it runs): the PD loop alone has a slowly growing mode near 3 rad/s (about 0.1 1/s at "
+    "p1-p3, confirmed in the co-simulation), which a 20 s run hardly shows; the observer "
+    "removes it for psi near 0.2-0.4 s (light cables) and slows it tenfold with Table 1's "
+    "cables.",
+    "The paper's controller treats the cables as static. Table 1's cables weigh twice the "
+    "platform and their first transverse modes (2-5 rad/s) are all but undamped, so every "
+    "edge leaves them swinging, and the swing moves the platform by decimetres. The heavy-"
+    "cable controller feeds forward lengths and torques from a model of the swinging cables "
+    "(the plant FMU's own equations with the nominal parameters) under stiff collocated winch"
+    " servos: millimetres at both densities, where its drive-level observer has only friction"
+    " left to remove. It removes it 3.4x with the light cables; with Table 1's about 1.8x: "
+    "the friction's sign change at every winch reversal kicks the all but undamped cables "
+    "into a swing faster than Q (psi 0.3 s) follows; on the clean plant it changes nothing "
+    "(ratio 1.00 with Table 1's cables, 1.07 with the light ones).",
+    "Table 1's 0.456 kg/m cables sag by metres (5.7/7.3 m at p1 on the long cables): the "
+    "rigid feed-forward with a parabolic weight correction is off by up to 20 % in tension, "
+    "so the errors are decimetres to metres; a real 3 mm steel rope (0.0456 kg/m) behaves as "
+    "the paper describes.",
+)
+"""The report's section "Why ours differ", one item each."""
 
 
 def experiment_matrix(densities: tuple[float, ...] = DENSITIES,
@@ -99,24 +144,31 @@ def _run(options: dict) -> tuple[dict, LoopRun]:
     return loop_metrics(run), run
 
 
-def planner_times() -> dict[str, float]:
-    """Time to plan the triangle and sample it at 1 kHz (s), per planner."""
+PLANNER_REPEAT = 51
+"""Timed calls per planner (after :data:`PLANNER_WARMUP` untimed ones); the median is reported,
+as in ``benchmarks/planners.py``."""
+PLANNER_WARMUP = 3
+
+
+def planner_times(repeat: int = PLANNER_REPEAT, warmup: int = PLANNER_WARMUP
+                  ) -> dict[str, float]:
+    """Time to plan the triangle and sample it at 1 kHz (s), per planner: the median wall
+    time of ``repeat`` calls after ``warmup`` untimed ones (:func:`~analysis.study.timing.
+    median_time`)."""
     waypoints, durations = paper_triangle()
     t = np.arange(0.0, float(np.sum(durations)) + 5e-4, 1e-3)
-    out = {}
-    for p in PLANNERS:
-        start = time.perf_counter()
-        plan(waypoints, durations, p).sample(t)
-        out[p] = time.perf_counter() - start
-    return out
+    return {p: median_time(lambda p=p: plan(waypoints, durations, p).sample(t), repeat,
+                           warmup)[0]
+            for p in PLANNERS}
 
 
 def reproduce(out: Path, densities: tuple[float, ...] = DENSITIES,
               planners: tuple[str, ...] = PLANNERS, workers: int | None = None,
               controllers: tuple[str, ...] = EXTRA_CONTROLLERS, progress: bool = False,
               robustness: bool = True) -> dict:
-    """Run the matrix (in parallel processes), write ``report.md``, ``summary.json`` and the
-    figures into ``out``, and return the metrics by run name. ``controllers`` (plug-in specs,
+    """Run the matrix (in parallel processes), write ``report.md``, ``report.html`` (the same
+    report in one file, its figures inlined), ``summary.json`` and the figures into ``out``,
+    and return the metrics by run name. ``controllers`` (plug-in specs,
     ``package.module:Class``, or built-in names) add rows of their own; ``progress`` shows a
     progress bar of the finished runs on stderr; ``robustness`` adds the robustness section
     (:func:`robustness_matrix`, its rows also in ``robustness.json``)."""
@@ -125,8 +177,8 @@ def reproduce(out: Path, densities: tuple[float, ...] = DENSITIES,
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     workers = workers or min(len(matrix), os.cpu_count() or 1)
-    jobs = [(needs, draw) for needs, draw in _figure_jobs(densities, planners, controllers, out)
-            if set(needs) <= set(matrix)]  # a controller without an observer row: no figure
+    jobs = [job for job in _figure_jobs(densities, planners, controllers, out)
+            if set(job.needs) <= set(matrix)]  # a controller without an observer row: no figure
     figures: list[list[Path]] = [[] for _ in jobs]
     metrics, runs, robust = {}, {}, {}
     plant_fmu()  # built and its model description parsed here: forked workers inherit both
@@ -147,19 +199,17 @@ def reproduce(out: Path, densities: tuple[float, ...] = DENSITIES,
                 robust[name] = future.result()
                 continue
             metrics[name], runs[name] = future.result()
-            for k, (needs, draw) in enumerate(jobs):
-                if not figures[k] and name in needs and all(n in runs for n in needs):
-                    figures[k] = draw(*(runs[n] for n in needs))
+            for k, job in enumerate(jobs):
+                if not figures[k] and name in job.needs and all(n in runs for n in job.needs):
+                    figures[k] = job.draw(*(runs[n] for n in job.needs))
     metrics = {name: metrics[name] for name in matrix}  # the matrix's order
     (out / "summary.json").write_text(json.dumps(metrics, indent=2))
     names = [load_element(spec).__qualname__ for spec in controllers]
-    report = _report(metrics, densities, planners, planner_times(),
-                     [p for paths in figures for p in paths], out, names)
-    if study:
-        rows = _robustness_rows(study, robust)
+    drawn = [(job, path) for job, paths in zip(jobs, figures, strict=True) for path in paths]
+    rows = _robustness_rows(study, robust) if study else {}
+    if rows:
         (out / "robustness.json").write_text(json.dumps(rows, indent=1))
-        report += _robustness_section(rows)
-    (out / "report.md").write_text(report)
+    _report(metrics, densities, planners, planner_times(), drawn, out, names, rows).write(out)
     return metrics
 
 
@@ -187,34 +237,75 @@ def _robustness_section(rows: dict[str, dict[str, dict]]) -> str:
     return "\n".join(lines)
 
 
+class FigureJob(NamedTuple):
+    """One of the report's figures: the runs it needs, how it is drawn from them (the files
+    it writes), the report's section it belongs to and its caption(s) by file name."""
+
+    needs: list[str]
+    draw: Callable[..., list[Path]]
+    section: str
+    captions: dict[str, str]
+
+
+SECTIONS = ("planners", "observer", "disturbance", "controllers")
+"""The sections of the report that show figures, in its order (:class:`FigureJob`)."""
+
+
 def _figure_jobs(densities: tuple[float, ...], planners: tuple[str, ...],
-                 controllers: tuple[str, ...], out: Path
-                 ) -> list[tuple[list[str], Callable[..., list[Path]]]]:
-    """The report's figures, in its order: (the runs each needs, drawing it from them)."""
-    jobs: list[tuple[list[str], Callable[..., list[Path]]]] = []
+                 controllers: tuple[str, ...], out: Path) -> list[FigureJob]:
+    """The report's figures, in its order within each section."""
+    jobs: list[FigureJob] = []
+    corners = np.cumsum(LoopOptions(**PAPER_LOOP).durations)[:-1]
+    at = " and ".join(f"p{k + 2} (t = {c:g} s)" for k, c in enumerate(corners))
 
     def tracking(labels: list[str], path: Path) -> Callable[..., list[Path]]:
         return lambda *runs: [compare_tracking(list(runs), labels, path)]
 
+    def job(needs, draw, section, path: Path, caption: str) -> FigureJob:
+        return FigureJob(needs, draw, section, {path.name: caption})
+
     for rho in densities:
         tag = f"rho={rho:g}"
-        jobs.append(([f"{p} nodob {tag}" for p in planners], lambda *runs, tag=tag: [
-            compare_planners(list(runs), out / f"fig5_planners_{tag}.png")]))
+        path = out / f"fig5_planners_{tag}.png"
+        jobs.append(job([f"{p} nodob {tag}" for p in planners], lambda *runs, path=path: [
+            compare_planners(list(runs), path)], "planners", path,
+            f"Paper Fig. 5, {rho:g} kg/m: the pulley-end tension (top) and unstretched length "
+            f"(bottom) of each cable with each planner ({', '.join(planners)}), the paper's "
+            "controller without the observer. Look at the corners: without transition "
+            "planning the tensions jump; the higher the planner's order, the smoother they "
+            "change."))
         if "none" in planners and "quintic" in planners:
-            jobs.append(([f"none nodob {tag}", f"quintic nodob {tag}"], tracking(
-                ["without transition planning", "quintic"], out / f"fig7_tracking_{tag}.png")))
+            path = out / f"fig7_tracking_{tag}.png"
+            jobs.append(job([f"none nodob {tag}", f"quintic nodob {tag}"], tracking(
+                ["without transition planning", "quintic"], path), "planners", path,
+                f"Paper Fig. 7, {rho:g} kg/m: the horizontal path (left) and the true "
+                "tracking error (right) without transition planning and with quintic. Look "
+                f"at the overshoot at the corners, {at}."))
         if "quintic" in planners:
-            jobs.append(([f"quintic nodob {tag}", f"quintic dob {tag}"], tracking(
-                ["PD feed-forward", "PD feed-forward + observer"], out / f"fig8_dob_{tag}.png")))
+            path = out / f"fig8_dob_{tag}.png"
+            jobs.append(job([f"quintic nodob {tag}", f"quintic dob {tag}"], tracking(
+                ["PD feed-forward", "PD feed-forward + observer"], path), "observer", path,
+                f"Paper Fig. 8, {rho:g} kg/m: the paper's controller without and with its "
+                "observer on the clean plant (quintic). The paper's observer cuts the error "
+                f"{PAPER['mean_without_dob_m'] / PAPER['mean_with_dob_m']:.1f}x; look at "
+                "whether ours lowers the curve, and where."))
         for spec in controllers:
             name = load_element(spec).__qualname__
             if "quintic" in planners:
-                jobs.append(([f"quintic dob {tag}", f"{name} quintic dob {tag}"], tracking(
-                    ["paper: eq. 10 + observer", f"{name} + observer"],
-                    out / f"controllers_{name}_{tag}.png")))
+                path = out / f"controllers_{name}_{tag}.png"
+                jobs.append(job([f"quintic dob {tag}", f"{name} quintic dob {tag}"], tracking(
+                    ["paper: eq. 10 + observer", f"{name} + observer"], path), "controllers",
+                    path, f"The paper's controller and {name}, each with its observer, "
+                    f"{rho:g} kg/m (quintic): paths (left) and true tracking errors (right); "
+                    "both errors on one axis: the gap between them is what the "
+                    "controller makes of the swinging cables."))
     light = min(densities)
-    jobs.append(([f"quintic dob torque rho={light:g}"],
-                 lambda run: run_figures(run, out / "fig6_9_quintic_dob_torque")))
+    folder = out / "fig6_9_quintic_dob_torque"
+    about = (f"Paper Figs. 6 and 9: the paper's controller with its observer, quintic, "
+             f"{light:g} kg/m, under a torque disturbance at every motor. ")
+    jobs.append(FigureJob([f"quintic dob torque rho={light:g}"],
+                          lambda run: run_figures(run, folder), "disturbance",
+                          {n: about + c for n, c in RUN_FIGURES.items()}))
     return jobs
 
 
@@ -222,119 +313,188 @@ def _fmt(x: float | None) -> str:
     return "n/a" if x is None else f"{x:.4f}"
 
 
-def _controller_lines(metrics: dict, name: str, rho: float) -> list[str]:
-    """The report's lines on one extra controller at one density (empty without its rows)."""
-    tag = f"rho={rho:g}"
-    row = lambda what: metrics.get(f"{name} quintic{what} {tag}")  # noqa: E731
-    if row("") is None:
-        return []
-    lines = [f"- {name}, quintic: mean error {row('')['mean_error_m']:.4f} m without the "
-             "observer, turning points "
-             + ", ".join(_fmt(x) for x in row("")["turning_point_errors_m"]) + " m"]
-    if row(" dob") is not None:
-        a, b = row("")["mean_error_m"], row(" dob")["mean_error_m"]
-        lines[-1] += (f"; with it {b:.4f} m (paper {PAPER['mean_with_dob_m']} m), turning points "
-                      + ", ".join(_fmt(x) for x in row(" dob")["turning_point_errors_m"])
-                      + f" m: ratio {a / b:.3f}.")
-    if row(" friction") is not None and row(" dob friction") is not None:
-        a, b = row(" friction")["mean_error_m"], row(" dob friction")["mean_error_m"]
-        lines.append(f"- {name} with drive friction (0.3 N m Coulomb, 2x viscous): "
-                     f"{a:.4f} m without the observer, {b:.4f} m with it: ratio {a / b:.1f}.")
-    return lines
+def _value(metrics: dict, name: str, key: str):
+    """``metrics[name][key]``, or None for a run not in the matrix or failed before it."""
+    return metrics.get(name, {}).get(key)
 
 
-def _report(metrics: dict, densities, planners, times: dict, figures: list[Path],
-            out: Path, controllers: list[str] = ()) -> str:
+def _num(x: float | None, digits: int = 4) -> str:
+    return "–" if x is None else f"{x:.{digits}f}"
+
+
+def _pair(xs: list | None) -> str:
+    return "–" if xs is None else " / ".join(_fmt(x) for x in xs)
+
+
+def _ratio(a: float | None, b: float | None) -> str:
+    return f"{a / b:.1f}x" if a and b else "–"
+
+
+def _paper_table(metrics: dict, densities, times: dict) -> Table:
+    """The paper's numbers beside ours: one row per quantity, one column per density."""
+    def per_rho(f: Callable[[str], str]) -> tuple[str, ...]:
+        return tuple(f(f"rho={rho:g}") for rho in densities)
+
+    def turning(planner: str) -> Callable[[str], list | None]:
+        return lambda tag: _value(metrics, f"{planner} nodob {tag}", "turning_point_errors_m")
+
+    def mean(run: str) -> Callable[[str], float | None]:
+        return lambda tag: _value(metrics, f"quintic {run} {tag}", "mean_error_m")
+
+    none_p, quin_p = PAPER["turning_none_m"], PAPER["turning_quintic_m"]
+    without, with_ = PAPER["mean_without_dob_m"], PAPER["mean_with_dob_m"]
+    paper_planners = PAPER["planner_time_s"]
+    rows = [
+        ("turning-point errors p2 / p3 without transition planning (m)", _pair(none_p),
+         *per_rho(lambda tag: _pair(turning("none")(tag)))),
+        ("turning-point errors p2 / p3 with quintic planning (m)", _pair(quin_p),
+         *per_rho(lambda tag: _pair(turning("quintic")(tag)))),
+        ("quintic planning cuts them, p2 / p3",
+         " / ".join(_ratio(a, b) for a, b in zip(none_p, quin_p, strict=True)),
+         *per_rho(lambda tag: " / ".join(
+             _ratio(a, b) for a, b in zip(turning("none")(tag) or [None] * 2,
+                                          turning("quintic")(tag) or [None] * 2, strict=True)))),
+        ("mean error, quintic, PD feed-forward (m)", f"{without:g}",
+         *per_rho(lambda tag: _num(mean("nodob")(tag)))),
+        ("mean error, quintic, PD feed-forward + observer (m)", f"{with_:g}",
+         *per_rho(lambda tag: _num(mean("dob")(tag)))),
+        ("the observer cuts it", _ratio(without, with_),
+         *per_rho(lambda tag: _ratio(mean("nodob")(tag), mean("dob")(tag)))),
+        ("planning time, " + " / ".join(paper_planners) + " (any density)",
+         " / ".join(f"{s:g}" for s in paper_planners.values()) + " s",
+         " / ".join(f"{1e3 * times[p]:.2f}" for p in paper_planners) + " ms",
+         *("as left",) * (len(densities) - 1)),
+    ]
+    return Table(("quantity", "paper", *(f"ours, {rho:g} kg/m" for rho in densities)),
+                 tuple(rows), "The paper's numbers beside ours (– : not in this run's "
+                 "matrix). The turning-point error is the largest |X - X_d| within 1 s of the "
+                 "time the platform should pass the corner; the paper's planning times are "
+                 "seconds and it does not say what they cover, ours are milliseconds of "
+                 "planning and sampling at 1 kHz.")
+
+
+def _controllers_table(metrics: dict, densities, controllers: list[str]) -> Table:
+    """The paper's controller and each further one, without and with the observer, side by
+    side: one column per controller and observer, rows per density."""
+    columns = [("paper's PD feed-forward", "quintic nodob{fr} {tag}", False),
+               ("paper's PD feed-forward + observer", "quintic dob{fr} {tag}", False)]
+    for name in controllers:
+        columns += [(name, name + " quintic{fr} {tag}", True),
+                    (f"{name} + observer", name + " quintic dob{fr} {tag}", True)]
+    quantities = [("mean error (m)", "mean_error_m", "", _num),
+                  ("max error (m)", "max_error_m", "", _num),
+                  ("turning-point errors p2 / p3 (m)", "turning_point_errors_m", "", _pair),
+                  ("mean error, drive friction (m)", "mean_error_m", " friction", _num),
+                  ("min tension (N)", "tension_min_N", "", lambda x: _num(x, 1)),
+                  ("slack (% of the time)", "slack_fraction", "",
+                   lambda x: _num(None if x is None else 100 * x, 1))]
+    rows = []
+    for rho in densities:
+        tag = f"rho={rho:g}"
+        for label, key, fr, show in quantities:
+            # the paper's controller has no friction rows
+            rows.append((f"{label}, {rho:g} kg/m", *(
+                show(_value(metrics, run.format(fr=fr, tag=tag), key) if fr == "" or extra
+                     else None) for _, run, extra in columns)))
+    return Table(("quantity", *(c[0] for c in columns)), tuple(rows),
+                 "The controllers side by side on the quintic path (– : not run): the "
+                 "paper's eq. (10) and " + (", ".join(controllers) or "no further controller")
+                 + ", each without and with its observer; the friction rows add "
+                 f"{FRICTION['drive_friction']:g} N m Coulomb friction at every drive and the "
+                 "viscous `" + ", ".join(f"{k} = {v:g}" for k, v in
+                                         FRICTION["plant_parameters"].items())
+                 + "` (twice the nominal; the plant only).")
+
+
+def _disturbance_table(metrics: dict, light: float) -> Table:
+    rows = []
+    for dist in ("torque", "gust+noise"):
+        runs = [metrics.get(f"quintic {o} {dist} rho={light:g}") for o in ("nodob", "dob")]
+        m = runs[0] or runs[1] or {}
+        what = {"torque": f"a {m.get('torque_disturbance_Nm', 0):g} N m torque step at every "
+                          "motor",
+                "gust+noise": f"a {m.get('gust_N', 0):g} N gust along x and "
+                              f"{m.get('noise_rad_s', 0):g} rad/s motor-speed noise"}[dist]
+        a, b = (None if r is None else r.get("mean_error_m") for r in runs)
+        rows.append((what, _num(a), _num(b), _ratio(a, b)))
+    return Table(("disturbance", "mean error without the observer (m)",
+                  "with the observer (m)", "the observer cuts it"), tuple(rows),
+                 f"The paper's controller under the disturbances its observer exists for "
+                 f"(quintic, {light:g} kg/m).")
+
+
+def _all_runs_table(metrics: dict) -> Table:
+    head = ("run", "turning errors (m)", "mean (m)", "max (m)", "final (m)", "T min (N)",
+            "T max (N)", "max |tau| (N m)", "max dT/step (N)", "slack %", "done")
+    rows = []
+    for name, m in metrics.items():
+        if "mean_error_m" not in m:  # failed before its first sample
+            rows.append((name, *("–",) * (len(head) - 2), "no"))
+            continue
+        rows.append((name, _pair(m["turning_point_errors_m"]), _num(m["mean_error_m"]),
+                     _num(m["max_error_m"]), _num(m["final_error_m"]),
+                     _num(m["tension_min_N"], 1), _num(m["tension_max_N"], 1),
+                     _num(m["torque_max_abs_Nm"], 2), _num(m["max_tension_step_N"], 2),
+                     _num(100 * m["slack_fraction"], 1), "yes" if m["completed"] else "no"))
+    return Table(head, tuple(rows), "Every run of the matrix (also in `summary.json`).")
+
+
+def _report(metrics: dict, densities, planners, times: dict,
+            figures: list[tuple[FigureJob, Path]], out: Path, controllers: list[str] = (),
+            robustness: dict | None = None) -> Document:
+    """The report as a document: ``figures`` (each drawn file with its job) shown in their
+    sections, ``robustness`` (rows of :func:`_robustness_rows`) its last section."""
     d = LoopOptions(**PAPER_LOOP)
     psis = " / ".join(f"{LoopOptions(cable_density=rho, **PAPER_LOOP).param('obs.psi'):g} s "
                       f"({rho:g} kg/m)" for rho in densities)
-    lines = ["# cablecam: the paper's experiments, reproduced", "",
-             "The paper's rows run its controller, eq. (10), and its observer; further "
-             "controllers (" + (", ".join(controllers) or "none") + ") add their own rows "
-             "(quintic, without and with the observer, clean plant and drive friction).", "",
-             f"Triangle p1 -> p2 -> p3 -> p1 ({'/'.join(f'{t:g}' for t in d.durations)} s), "
-             f"{1e3 * d.step:g} ms communication step, plant FMU with {d.nodes} nodes per cable, "
-             f"cable damping {d.cable_damping:g} N s/m, {d.param('ctrl.measure')} measurement, "
-             f"paper's observer psi {psis} from the eigenvalue check of `cablecam dob-design`, "
-             f"platform loop {d.param('ctrl.bandwidth'):g} rad/s; the heavy-cable "
-             f"controller's observer psi {LoopOptions().param('obs.psi'):g} s (the same check). "
-             "Errors are |X - X_d| of the true platform position.", ""]
-    head = ("| run | turning errors (m) | mean (m) | max (m) | final (m) | T min (N) | "
-            "T max (N) | max |tau| (N m) | max dT/step (N) | slack % | done |")
-    lines += [head, "|" + "---|" * 11]
-    for name, m in metrics.items():
-        tp = ", ".join(_fmt(x) for x in m["turning_point_errors_m"])
-        lines.append(f"| {name} | {tp} | {m['mean_error_m']:.4f} | {m['max_error_m']:.4f} | "
-                     f"{m['final_error_m']:.4f} | {m['tension_min_N']:.1f} | "
-                     f"{m['tension_max_N']:.1f} | {m['torque_max_abs_Nm']:.2f} | "
-                     f"{m['max_tension_step_N']:.2f} | {100 * m['slack_fraction']:.1f} | "
-                     f"{'yes' if m['completed'] else 'no'} |")
-    lines += ["", "## Beside the paper", ""]
-    for rho in densities:
-        tag = f"rho={rho:g}"
-        lines.append(f"### Cable density {rho:g} kg/m")
-        if {"none", "quintic"} <= set(planners):
-            none = metrics[f"none nodob {tag}"]["turning_point_errors_m"]
-            quin = metrics[f"quintic nodob {tag}"]["turning_point_errors_m"]
-            ratio = [a / b for a, b in zip(none, quin, strict=True) if a and b]
-            lines.append(f"- Turning-point errors without transition planning "
-                         f"{', '.join(_fmt(x) for x in none)} m (paper "
-                         f"{PAPER['turning_none_m'][0]}/{PAPER['turning_none_m'][1]}), with "
-                         f"quintic {', '.join(_fmt(x) for x in quin)} m (paper "
-                         f"{PAPER['turning_quintic_m'][0]}/{PAPER['turning_quintic_m'][1]}): "
-                         f"{', '.join(f'{r:.1f}x' for r in ratio)} smaller (paper 8.8x/7.0x).")
-        if "quintic" in planners:
-            a = metrics[f"quintic nodob {tag}"]["mean_error_m"]
-            b = metrics[f"quintic dob {tag}"]["mean_error_m"]
-            slack = 100 * metrics[f"quintic dob {tag}"]["slack_fraction"]
-            lines.append(f"- Mean error without the observer {a:.4f} m, with it {b:.4f} m "
-                         f"(paper 0.16 vs 0.04 m): ratio {a / b:.2f}; with the observer some "
-                         f"segment is slack {slack:.1f} % of the time.")
-        for name in controllers:
-            lines += _controller_lines(metrics, name, rho)
-        lines.append("")
-    light = min(densities)
-    for dist in ("torque", "gust+noise"):
-        a = metrics[f"quintic nodob {dist} rho={light:g}"]["mean_error_m"]
-        b = metrics[f"quintic dob {dist} rho={light:g}"]["mean_error_m"]
-        lines.append(f"- With the {dist} disturbance ({light:g} kg/m): mean error {a:.4f} m "
-                     f"without the observer, {b:.4f} m with it: ratio {a / b:.1f}.")
-    lines += ["", "Planner computation (plan the triangle and sample it at 1 kHz): "
-              + ", ".join(f"{p} {1e3 * s:.2f} ms" for p, s in times.items())
-              + " (paper: parabolic 0.33 s, cubic 0.48 s, quintic 0.68 s).", "",
-              "## Why ours differ", "",
-              "- The observer acts at the drives (eqs. 11-13): it cancels what differs from the "
-              "feed-forward at each winch. In the pure model-mismatch scenario the drives already "
-              "deliver the commanded tension closely; the remaining error is made on the "
-              "platform side of the cables (their swing and inertia), which a drive-level "
-              "observer cannot see, so it does not cut the true error there. Against the "
-              "disturbances it exists for (torque disturbance, drive mismatch) it does.",
-              "- With psi of 0.05-0.1 s our observer let interior cable segments chatter slack "
-              "(its compensation reaches the cable-stretch modes); at psi = 0.3 s every segment "
-              "stays taut on the light cables, as the eigenvalue check of the observer loop on "
-              "the FMU-linearized plant predicts. With Table 1's heavy cables that check needs "
-              "psi >= 0.63 s, and even at 1 s the observer makes the error worse than without "
-              "it (large-signal effects of 6-7 m of sag).",
-              "- What the observer does do at rest (cablecam dob-design, the sampled loop "
-              "linearized as it runs): the PD loop alone has a slowly growing mode near 3 rad/s "
-              "(about 0.1 1/s at p1-p3, confirmed in the co-simulation), which a 20 s run hardly "
-              "shows; the observer removes it for psi near 0.2-0.4 s (light cables) and slows it "
-              "tenfold with Table 1's cables.",
-              "- The paper's controller treats the cables as static. Table 1's cables weigh "
-              "twice the platform and their first transverse modes (2-5 rad/s) are all but "
-              "undamped, so every edge leaves them swinging, and the swing moves the platform "
-              "by decimetres. The heavy-cable controller feeds forward lengths and torques "
-              "from a model of the swinging cables (the plant FMU's own equations with the "
-              "nominal parameters) under stiff collocated winch servos: millimetres at both "
-              "densities, where its drive-level observer has only friction left to remove. It "
-              "removes it 3.4x with the light cables; with Table 1's about 1.8x: the friction's "
-              "sign change at every winch reversal kicks the all but undamped cables into a "
-              "swing faster than Q (psi 0.3 s) follows; on the clean plant it changes nothing "
-              "(ratio 1.00 with Table 1's cables, 1.07 with the light ones).",
-              "- Table 1's 0.456 kg/m cables sag by metres (5.7/7.3 m at p1 on the long cables): "
-              "the rigid feed-forward with a parabolic weight correction is off by up to 20 % in "
-              "tension, so the errors are decimetres to metres; a real 3 mm steel rope "
-              "(0.0456 kg/m) behaves as the paper describes.",
-              "", "Figures: " + ", ".join(f"`{p.relative_to(out)}`" for p in figures)]
-    return "\n".join(lines) + "\n"
 
+    def shown(section: str) -> list[Figure]:
+        return [Figure(path.relative_to(out), job.captions[path.name])
+                for job, path in figures if job.section == section]
+
+    doc = Document()
+    doc.add(Heading("cablecam: the paper's experiments, reproduced", 1),
+            Paragraph("The paper's rows run its controller, eq. (10), and its observer; further "
+                      "controllers (" + (", ".join(controllers) or "none") + ") add their own "
+                      "rows (quintic, without and with the observer, clean plant and drive "
+                      "friction)."),
+            Paragraph(f"Triangle p1 -> p2 -> p3 -> p1 "
+                      f"({'/'.join(f'{t:g}' for t in d.durations)} s), "
+                      f"{1e3 * d.step:g} ms communication step, plant FMU with {d.nodes} nodes "
+                      f"per cable, cable damping {d.cable_damping:g} N s/m, "
+                      f"{d.param('ctrl.measure')} measurement, paper's observer psi {psis} "
+                      "from the eigenvalue check of `cablecam dob-design`, platform loop "
+                      f"{d.param('ctrl.bandwidth'):g} rad/s; the heavy-cable controller's "
+                      f"observer psi {LoopOptions().param('obs.psi'):g} s (the same check). "
+                      "Errors are |X - X_d| of the true platform position."),
+            Heading("Beside the paper"),
+            _paper_table(metrics, densities, times),
+            Paragraph("Planner computation (plan the triangle and sample it at 1 kHz), the "
+                      f"median of {PLANNER_REPEAT} calls after {PLANNER_WARMUP} untimed ones: "
+                      + ", ".join(f"{p} {1e3 * s:.2f} ms" for p, s in times.items())
+                      + " (`benchmarks/planners.py` splits it into planning and sampling)."),
+            Heading("Transition planning"),
+            Paragraph("The planners shape how the platform enters and leaves each corner; the "
+                      "paper's controller without the observer, so that the planner alone "
+                      "makes the difference."),
+            *shown("planners"),
+            Heading("The disturbance observer"),
+            Paragraph("The observer estimates, at each drive, what differs from the "
+                      "feed-forward and cancels it: on the clean plant (a model mismatch "
+                      "only) and under the disturbances it exists for."),
+            *shown("observer"))
+    doc.add(_disturbance_table(metrics, min(densities)),
+            *shown("disturbance"),
+            Heading("The controllers side by side"),
+            Paragraph("The paper's controller treats the cables as static; the heavy-cable "
+                      "controller (the default of `cablecam run`) feeds forward the lengths "
+                      "and torques of a model of the swinging cables (why: the last section)."),
+            _controllers_table(metrics, densities, controllers),
+            *shown("controllers"),
+            Heading("Why ours differ"),
+            BulletList(WHY_OURS_DIFFER),
+            Heading("Every run"),
+            _all_runs_table(metrics))
+    if robustness:
+        doc.add(*from_markdown(_robustness_section(robustness)))
+    return doc
