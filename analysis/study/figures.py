@@ -30,7 +30,7 @@ RUN_FIGURES = {
                   "over the run: look for tension steps at the corners and for a cable "
                   "approaching its minimum tension.",
     "motion.png": "The platform's velocity (top) and acceleration (bottom) along x, y and z "
-                  "against the planned ones (dashed): how closely the motion follows the "
+                  "against the reference (dashed): how closely the motion follows the "
                   "planner's profile, and the ripple the cables add.",
     "tracking.png": "Left: the platform's horizontal path against the reference. Right: the "
                     "true error |X(t) - X_d(t)|; the error as the controller sees it, its "
@@ -102,7 +102,7 @@ def run_figures(run: LoopRun, out: Path) -> list[Path]:
     ax[0].plot(t, _series(run, "plant.platform.v[{}]", 3))
     ax[0].plot(t, _series(run, "traj.V_d[{}]", 3), "k--", lw=0.7)
     ax[0].set_ylabel("velocity (m/s)")
-    _legend(ax[0], ["x", "y", "z", "planned"], fontsize=8)
+    _legend(ax[0], ["x", "y", "z", "reference"], fontsize=8)
     ax[1].plot(t, _series(run, "plant.platform.a[{}]", 3))
     ax[1].plot(t, _series(run, "traj.A_d[{}]", 3), "k--", lw=0.7)
     ax[1].set_ylabel("acceleration (m/s^2)")

@@ -361,7 +361,7 @@ def _paper_table(metrics: dict, densities, times: dict) -> Table:
         ("the observer cuts it", _ratio(without, with_),
          *per_rho(lambda tag: _ratio(mean("nodob")(tag), mean("dob")(tag)))),
         ("planning time, " + " / ".join(paper_planners) + " (any density)",
-         " / ".join(f"{s:g}" for s in paper_planners.values()) + " s",
+         " / ".join(f"{s:g} s" for s in paper_planners.values()),
          " / ".join(f"{1e3 * times[p]:.2f}" for p in paper_planners) + " ms",
          *("as left",) * (len(densities) - 1)),
     ]
@@ -393,7 +393,7 @@ def _controllers_table(metrics: dict, densities, controllers: list[str]) -> Tabl
         tag = f"rho={rho:g}"
         for label, key, fr, show in quantities:
             # the paper's controller has no friction rows
-            rows.append((f"{label}, {rho:g} kg/m", *(
+            rows.append((f"{rho:g} kg/m: {label}", *(
                 show(_value(metrics, run.format(fr=fr, tag=tag), key) if fr == "" or extra
                      else None) for _, run, extra in columns)))
     return Table(("quantity", *(c[0] for c in columns)), tuple(rows),
@@ -404,6 +404,22 @@ def _controllers_table(metrics: dict, densities, controllers: list[str]) -> Tabl
                  "viscous `" + ", ".join(f"{k} = {v:g}" for k, v in
                                          FRICTION["plant_parameters"].items())
                  + "` (twice the nominal; the plant only).")
+
+
+def _observer_lines(metrics: dict, densities) -> BulletList:
+    """What the paper's observer does on the clean plant, per density (beside its Fig. 8)."""
+    items = []
+    for rho in densities:
+        runs = [metrics.get(f"quintic {o} rho={rho:g}") for o in ("nodob", "dob")]
+        if None in runs or "mean_error_m" not in runs[0] or "mean_error_m" not in runs[1]:
+            continue
+        a, b = (r["mean_error_m"] for r in runs)
+        items.append(f"{rho:g} kg/m: mean error without the observer {a:.4f} m, with it "
+                     f"{b:.4f} m (paper {PAPER['mean_without_dob_m']:g} vs "
+                     f"{PAPER['mean_with_dob_m']:g} m): ratio {a / b:.2f}; with the observer "
+                     f"some segment is slack {100 * runs[1]['slack_fraction']:.1f} % of the "
+                     "time.")
+    return BulletList(tuple(items) or ("No quintic runs in this matrix.",))
 
 
 def _disturbance_table(metrics: dict, light: float) -> Table:
@@ -474,21 +490,23 @@ def _report(metrics: dict, densities, planners, times: dict,
                       + ", ".join(f"{p} {1e3 * s:.2f} ms" for p, s in times.items())
                       + " (`benchmarks/planners.py` splits it into planning and sampling)."),
             Heading("Transition planning"),
-            Paragraph("The planners shape how the platform enters and leaves each corner; the "
-                      "paper's controller without the observer, so that the planner alone "
-                      "makes the difference."),
+            Paragraph("The planners shape how the platform enters and leaves each corner. "
+                      "Each runs with the paper's controller and without the observer, so "
+                      "that only the planner differs."),
             *shown("planners"),
             Heading("The disturbance observer"),
             Paragraph("The observer estimates, at each drive, what differs from the "
                       "feed-forward and cancels it: on the clean plant (a model mismatch "
                       "only) and under the disturbances it exists for."),
+            _observer_lines(metrics, densities),
             *shown("observer"))
     doc.add(_disturbance_table(metrics, min(densities)),
             *shown("disturbance"),
             Heading("The controllers side by side"),
             Paragraph("The paper's controller treats the cables as static; the heavy-cable "
                       "controller (the default of `cablecam run`) feeds forward the lengths "
-                      "and torques of a model of the swinging cables (why: the last section)."),
+                      "and torques of a model of the swinging cables (why: the section "
+                      "\"Why ours differ\")."),
             _controllers_table(metrics, densities, controllers),
             *shown("controllers"),
             Heading("Why ours differ"),
