@@ -4,9 +4,9 @@
 figures with captions), and writes ``report.md`` (figures as relative image links) and
 ``report.html`` (figures inlined as base64 data URIs, the style in the file: it opens without
 the folder's other files and fetches nothing). Text is plain but for two inline marks, as in
-Markdown: ```code``` and ``**bold**``. Markdown written elsewhere in that subset (headings,
-paragraphs, ``- `` lists, pipe tables; the robustness section) joins a document through
-:func:`from_markdown`.
+Markdown: code between backticks and ``**bold**``. Markdown written elsewhere in that subset
+(headings, paragraphs, ``- `` lists, pipe tables; the robustness section) joins a document
+through :func:`from_markdown`.
 """
 
 from __future__ import annotations
@@ -88,7 +88,7 @@ code { background: #f3f3f3; padding: 0 0.2rem; }
 
 
 def _inline_html(text: str) -> str:
-    """``text`` escaped, its ```code``` and ``**bold**`` spans marked up."""
+    """``text`` escaped, its code (between backticks) and ``**bold**`` spans marked up."""
     out, end = [], 0
     for m in _INLINE.finditer(text):
         out.append(html.escape(text[end:m.start()]))

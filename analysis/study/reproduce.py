@@ -1,4 +1,5 @@
-"""The paper's experiment matrix and a report of our numbers beside the paper's.
+"""The paper's experiment matrix and its report: ``report.md``, our numbers beside the paper's
+and each figure where it is discussed, and the same in one file, ``report.html``.
 
 Runs (both cable densities): every planner with the paper's PD modified feed-forward
 controller (eq. 10), and quintic with its observer added (the hybrid controller); for the light
@@ -44,8 +45,7 @@ from cosim.loop.options import LoopOptions
 from cosim.robot.trajectory import PLANNERS, paper_triangle, plan
 from fmus import plant_fmu
 
-__all__ = ["PAPER", "FigureJob", "experiment_matrix", "planner_times", "reproduce",
-           "robustness_matrix"]
+__all__ = ["PAPER", "experiment_matrix", "planner_times", "reproduce", "robustness_matrix"]
 
 PAPER = {"turning_none_m": (0.1138, 0.1111), "turning_quintic_m": (0.0129, 0.0159),
          "mean_without_dob_m": 0.16, "mean_with_dob_m": 0.04,
@@ -148,13 +148,14 @@ PLANNER_REPEAT = 51
 """Timed calls per planner (after :data:`PLANNER_WARMUP` untimed ones); the median is reported,
 as in ``benchmarks/planners.py``."""
 PLANNER_WARMUP = 3
+"""Untimed calls per planner first (a cold call, with its first allocations, is slower)."""
 
 
 def planner_times(repeat: int = PLANNER_REPEAT, warmup: int = PLANNER_WARMUP
                   ) -> dict[str, float]:
     """Time to plan the triangle and sample it at 1 kHz (s), per planner: the median wall
-    time of ``repeat`` calls after ``warmup`` untimed ones (:func:`~analysis.study.timing.
-    median_time`)."""
+    time of ``repeat`` calls after ``warmup`` untimed ones
+    (:func:`~analysis.study.timing.median_time`)."""
     waypoints, durations = paper_triangle()
     t = np.arange(0.0, float(np.sum(durations)) + 5e-4, 1e-3)
     return {p: median_time(lambda p=p: plan(waypoints, durations, p).sample(t), repeat,
