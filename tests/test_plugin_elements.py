@@ -109,6 +109,7 @@ def test_reproduce_gives_it_its_own_rows(tmp_path):
                      "--controller", SPEC, "--out", str(tmp_path))
     assert proc.returncode == 0, proc.stderr
     report = (tmp_path / "report.md").read_text()
+    assert (tmp_path / "report.html").stat().st_size > len(report)  # the figures inlined
     assert "| quintic nodob rho=0.0456 |" in report and "| quintic dob rho=0.0456 |" in report
     assert "| PlainPD quintic rho=0.0456 |" in report
     assert "PlainPD quintic dob" not in report  # it does not write what the observer reads

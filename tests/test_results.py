@@ -289,12 +289,22 @@ def test_loop_run_plots_the_tracking_error_and_the_tensions(loop_run):
                       ("(no unit)", [f"plant.cable[{i}].slack" for i in range(1, 5)])]
 
 
-def test_loop_run_metrics_are_the_analysis_ones(loop_run):
-    full = loop_metrics(loop_run)
+def test_loop_run_metrics_from_the_recorded_columns(loop_run):
+    # metrics.json takes these numbers from the same function; here they are computed again
+    # from the raw columns by hand
+    r = np.asarray(loop_run.result)
     mine = loop_run.metrics()
-    assert set(mine) == {"mean_error_m", "max_error_m", "final_error_m", "tension_min_N",
-                         "tension_max_N", "slack_fraction", "saturation_fraction"}
-    assert all(mine[k] == full[k] for k in mine), (mine, full)
+    assert set(mine) <= set(loop_metrics(loop_run))  # named as metrics.json names them
+    cols = lambda pattern, n: np.stack([r[pattern.format(i)] for i in range(1, n + 1)], 1)  # noqa: E731
+    e = np.sqrt(((cols("plant.platform.r[{}]", 3) - cols("traj.X_d[{}]", 3)) ** 2).sum(1))
+    slack = cols("plant.cable[{}].slack", 4) != 0
+    saturated = cols("plant.motor[{}].saturated", 4) != 0
+    assert mine == pytest.approx({
+        "mean_error_m": e.mean(), "max_error_m": e.max(), "final_error_m": e[-1],
+        "tension_min_N": cols("plant.cable[{}].T_low", 4).min(),
+        "tension_max_N": cols("plant.cable[{}].T_pulley", 4).max(),
+        "slack_fraction": slack.any(1).mean(), "saturation_fraction": saturated.any(1).mean()},
+        rel=1e-12, abs=1e-15)
 
 
 def test_loop_run_repr_html(loop_run):

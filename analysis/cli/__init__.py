@@ -147,7 +147,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     out = _writable_dir(args.out)
     reproduce(out, densities=densities, planners=planners, controllers=controllers,
               progress=sys.stderr.isatty(), robustness=args.robustness)
-    print(f"report written to {out / 'report.md'}")
+    print(f"report written to {out / 'report.md'} and {out / 'report.html'}")
     return 0
 
 

@@ -12,6 +12,8 @@ from __future__ import annotations
 import numpy as np
 
 from cosim.loop.assembly import LoopRun
+from cosim.loop.summary import headline
+from cosim.loop.summary import tracking_error as true_tracking_error
 from fmus.table import load_table
 
 __all__ = ["estimation_error", "loop_metrics", "tracking_error"]
@@ -39,10 +41,10 @@ def tracking_error(result: np.ndarray, believed: bool = False) -> np.ndarray:
         t - h) against the reference at t - h, instead of the plant's position against the
         reference at t.
     """
+    if not believed:
+        return true_tracking_error(result)
     Xd = _stack(result, "traj.X_d[{}]", 3)
-    if believed:
-        return np.linalg.norm(_stack(result, "ctrl.X_est[{}]", 3) - _step_earlier(Xd), axis=1)
-    return np.linalg.norm(_stack(result, "plant.platform.r[{}]", 3) - Xd, axis=1)
+    return np.linalg.norm(_stack(result, "ctrl.X_est[{}]", 3) - _step_earlier(Xd), axis=1)
 
 
 def estimation_error(result: np.ndarray) -> np.ndarray:
@@ -102,34 +104,32 @@ def loop_metrics(run: LoopRun) -> dict:
     corners = np.cumsum(opts.durations)[:-1]
     turning = [float(e[(t >= c - 1.0) & (t <= c + 1.0)].max()) if t[-1] >= c else None
                for c in corners]
+    head = headline(r)  # the numbers a notebook's summary of the run shows too
     T_pulley = _stack(r, "plant.cable[{}].T_pulley", 4)
-    T_low = _stack(r, "plant.cable[{}].T_low", 4)
     tau_cmd = np.stack([r[name] for name in run.command], axis=1)
     acc = _stack(r, "plant.platform.a[{}]", 3)
     dt = np.diff(t)
     jerk = np.linalg.norm(np.diff(acc, axis=0), axis=1) / dt if len(t) > 1 else np.zeros(1)
-    slack = _stack(r, "plant.cable[{}].slack", 4).astype(bool)
     estimated = "ctrl.X_est[1]" in r.dtype.names
-    sat = _stack(r, "plant.motor[{}].saturated", 4).astype(bool)
     return {
         **what,
         "plant_and_model": plant_and_model(run),
         "turning_point_times_s": corners.tolist(),
         "turning_point_errors_m": turning,
-        "final_error_m": float(e[-1]),
-        "mean_error_m": float(e.mean()),
-        "max_error_m": float(e.max()),
+        "final_error_m": head["final_error_m"],
+        "mean_error_m": head["mean_error_m"],
+        "max_error_m": head["max_error_m"],
         "mean_error_estimate_m": float(tracking_error(r, believed=True).mean())
         if estimated else None,
         "max_estimation_error_m": float(estimation_error(r).max()) if estimated else None,
-        "tension_min_N": float(T_low.min()),
-        "tension_max_N": float(T_pulley.max()),
+        "tension_min_N": head["tension_min_N"],
+        "tension_max_N": head["tension_max_N"],
         "torque_max_abs_Nm": float(np.abs(tau_cmd).max()),
         "max_tension_step_N": float(np.abs(np.diff(T_pulley, axis=0)).max()) if len(t) > 1
         else 0.0,
         "max_jerk_mps3": float(jerk.max()),
-        "slack_fraction": float(slack.any(axis=1).mean()),
-        "saturation_fraction": float(sat.any(axis=1).mean()),
+        "slack_fraction": head["slack_fraction"],
+        "saturation_fraction": head["saturation_fraction"],
         "sim_time_s": float(t[-1] - t[0]),
         **outcome,
         "failed_at_s": None if run.error is None else float(t[-1]),
