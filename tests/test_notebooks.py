@@ -13,11 +13,15 @@ import math
 from pathlib import Path
 
 import nbformat
+import numpy as np
 import pytest
 from nbclient import NotebookClient
 from PIL import Image
 
 from cosim.control.observer import default_psi
+from cosim.control.observer_stability import smallest_stable_psi
+from cosim.loop import LoopOptions
+from cosim.robot import CameraRobot
 
 NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
 NAMES = ["01_paper_reproduction", "02_dob_design", "03_third_party_fmus", "04_robot_view"]
@@ -102,6 +106,49 @@ def test_02_dob_design(tmp_path, monkeypatch):
     # the linearization reproduces the FMU's own small-signal step response (measured ~1 %)
     assert facts["step_mismatch"]["0.0456"] < 0.02
     assert (tmp_path / "02_step_response.png").is_file()
+    _check_interactive_design(facts["interactive"], tmp_path)
+
+
+def _check_interactive_design(facts: dict, out: Path) -> None:
+    """Section 4: the sliders moved from code, against the closed form of the drive's |Delta Q|
+    and the psi bounds analysis gives."""
+    views = facts["views"]
+    assert list(views) == ["loop psi", "psi = 0.05", "inertia = 1.25", "friction = 1.5"]
+    # the loop's psi is the observer's default, which dob-design recommends: stable there, and
+    # the slow PD mode grows again at 0.05 s (docs/control-defaults.md: > 0.1 1/s at 0.1 s)
+    first, fast = views["loop psi"], views["psi = 0.05"]
+    assert first["psi_s"] == default_psi(0.0456) and first["stable"], first["verdict"]
+    assert first["verdict"].startswith("stable: sampled full loop")
+    assert not fast["stable"] and fast["growth_rate_1_s"] > 0.05, fast["verdict"]
+    assert fast["verdict"].startswith("unstable: sampled full loop (PD closed): grows at")
+    # each move changed only its own slider's value
+    last = views["friction = 1.5"]
+    assert (last["psi_s"], last["inertia_factor"], last["friction_factor"]) == (0.05, 1.25, 1.5)
+    # ||Delta Q||inf of the drive 1/(kA A s + kC C) e^{-1.5 h s} around 1/(A s + C), eq. (13)'s
+    # Q written out, on a dense grid (the Pade delay of the design is exact where it peaks)
+    robot, h = CameraRobot.paper(), LoopOptions().step
+    A, C = robot.motor_A[0], robot.motor_C[0]
+    w = np.concatenate([[0.0], np.logspace(-4, 3, 100_001)])
+    for view in views.values():
+        psi, ka, kc, s = view["psi_s"], view["inertia_factor"], view["friction_factor"], 1j * w
+        delta = (A * s + C) / (ka * A * s + kc * C) * np.exp(-1.5 * h * s) - 1
+        peak = np.abs(delta * (3 * psi * s + 1) / (psi * s + 1) ** 3).max()
+        assert view["hinf_norm_DeltaQ"]["drive"] == pytest.approx(peak, rel=1e-5, abs=1e-9)
+    # the small-gain verdict for the drive follows that norm; the FMU's drives fail it (their
+    # cable resonances)
+    for view in views.values():
+        checks = {c["name"]: c["holds"] for c in view["checks"]}
+        norms = view["hinf_norm_DeltaQ"]
+        assert checks["small gain, drive"] == (norms["drive"] < 1)
+        assert not checks["small gain, FMU"]
+        assert max(v for k, v in norms.items() if k.startswith("FMU")) > 1
+    # the observer refuses psi just below the smallest stable psi analysis finds at this step
+    below, above = facts["around_floor"]["0.9"], facts["around_floor"]["1.1"]
+    assert facts["observer_psi_floor_s"] == pytest.approx(smallest_stable_psi(h, robot))
+    assert below["verdict"].startswith("unstable: the observer refuses it: psi =")
+    assert below["growth_rate_1_s"] is None
+    assert above["checks"][0]["holds"] and above["growth_rate_1_s"] is not None
+    assert (out / "02_interactive.png").stat().st_size > 10_000
 
 
 @pytest.mark.slow

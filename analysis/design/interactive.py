@@ -187,7 +187,7 @@ class DesignView:
                 "checks": [dataclasses.asdict(c) for c in self.checks]}
 
 
-def _small_gain(what: str, sweeps: list[dict]) -> Check:
+def _small_gain(name: str, what: str, sweeps: list[dict]) -> Check:
     """The small-gain test (eq. 12) of ``psi_sweep`` at one psi over some drive models: the
     worst norm, continuous and with the Tustin-sampled Q, below 1 (infinite: Delta unstable)."""
     norm = max(sw["worst_norm"][0] for sw in sweeps)
@@ -195,9 +195,9 @@ def _small_gain(what: str, sweeps: list[dict]) -> Check:
     text = (f"small-gain test (eq. 12), {what}: ||Delta Q||inf = {norm:.3g} (Tustin-sampled "
             f"{sampled:.3g})")
     if not np.isfinite(norm):
-        return Check("small gain", False, f"{text}: fails (Delta is unstable)")
+        return Check(name, False, f"{text}: fails (Delta is unstable)")
     holds = max(norm, sampled) < 1.0
-    return Check("small gain", holds, f"{text} {'< 1: holds' if holds else '>= 1: fails'}")
+    return Check(name, holds, f"{text} {'< 1: holds' if holds else '>= 1: fails'}")
 
 
 def _rejection(sweep: dict) -> Check:
@@ -279,14 +279,16 @@ class ObserverDesign:
         checks = self._observer_check(psi)
         eig = growth = None
         if checks[0].holds:
-            full = loop_matrix(dataclasses.replace(point, plant=plant), psi=psi, dob=True)
-            growth = growth_rate(full, step)
-            z = np.linalg.eigvals(full)
+            z = np.linalg.eigvals(loop_matrix(dataclasses.replace(point, plant=plant),
+                                              psi=psi, dob=True))
+            # growth_rate of the loop from its eigenvalues (a diagonal matrix has them exactly),
+            # so the one eigenvalue problem, the costliest step, is solved once
+            growth = growth_rate(np.diag(z), step)
             eig = np.log(z[z != 0].astype(complex)) / step  # z = 0: held values, s = -inf
             checks.append(Check("sampled full loop", growth <= GROWTH_TOLERANCE,
                                 "sampled full loop (PD closed): " + _growth_text(growth)))
-        checks += [_small_gain(f"drive {name}", [sweeps["drive"]]),
-                   _small_gain("the plant FMU's drives at this pose",
+        checks += [_small_gain("small gain, drive", f"drive {name}", [sweeps["drive"]]),
+                   _small_gain("small gain, FMU", "the plant FMU's drives at this pose",
                                [sw for k, sw in sweeps.items() if k != "drive"]),
                    _rejection(sweeps["drive"])]
         stable = growth is not None and growth <= GROWTH_TOLERANCE
@@ -321,7 +323,7 @@ def draw(view: DesignView, fig=None):
     matplotlib.figure.Figure
     """
     from matplotlib.figure import Figure
-    from matplotlib.ticker import FuncFormatter, NullFormatter
+    from matplotlib.ticker import FuncFormatter, NullLocator
 
     fig = Figure(figsize=_FIGSIZE) if fig is None else fig
     fig.clear()
@@ -352,11 +354,14 @@ def draw(view: DesignView, fig=None):
     else:
         right.text(0.5, 0.5, "no loop: the observer refuses this psi", ha="center",
                    transform=right.transAxes)
-    plain = FuncFormatter(lambda x, _pos: f"{x:g}")  # mathtext tick labels cost 0.2 s a draw
+    # plain tick labels and no minor ticks: mathtext labels and the log axes' minor ticks
+    # were two thirds of a redraw
+    plain = FuncFormatter(lambda x, _pos: f"{x:g}")
     for ax in (left, right):
         for axis in (ax.xaxis, ax.yaxis):
             axis.set_major_formatter(plain)
-            axis.set_minor_formatter(NullFormatter())
+            axis.set_minor_locator(NullLocator())
+        ax.grid(True, lw=0.3, alpha=0.5)
     right.set_xlabel("Re s = ln|z| / h (1/s)")
     right.set_ylabel("Im s (rad/s)")
     fig.suptitle(view.verdict, fontsize=9, color="C2" if view.stable else "C3")
