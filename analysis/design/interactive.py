@@ -6,9 +6,9 @@ Three layers, each usable alone:
 
 - :class:`ObserverDesign` computes a :class:`DesignView` (plain data) for one setting. The plant
   FMU is linearized once per pose (seconds, cached); a setting then costs the mismatch applied to
-  that linear model (:func:`mismatched_plant`), the small-gain curves and two sampled-loop
-  matrices (:func:`analysis.design.sampled_loop.loop_matrix`): a fraction of a second with a few
-  cable nodes.
+  that linear model (:func:`mismatched_plant`), the small-gain curves and the sampled full
+  loop's matrix (:func:`analysis.design.sampled_loop.loop_matrix`) and eigenvalues: about half a
+  second with a few cable nodes.
 - :func:`draw` draws a view into a matplotlib figure.
 - :func:`design_widget` builds the ipywidgets UI around them (ipywidgets is imported there only).
 
@@ -75,6 +75,18 @@ def mismatched_plant(plant: LinearPlant, inertia: float, friction: float) -> Lin
     ``B`` row) scales with ``1/inertia`` and the friction term is put back at ``friction * C``.
     Exact for the linear model (tests compare it with the FMU linearized with the scaled
     ``motor[i].A``, ``motor[i].C``).
+
+    Parameters
+    ----------
+    plant : LinearPlant
+        The plant FMU linearized (its states include ``motor[i].omega``).
+    inertia, friction : float
+        The real drives' rotor inertia and viscous friction as multiples of the nominal.
+
+    Returns
+    -------
+    LinearPlant
+        A copy with the four ``omega`` rows of ``A`` and ``B`` changed.
     """
     if not (inertia > 0 and friction > 0):
         raise ValueError(f"inertia and friction factors must be positive, not {inertia!r} and "
@@ -104,7 +116,20 @@ def _speed_model(plant: LinearPlant) -> LinearPlant:
 def path_poses(options: LoopOptions | None = None, per_edge: int = 2) -> dict[str, np.ndarray]:
     """Poses along the loop's path (default the paper's triangle): its waypoints ``p1, p2, ...``
     (a closing waypoint equal to an earlier one is not repeated) and ``per_edge - 1`` evenly
-    spaced points on every edge between them, labelled ``"p1-p2 1/2"``."""
+    spaced points on every edge between them, labelled ``"p1-p2 1/2"``.
+
+    Parameters
+    ----------
+    options : LoopOptions, optional
+        The loop whose waypoints make the path.
+    per_edge : int
+        Intervals per edge (1: the waypoints only).
+
+    Returns
+    -------
+    dict of str to ndarray
+        Label to position (m), in the path's order.
+    """
     options = LoopOptions() if options is None else options
     if per_edge < 1:
         raise ValueError(f"per_edge must be at least 1, not {per_edge}")
@@ -151,7 +176,8 @@ class DesignView:
     hinf_norm : dict of str to float
         ``||Delta Q||inf`` per drive model (``psi_sweep``'s value, not the grid maximum).
     eigenvalues : ndarray or None
-        The sampled full loop's eigenvalues mapped to the s-plane, ``log(z) / h`` (1/s);
+        The sampled full loop's eigenvalues mapped to the s-plane, ``log(z) / h`` (1/s; the
+        eigenvalues at z = 0 of values held for one step have no image and are left out);
         None when the observer refuses psi.
     growth_rate : float or None
         Their largest real part (1/s) with the tension-memory eigenvalue at z = 1 set aside.
@@ -365,7 +391,7 @@ def draw(view: DesignView, fig=None):
     right.set_xlabel("Re s = ln|z| / h (1/s)")
     right.set_ylabel("Im s (rad/s)")
     fig.suptitle(view.verdict, fontsize=9, color="C2" if view.stable else "C3")
-    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.12, top=0.86, wspace=0.25)
+    fig.subplots_adjust(left=0.085, right=0.98, bottom=0.12, top=0.86, wspace=0.25)
     return fig
 
 
