@@ -95,6 +95,8 @@ def test_the_mismatch_is_the_fmu_with_its_drive_parameters_changed(design):
 def test_the_ui_builds_headless_and_a_slider_redraws(design):
     panel = design_widget(design)
     assert set(panel.controls) == {"psi", "inertia", "friction", "pose"}
+    # in a notebook the panel displays as its widgets
+    assert "application/vnd.jupyter.widget-view+json" in panel._repr_mimebundle_()
     first = panel.view
     png = panel.image.value
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000

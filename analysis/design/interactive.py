@@ -26,6 +26,7 @@ import inspect
 import io
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -47,6 +48,9 @@ from analysis.design.sampled_loop import (
 )
 from cosim.loop.options import LoopOptions
 from cosim.robot import CameraRobot
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 __all__ = [
     "Check",
@@ -333,7 +337,7 @@ class ObserverDesign:
                       f"the observer accepts psi = {psi:.3g} s at the step")]
 
 
-def draw(view: DesignView, fig=None):
+def draw(view: DesignView, fig: Figure | None = None) -> Figure:
     """Draw ``view``: ``|Delta Q|`` against 1 (left) and the sampled full loop's eigenvalues in
     the s-plane (right), the verdict as the title.
 
@@ -395,7 +399,7 @@ def draw(view: DesignView, fig=None):
     return fig
 
 
-def _png(fig) -> bytes:
+def _png(fig: Figure) -> bytes:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=80)
     return buf.getvalue()
@@ -404,17 +408,21 @@ def _png(fig) -> bytes:
 @dataclass
 class DesignWidget:
     """The interactive design: its sliders (``controls`` by name: ``psi``, ``inertia``,
-    ``friction``, ``pose``), the whole UI (``ui``, display it in a notebook), and the last view
-    and figure drawn (setting a slider's ``value`` redraws them)."""
+    ``friction``, ``pose``), the whole UI (``ui``; the panel itself displays as it in a
+    notebook), the last view and figure drawn, and the widgets showing them (``image``, the
+    figure as PNG; ``verdict``, HTML). Setting a slider's ``value`` redraws them."""
 
     design: ObserverDesign
     controls: dict
     ui: object
-    figure: object
+    figure: Figure
     view: DesignView | None = None
     image: object = None
     verdict: object = None
     redraw: Callable[..., None] | None = None
+
+    def _repr_mimebundle_(self, **kwargs: object) -> dict:
+        return self.ui._repr_mimebundle_(**kwargs)
 
 
 def design_widget(design: ObserverDesign | None = None, psi: float | None = None,
