@@ -20,7 +20,7 @@ from analysis.design.robust import (
 )
 from cosim.loop.options import LoopOptions
 
-__all__ = ["check_designable", "dob_design"]
+__all__ = ["check_designable", "dob_design", "fmu_models"]
 
 
 def check_designable(options: LoopOptions) -> None:
@@ -41,8 +41,10 @@ def _linearized(pose: np.ndarray | None, options: LoopOptions):
     return linearize_plant(params, max_nodes=max(n_nodes, 1), n_nodes=n_nodes)
 
 
-def _fmu_models(lin, step: float) -> dict[str, ModalModel]:
-    """Torque-i -> speed-i models of the linearized plant FMU (all four motors)."""
+def fmu_models(lin, step: float) -> dict[str, ModalModel]:
+    """Torque-i -> speed-i models of the linearized plant FMU (all four motors), each with the
+    loop's delay of 1.5 communication steps ``step`` (s): the Delta of the small-gain test on
+    the FMU (shared by ``dob-design`` and the interactive design)."""
     return {f"FMU motor {i}": ModalModel.from_state_space(lin.siso(i), delay=1.5 * step)
             for i in range(1, 5)}
 
@@ -86,7 +88,7 @@ def dob_design(out: Path, psis: list[float] | None = None, pose: np.ndarray | No
     family = drive_family(robot, step=step)
     lin = _linearized(pose, options) if with_fmu else None
     if lin is not None:
-        family.update(_fmu_models(lin, step))
+        family.update(fmu_models(lin, step))
     grid = np.array(sorted(psis)) if psis else np.logspace(-3, 0, 31)
     eigen = None
     if lin is not None:
