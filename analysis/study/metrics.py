@@ -3,7 +3,7 @@ turning points, tensions, torques, smoothness.
 
 The controller's position ``ctrl.X_est`` recorded at t is the one it worked with in its step
 from t - h to t (h the communication step): the measurement of t - h. Set beside X_d(t) it
-would show an error of h |V| that nobody makes (3.75 mm at the path's speed); it is compared
+would show an error of ``h |V|`` that nobody makes (3.75 mm at the path's speed); it is compared
 with the reference and the platform at t - h.
 """
 

@@ -5,7 +5,7 @@ figures with captions), and writes ``report.md`` (figures as relative image link
 ``report.html`` (figures inlined as base64 data URIs, the style in the file: it opens without
 the folder's other files and fetches nothing). Text is plain but for two inline marks, as in
 Markdown: code between backticks and ``**bold**``. Markdown written elsewhere in that subset
-(headings, paragraphs, ``- `` lists, pipe tables; the robustness section) joins a document
+(headings, paragraphs, ``-`` lists, pipe tables; the robustness section) joins a document
 through :func:`from_markdown`.
 """
 

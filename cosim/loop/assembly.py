@@ -177,7 +177,7 @@ class LoopRun:
         return self.recorded.to_pandas(unit_level=unit_level)
 
     def plot(self, *names: str) -> Figure:
-        """Plot the run: by default the tracking error |X - X_d| and the tensions at the
+        """Plot the run: by default the tracking error ``|X - X_d|`` and the tensions at the
         pulleys; else the recorded variables ``names`` (names or glob patterns such as
         ``"plant.cable[*].sag"``, :meth:`cosim.engine.result.Result.plot`). One axis per
         unit; returns the Figure.

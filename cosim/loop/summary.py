@@ -28,7 +28,7 @@ def _columns(result: np.ndarray, names: list[str]) -> np.ndarray:
 
 
 def tracking_error(result: np.ndarray) -> np.ndarray:
-    """|X - X_d| per row of a closed-loop result (m): the platform's distance from the
+    """``|X - X_d|`` per row of a closed-loop result (m): the platform's distance from the
     reference at each communication point.
 
     Raises
