@@ -11,6 +11,8 @@ import ast
 import fnmatch
 import re
 import sys
+import types
+import typing
 from pathlib import Path
 
 import pytest
@@ -80,16 +82,23 @@ def _source_modules() -> dict[str, Path]:
     return modules
 
 
+# what a type alias or an alias of a class is (typing's Callable[...] and Optional[...] too)
+ALIAS_TYPES = (type, types.GenericAlias, types.UnionType, type(typing.Callable[[], None]))
+CONSTANT = re.compile(r"^([A-Z][A-Z0-9_]*)\s*(?::[^=]*)?=(?!=)", re.MULTILINE)
+
+
 def _source_public_names(path: Path) -> set[str]:
-    """``__all__`` where the file assigns one, else its top-level classes and functions."""
-    tree = ast.parse(path.read_text())
+    """``__all__`` where the file assigns one, else its top-level classes and functions and
+    the UPPER_CASE names assigned at the start of a line."""
+    text = path.read_text()
+    tree = ast.parse(text)
     for node in tree.body:
         if (isinstance(node, ast.Assign)
                 and any(isinstance(t, ast.Name) and t.id == "__all__" for t in node.targets)):
             return set(ast.literal_eval(node.value))
     return {node.name for node in tree.body
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef))
-            and not node.name.startswith("_")}
+            and not node.name.startswith("_")} | set(CONSTANT.findall(text))
 
 
 @pytest.mark.slow
@@ -100,6 +109,9 @@ def test_the_api_reference_lists_every_public_module_and_name():
     for name in listed:
         api = module_api(name, set(listed))
         documented = set(api.defined) | set(api.reexported)
-        expected = _source_public_names(sources[name]) - set(api.submodules and [
-            s.rpartition(".")[2] for s in api.submodules])
-        assert documented == expected, (name, documented ^ expected)
+        expected = _source_public_names(sources[name]) - {
+            s.rpartition(".")[2] for s in api.submodules}
+        # type aliases (Vector3 = tuple[...]) and aliases of classes are documented too
+        aliases = {n for n in documented - expected
+                   if isinstance(getattr(api.module, n), ALIAS_TYPES)}
+        assert documented - aliases == expected, (name, (documented - aliases) ^ expected)

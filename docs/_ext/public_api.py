@@ -72,6 +72,14 @@ def module_page(api: ModuleApi) -> str:
     return "\n".join(lines)
 
 
+def _plain(obj: object) -> bool:
+    """A number, a string or a tuple of them: a value worth showing (not a path of the
+    machine that built the site, not an object's repr)."""
+    if isinstance(obj, tuple):
+        return all(_plain(item) for item in obj)
+    return isinstance(obj, (bool, int, float, str))
+
+
 def _data_doc(module: str, attr: str, obj: object) -> list[str]:
     """A module constant's ``#:`` comment or docstring, and its value when short or an alias
     (a table's value can be pages long: its comment says what it holds)."""
@@ -80,7 +88,7 @@ def _data_doc(module: str, attr: str, obj: object) -> list[str]:
     value = repr(obj)
     if is_alias(obj):
         text += ["", f"Alias of ``{value}``."]
-    elif len(value) <= 80:
+    elif _plain(obj) and len(value) <= 80:
         text += ["", f"Value: ``{value}``"]
     return [f"   {line}" if line else "" for line in text]
 

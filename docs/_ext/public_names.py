@@ -5,7 +5,8 @@ checks (``public_api.py``), kept apart from Sphinx so that the tests can use it.
   ``_build`` are out);
 - in a module with ``__all__``: the names it lists;
 - in a module without: the classes and functions whose ``__module__`` is that module (defined
-  there, not imported), whose names do not start with ``_``;
+  there, not imported), and the constants its own top-level statements assign (UPPER_CASE
+  names, type aliases), whose names do not start with ``_``;
 - in a public class: the methods and properties it defines itself, not starting with ``_``.
 
 A name defined in another public module is documented there and linked from here (a
@@ -14,6 +15,7 @@ re-export); everything else public is documented in its module.
 
 from __future__ import annotations
 
+import ast
 import functools
 import importlib
 import inspect
@@ -80,9 +82,12 @@ def module_api(name: str, all_modules: set[str]) -> ModuleApi:
     api = ModuleApi(name, module)
     api.submodules = sorted(m for m in all_modules if m.rpartition(".")[0] == name)
     listed = getattr(module, "__all__", None)
-    names = (list(listed) if listed is not None
-             else [n for n, v in vars(module).items()
-                   if not n.startswith("_") and _defined_here(v, name)])
+    if listed is not None:
+        names = list(listed)
+    else:
+        names = [n for n, v in vars(module).items()
+                 if not n.startswith("_") and _defined_here(v, name)]
+        names += [n for n in assigned_names(module) if n not in names and _constant(module, n)]
     for attr in names:
         obj = getattr(module, attr)
         if inspect.ismodule(obj):
@@ -95,6 +100,38 @@ def module_api(name: str, all_modules: set[str]) -> ModuleApi:
         else:
             api.defined[attr] = obj
     return api
+
+
+def _constant(module: ModuleType, attr: str) -> bool:
+    """An assigned name that is public API: an UPPER_CASE constant or table, or a type alias
+    (``Vector3 = tuple[float, float, float]``); not a ``logger`` or a module's own path."""
+    if not hasattr(module, attr):
+        return False
+    obj = getattr(module, attr)
+    return attr.isupper() or is_alias(obj) or is_class(obj) or is_function(obj)
+
+
+def assigned_names(module: ModuleType) -> list[str]:
+    """The public names the module's own top-level statements assign (its constants, tables
+    and type aliases), in source order; imported names are not among them."""
+    try:
+        tree = ast.parse(inspect.getsource(module))
+    except (OSError, TypeError):
+        return []
+    names: list[str] = []
+    for node in tree.body:
+        if isinstance(node, ast.Assign):
+            targets = node.targets
+        elif isinstance(node, ast.AnnAssign) and node.value is not None:
+            targets = [node.target]
+        else:
+            continue
+        for target in targets:
+            for leaf in ast.walk(target):  # a, b = ... assigns both
+                if (isinstance(leaf, ast.Name) and not leaf.id.startswith("_")
+                        and leaf.id not in names):
+                    names.append(leaf.id)
+    return names
 
 
 def public_members(cls: type) -> list[str]:
