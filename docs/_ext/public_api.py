@@ -68,7 +68,8 @@ def module_page(api: ModuleApi) -> str:
         elif is_function(obj):
             lines += [f".. autofunction:: {target}", ""]
         else:  # data by hand: autodoc shows a str's docstring for an undocumented str
-            lines += [f".. py:data:: {target}", "", *_data_doc(api.name, attr, obj), ""]
+            lines += [f".. py:data:: {attr}", f"   :module: {api.name}", "",
+                      *_data_doc(api.name, attr, obj), ""]
     return "\n".join(lines)
 
 
@@ -248,14 +249,20 @@ def resolve_by_import(app: Sphinx, env: object, node: object, contnode: object) 
     if node.get("refdomain") != "py":
         return None
     target, module = node["reftarget"], node.get("py:module")
+    domain = env.get_domain("py")
     for dotted in (target, f"{module}.{target}" if module else None):
         obj = _lookup(dotted) if dotted else None
-        if obj is None or not (is_class(obj) or is_function(obj)):
+        if obj is None:
             continue
-        canonical = f"{inspect.unwrap(obj).__module__}.{obj.__qualname__}"
+        if is_class(obj) or is_function(obj):
+            canonical = f"{inspect.unwrap(obj).__module__}.{obj.__qualname__}"
+        else:  # a constant: the one documented constant of that name that is this object
+            last = dotted.rpartition(".")[2]
+            same = [name for name in domain.objects
+                    if name.rpartition(".")[2] == last and _lookup(name) is obj]
+            canonical = same[0] if len(same) == 1 else dotted
         if canonical == dotted:
             return None
-        domain = env.get_domain("py")
         return domain.resolve_xref(env, node["refdoc"], app.builder, node["reftype"],
                                    canonical, node, contnode)
     return None
