@@ -1,0 +1,185 @@
+"""The tutorials' commands run as written, so they cannot rot.
+
+Each page of ``docs/tutorials/`` is read as a script (the conventions, also stated in
+``docs/tutorials/index.md``):
+
+- a ``console`` block: its lines that start with ``$ `` are shell commands (bash, a trailing
+  ``\\`` continues a line), run in order; the other lines are output and not checked;
+- a ``python`` block: run in one namespace per page, in the page's order;
+- MyST comment lines right before a block say more about it: ``% tutorial: file NAME`` writes
+  the block to NAME instead of running it (a file the reader saves), ``% tutorial: creates
+  PATH ...`` asserts those paths exist after the block, ``% tutorial: skip REASON`` leaves it
+  out (a server that runs until stopped);
+- the examples the pages include (``docs/tutorials/examples/``) are copied into the page's
+  folder, where the reader is told to save them.
+
+Every page runs in its own temporary folder with ``cablecam`` on the PATH running this
+checkout (``python -m analysis.cli``). The Dask page's scheduler address, :data:`SCHEDULER`, is
+replaced by the address of a LocalCluster this test starts; the third-party page needs the
+Reference FMUs (``$CABLECAM_THIRD_PARTY_FMUS``) and skips without them.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pytest
+
+from tests.reference_corpus import corpus_dir
+
+ROOT = Path(__file__).resolve().parents[1]
+PAGES = ROOT / "docs" / "tutorials"
+EXAMPLES = PAGES / "examples"
+RUN = ("own-controller", "third-party-fmus", "observer-design", "dask-sweeps")
+SCHEDULER = "tcp://127.0.0.1:8786"
+"""The address the Dask page writes for a scheduler; the test puts its LocalCluster's there."""
+
+LANGUAGES = {"console", "python", "toml", "text", "json"}
+"""The fences a tutorial may use: commands and code (run), files and output (not run)."""
+
+_FENCE = re.compile(r"^(`{3,})(\S*)[^\n]*\n(.*?)^\1[ \t]*$", re.M | re.S)
+_MARKER = re.compile(r"^%\s*tutorial:\s*(\w+)\s*(.*)$")
+
+
+@dataclass
+class Block:
+    """One fenced block of a page and what its markers say about it."""
+
+    language: str
+    text: str
+    line: int
+    markers: dict[str, str] = field(default_factory=dict)
+
+
+def blocks(page: Path) -> list[Block]:
+    """The fenced blocks of a page with the ``% tutorial:`` markers just above each."""
+    source = page.read_text()
+    found = []
+    for match in _FENCE.finditer(source):
+        before = source[:match.start()].splitlines()
+        markers = {}
+        while before and (m := _MARKER.match(before[-1].strip())):
+            markers[m.group(1)] = m.group(2).strip()
+            before.pop()
+        found.append(Block(match.group(2), match.group(3), len(before) + 1, markers))
+    return found
+
+
+def commands(text: str) -> list[str]:
+    """The shell commands of a console block (``$ `` lines, ``\\`` continuations joined)."""
+    out: list[str] = []
+    lines = iter(text.splitlines())
+    for line in lines:
+        if not line.startswith("$ "):
+            continue
+        command = line[2:]
+        while command.endswith("\\"):
+            command = command[:-1] + " " + next(lines).strip()
+        out.append(command)
+    return out
+
+
+def _shell_env(where: Path) -> dict[str, str]:
+    """The page's environment: ``cablecam`` is this checkout, run by this Python."""
+    bin_dir = where / ".bin"
+    bin_dir.mkdir()
+    wrapper = bin_dir / "cablecam"
+    wrapper.write_text(f'#!/bin/sh\nexec "{sys.executable}" -m analysis.cli "$@"\n')
+    wrapper.chmod(0o755)
+    env = dict(os.environ)
+    env["PATH"] = f"{bin_dir}{os.pathsep}{env.get('PATH', '')}"
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), env.get("PYTHONPATH")]))
+    env["MPLBACKEND"] = "Agg"
+    return env
+
+
+def run_page(name: str, where: Path, substitute: dict[str, str] | None = None) -> None:
+    """Run every block of ``docs/tutorials/<name>.md`` in ``where``, in order."""
+    substitute = substitute or {}
+    page = PAGES / f"{name}.md"
+    for example in EXAMPLES.glob("*.py"):
+        shutil.copy(example, where / example.name)
+    env = _shell_env(where)
+    namespace: dict[str, object] = {"__name__": f"tutorial_{name.replace('-', '_')}"}
+    for block in blocks(page):
+        if "skip" in block.markers or block.language not in ("console", "python"):
+            if "file" in block.markers:
+                (where / block.markers["file"]).write_text(block.text)
+            continue
+        text = block.text
+        for old, new in substitute.items():
+            text = text.replace(old, new)
+        at = f"{page.name}, block at line {block.line}"
+        if "file" in block.markers:
+            (where / block.markers["file"]).write_text(text)
+        elif block.language == "console":
+            for command in commands(text):
+                proc = subprocess.run(command, shell=True, executable="/bin/bash", cwd=where,
+                                      env=env, capture_output=True, text=True, timeout=300)
+                assert proc.returncode == 0, (f"{at}: `{command}` exited {proc.returncode}\n"
+                                              f"{proc.stdout[-2000:]}\n{proc.stderr[-4000:]}")
+        else:
+            exec(compile(text, at, "exec"), namespace)  # noqa: S102 - the page's own code
+        missing = [p for p in block.markers.get("creates", "").split() if not (where / p).exists()]
+        assert not missing, f"{at}: the page says it writes {missing}, which are not there"
+
+
+@pytest.mark.parametrize("page", sorted(PAGES.glob("*.md")), ids=lambda p: p.stem)
+def test_every_block_is_run_or_says_why_not(page):
+    """A command a reader is told to type is in a tested block: no fence without a language or
+    with a shell language the test does not run, a skip always gives its reason, and every
+    console block has a command."""
+    for block in blocks(page):
+        where = f"{page.name}:{block.line}"
+        assert block.language in LANGUAGES, (
+            f"{where}: fence language {block.language!r}; use one of {sorted(LANGUAGES)} "
+            "(console with '$ ' lines for commands)")
+        if "skip" in block.markers:
+            assert block.markers["skip"], f"{where}: a skipped block must say why"
+        elif block.language == "console":
+            assert commands(block.text), f"{where}: a console block without a '$ ' command"
+    if page.stem != "index":
+        assert page.stem in RUN, f"{page.name} is not run by this test: add it to RUN"
+
+
+def test_the_index_lists_every_tutorial():
+    index = (PAGES / "index.md").read_text()
+    assert all(f"\n{name}\n" in index for name in RUN)
+
+
+@pytest.fixture
+def in_tmp(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    return tmp_path
+
+
+@pytest.mark.slow
+def test_own_controller(in_tmp):
+    run_page("own-controller", in_tmp)
+
+
+@pytest.mark.slow
+def test_observer_design(in_tmp):
+    run_page("observer-design", in_tmp)
+
+
+@pytest.mark.slow
+def test_third_party_fmus(in_tmp, monkeypatch):
+    monkeypatch.setenv("CABLECAM_THIRD_PARTY_FMUS", str(corpus_dir()))  # skips without it
+    run_page("third-party-fmus", in_tmp)
+
+
+@pytest.mark.slow
+def test_dask_sweeps(in_tmp):
+    from dask.distributed import LocalCluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster:
+        run_page("dask-sweeps", in_tmp, {SCHEDULER: cluster.scheduler_address})
