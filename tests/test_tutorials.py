@@ -43,7 +43,10 @@ SCHEDULER = "tcp://127.0.0.1:8786"
 LANGUAGES = {"console", "python", "toml", "text", "json"}
 """The fences a tutorial may use: commands and code (run), files and output (not run)."""
 
-_FENCE = re.compile(r"^(`{3,})(\S*)[^\n]*\n(.*?)^\1[ \t]*$", re.M | re.S)
+CODE_DIRECTIVES = {"{code-block}", "{code}", "{code-cell}", "{sourcecode}"}
+"""Directives that show code the test would not see: a tutorial uses plain fences instead."""
+
+_FENCE = re.compile(r"^(`{3,})(\S*)[ \t]*([^\n]*)\n(.*?)^\1[ \t]*$", re.M | re.S)
 _MARKER = re.compile(r"^%\s*tutorial:\s*(\w+)\s*(.*)$")
 
 
@@ -52,6 +55,7 @@ class Block:
     """One fenced block of a page and what its markers say about it."""
 
     language: str
+    header: str
     text: str
     line: int
     markers: dict[str, str] = field(default_factory=dict)
@@ -67,7 +71,8 @@ def blocks(page: Path) -> list[Block]:
         while before and (m := _MARKER.match(before[-1].strip())):
             markers[m.group(1)] = m.group(2).strip()
             before.pop()
-        found.append(Block(match.group(2), match.group(3), len(before) + 1, markers))
+        found.append(Block(match.group(2), match.group(3).strip(), match.group(4),
+                           len(before) + 1, markers))
     return found
 
 
@@ -137,6 +142,13 @@ def test_every_block_is_run_or_says_why_not(page):
     console block has a command."""
     for block in blocks(page):
         where = f"{page.name}:{block.line}"
+        if block.language == "{literalinclude}":  # an example the page shows in full
+            included = page.parent / block.header
+            assert included.is_file() and included.parent == EXAMPLES, (
+                f"{where}: includes {block.header}, which is not a file of {EXAMPLES}")
+            continue
+        if block.language.startswith("{") and block.language not in CODE_DIRECTIVES:
+            continue  # a toctree, a note: text, no commands
         assert block.language in LANGUAGES, (
             f"{where}: fence language {block.language!r}; use one of {sorted(LANGUAGES)} "
             "(console with '$ ' lines for commands)")
@@ -178,8 +190,14 @@ def test_third_party_fmus(in_tmp, monkeypatch):
 
 @pytest.mark.slow
 def test_dask_sweeps(in_tmp):
+    """The page's scheduler is a LocalCluster of two forked workers, started as cablecam's own
+    (``analysis.study.sweep``): the plant FMU built and the case code imported first."""
+    import dask
     from dask.distributed import LocalCluster
 
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as cluster:
+    from analysis.study.sweep import prepare_loop
+
+    prepare_loop()
+    with dask.config.set({"distributed.worker.multiprocessing-method": "fork"}), LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         run_page("dask-sweeps", in_tmp, {SCHEDULER: cluster.scheduler_address})
