@@ -13,16 +13,21 @@ Each page of ``docs/tutorials/`` is read as a script (the conventions, also stat
 - the examples the pages include (``docs/tutorials/examples/``) are copied into the page's
   folder, where the reader is told to save them.
 
-Every page runs in its own temporary folder with ``cablecam`` on the PATH running this
-checkout (``python -m analysis.cli``). The Dask page's scheduler address, :data:`SCHEDULER`, is
-replaced by the address of a LocalCluster this test starts; the third-party page needs the
-Reference FMUs (``$CABLECAM_THIRD_PARTY_FMUS``) and skips without them.
+Every page runs in its own temporary folder; a ``cablecam`` command runs this checkout's
+``analysis.cli.main`` (in this process when it is a plain command line, else in bash with a
+``cablecam`` on the PATH that runs ``python -m analysis.cli``). The Dask page's scheduler
+address, :data:`SCHEDULER`, is replaced by the address of a LocalCluster this test starts; the
+third-party page needs the Reference FMUs (``$CABLECAM_THIRD_PARTY_FMUS``) and skips without
+them.
 """
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
 import re
+import shlex
 import shutil
 import subprocess
 import sys
@@ -42,6 +47,9 @@ SCHEDULER = "tcp://127.0.0.1:8786"
 
 LANGUAGES = {"console", "python", "toml", "text", "json"}
 """The fences a tutorial may use: commands and code (run), files and output (not run)."""
+
+MARKERS = {"file", "creates", "skip"}
+"""What a ``% tutorial:`` comment above a block may say."""
 
 CODE_DIRECTIVES = {"{code-block}", "{code}", "{code-cell}", "{sourcecode}"}
 """Directives that show code the test would not see: a tutorial uses plain fences instead."""
@@ -71,8 +79,8 @@ def blocks(page: Path) -> list[Block]:
         while before and (m := _MARKER.match(before[-1].strip())):
             markers[m.group(1)] = m.group(2).strip()
             before.pop()
-        found.append(Block(match.group(2), match.group(3).strip(), match.group(4),
-                           len(before) + 1, markers))
+        line = source.count("\n", 0, match.start()) + 1
+        found.append(Block(match.group(2), match.group(3).strip(), match.group(4), line, markers))
     return found
 
 
@@ -104,6 +112,39 @@ def _shell_env(where: Path) -> dict[str, str]:
     return env
 
 
+def cablecam_words(command: str) -> list[str] | None:
+    """The arguments of a plain ``cablecam ...`` command line (quotes removed), or None when it
+    needs a shell: another program, a pipe, a redirection, a variable."""
+    lexer = shlex.shlex(command, posix=True, punctuation_chars=True)
+    lexer.whitespace_split = True
+    words = list(lexer)
+    if "$" in command or not words or words[0] != "cablecam" or any(
+            w and set(w) <= set("|&;<>()") for w in words):
+        return None
+    return words[1:]
+
+
+def run_command(command: str, where: Path, env: dict[str, str]) -> tuple[int, str]:
+    """Run one command line of a page in ``where``: its exit status and output. A plain
+    ``cablecam`` command runs in this process (``analysis.cli.main``, what the console script
+    calls: the seconds of a fresh interpreter's imports, per command, are most of a short
+    run's), anything else in bash with ``cablecam`` on the PATH."""
+    from analysis.cli import main
+
+    words = cablecam_words(command)
+    if words is None:
+        proc = subprocess.run(command, shell=True, executable="/bin/bash", cwd=where, env=env,
+                              capture_output=True, text=True, timeout=300)
+        return proc.returncode, proc.stdout + proc.stderr
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(out):
+        try:
+            code = main(words)
+        except SystemExit as exc:  # --help, --version
+            code = exc.code if isinstance(exc.code, int) else 1
+    return code, out.getvalue()
+
+
 def run_page(name: str, where: Path, substitute: dict[str, str] | None = None) -> None:
     """Run every block of ``docs/tutorials/<name>.md`` in ``where``, in order."""
     substitute = substitute or {}
@@ -112,27 +153,33 @@ def run_page(name: str, where: Path, substitute: dict[str, str] | None = None) -
         shutil.copy(example, where / example.name)
     env = _shell_env(where)
     namespace: dict[str, object] = {"__name__": f"tutorial_{name.replace('-', '_')}"}
-    for block in blocks(page):
-        if "skip" in block.markers or block.language not in ("console", "python"):
-            if "file" in block.markers:
-                (where / block.markers["file"]).write_text(block.text)
-            continue
-        text = block.text
-        for old, new in substitute.items():
-            text = text.replace(old, new)
-        at = f"{page.name}, block at line {block.line}"
-        if "file" in block.markers:
-            (where / block.markers["file"]).write_text(text)
-        elif block.language == "console":
-            for command in commands(text):
-                proc = subprocess.run(command, shell=True, executable="/bin/bash", cwd=where,
-                                      env=env, capture_output=True, text=True, timeout=300)
-                assert proc.returncode == 0, (f"{at}: `{command}` exited {proc.returncode}\n"
-                                              f"{proc.stdout[-2000:]}\n{proc.stderr[-4000:]}")
-        else:
-            exec(compile(text, at, "exec"), namespace)  # noqa: S102 - the page's own code
-        missing = [p for p in block.markers.get("creates", "").split() if not (where / p).exists()]
-        assert not missing, f"{at}: the page says it writes {missing}, which are not there"
+    with contextlib.chdir(where):  # the reader's working folder, for the in-process commands too
+        for block in blocks(page):
+            _run_block(block, page, where, env, namespace, substitute)
+
+
+def _run_block(block: Block, page: Path, where: Path, env: dict[str, str],
+               namespace: dict[str, object], substitute: dict[str, str]) -> None:
+    """Run one block of ``page`` (see the module docstring) and check what it says it writes."""
+    if "skip" in block.markers:
+        return
+    text = block.text
+    for old, new in substitute.items():
+        text = text.replace(old, new)
+    at = f"{page.name}, block at line {block.line}"
+    if "file" in block.markers:
+        (where / block.markers["file"]).write_text(text)
+    elif block.language == "console":
+        for command in commands(text):
+            code, output = run_command(command, where, env)
+            assert code == 0, f"{at}: `{command}` exited {code}\n{output[-4000:]}"
+    elif block.language == "python":
+        exec(compile(text, at, "exec"), namespace)  # the page's own code, as a reader runs it
+    else:
+        return  # a file shown, not saved; output
+    said = block.markers.get("creates", "").split()
+    missing = [p for p in said if not (where / p).exists()]
+    assert not missing, f"{at}: the page says it writes {missing}, which are not there"
 
 
 @pytest.mark.parametrize("page", sorted(PAGES.glob("*.md")), ids=lambda p: p.stem)
@@ -152,6 +199,8 @@ def test_every_block_is_run_or_says_why_not(page):
         assert block.language in LANGUAGES, (
             f"{where}: fence language {block.language!r}; use one of {sorted(LANGUAGES)} "
             "(console with '$ ' lines for commands)")
+        unknown = sorted(set(block.markers) - MARKERS)
+        assert not unknown, f"{where}: unknown marker(s) {unknown}; use {sorted(MARKERS)}"
         if "skip" in block.markers:
             assert block.markers["skip"], f"{where}: a skipped block must say why"
         elif block.language == "console":
@@ -199,5 +248,5 @@ def test_dask_sweeps(in_tmp):
 
     prepare_loop()
     with dask.config.set({"distributed.worker.multiprocessing-method": "fork"}), LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster:
         run_page("dask-sweeps", in_tmp, {SCHEDULER: cluster.scheduler_address})
