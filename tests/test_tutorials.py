@@ -214,31 +214,24 @@ def test_the_index_lists_every_tutorial():
     assert all(f"\n{name}\n" in index for name in RUN)
 
 
-@pytest.fixture
-def in_tmp(tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)
-    monkeypatch.setenv("MPLBACKEND", "Agg")
-    return tmp_path
+@pytest.mark.slow
+def test_own_controller(tmp_path):
+    run_page("own-controller", tmp_path)
 
 
 @pytest.mark.slow
-def test_own_controller(in_tmp):
-    run_page("own-controller", in_tmp)
+def test_observer_design(tmp_path):
+    run_page("observer-design", tmp_path)
 
 
 @pytest.mark.slow
-def test_observer_design(in_tmp):
-    run_page("observer-design", in_tmp)
-
-
-@pytest.mark.slow
-def test_third_party_fmus(in_tmp, monkeypatch):
+def test_third_party_fmus(tmp_path, monkeypatch):
     monkeypatch.setenv("CABLECAM_THIRD_PARTY_FMUS", str(corpus_dir()))  # skips without it
-    run_page("third-party-fmus", in_tmp)
+    run_page("third-party-fmus", tmp_path)
 
 
 @pytest.mark.slow
-def test_dask_sweeps(in_tmp):
+def test_dask_sweeps(tmp_path):
     """The page's scheduler is a LocalCluster of two forked workers, started as cablecam's own
     (``analysis.study.sweep``): the plant FMU built and the case code imported first."""
     import dask
@@ -246,7 +239,8 @@ def test_dask_sweeps(in_tmp):
 
     from analysis.study.sweep import prepare_loop
 
+    assert SCHEDULER in (PAGES / "dask-sweeps.md").read_text()  # else nothing is replaced
     prepare_loop()
     with dask.config.set({"distributed.worker.multiprocessing-method": "fork"}), LocalCluster(
             n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster:
-        run_page("dask-sweeps", in_tmp, {SCHEDULER: cluster.scheduler_address})
+        run_page("dask-sweeps", tmp_path, {SCHEDULER: cluster.scheduler_address})
