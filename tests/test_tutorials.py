@@ -216,7 +216,25 @@ def test_the_index_lists_every_tutorial():
 
 @pytest.mark.slow
 def test_own_controller(tmp_path):
-    run_page("own-controller", tmp_path)
+    try:
+        run_page("own-controller", tmp_path)
+    finally:
+        _forget_fmus(f"{tmp_path / 'gravity_pd.py'}:GravityPD")
+
+
+def _forget_fmus(spec: str) -> None:
+    """Remove the plug-in's FMU the page built in the shared build folder: loaded from a
+    temporary folder, it has a new name at every run, so nothing would ever reuse it."""
+    import fmus
+    from cosim.control.element import load_element
+    from cosim.loop.element_fmu import fmu_identifier
+
+    try:
+        cls = load_element(spec)
+    except ValueError:  # the page failed before it saved the plug-in
+        return
+    for path in fmus.build_dir().rglob(f"{fmu_identifier(cls)}.fmu*"):  # and its .sha256
+        path.unlink()
 
 
 @pytest.mark.slow
