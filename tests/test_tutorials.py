@@ -136,12 +136,14 @@ def run_command(command: str, where: Path, env: dict[str, str]) -> tuple[int, st
         proc = subprocess.run(command, shell=True, executable="/bin/bash", cwd=where, env=env,
                               capture_output=True, text=True, timeout=300)
         return proc.returncode, proc.stdout + proc.stderr
-    out = io.StringIO()
+    out, path = io.StringIO(), list(sys.path)
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(out):
         try:
             code = main(words)
         except SystemExit as exc:  # --help, --version
             code = exc.code if isinstance(exc.code, int) else 1
+        finally:
+            sys.path[:] = path  # main adds the working folder, for plug-ins by module name
     return code, out.getvalue()
 
 
