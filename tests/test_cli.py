@@ -41,6 +41,17 @@ def test_fmu_path_points_to_a_built_fmu(plant_path):
     assert proc.stdout.strip() == str(plant_path)
 
 
+def test_a_reader_that_goes_away_ends_the_command_quietly(plant_path):
+    """``cablecam cosim info X | head``: the pipe closes before the command has written; the
+    command ends as a shell expects (128 + SIGPIPE), without a traceback."""
+    proc = subprocess.Popen([sys.executable, "-m", "analysis.cli", "fmu", "path"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.close()  # before the interpreter has even imported the CLI
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) == 141, err
+    assert "Traceback" not in err and "BrokenPipe" not in err, err
+
+
 @pytest.mark.slow
 def test_workspace_writes_figure_and_fractions(tmp_path):
     proc = _cablecam("workspace", "--acceleration", "1.5", "--out", str(tmp_path))

@@ -235,3 +235,20 @@ def test_an_element_that_writes_its_output_array_in_place():
     # the source's outputs are k from its first step on (0 at t = 0): y(1) = k (1 - h)
     for k in (1, 2, 3):
         assert result[f"int.y[{k}]"][-1] == pytest.approx(k * 0.99, rel=1e-12)
+
+
+def test_a_sweep_config_finds_a_plugin_file_beside_itself(tmp_path, monkeypatch):
+    """``controller = "file.py:Class"`` in a config file means the file beside the config, not
+    in whatever folder a (Dask) worker runs in."""
+    from analysis.study.sweep_config import load_config
+
+    folder = tmp_path / "study"
+    folder.mkdir()
+    shutil.copy(Path(__file__), folder / "my_pd.py")
+    (folder / "sweep.toml").write_text(
+        'metrics = ["mean_error_m"]\n[base]\ncontroller = "my_pd.py:PlainPD"\n'
+        'observer = "none"\n[grid]\nkp = [16.0, 49.0]\n')
+    monkeypatch.chdir(tmp_path)  # elsewhere: a relative path would not be found from here
+    cases = load_config(folder / "sweep.toml").cases()
+    assert {c.options["controller"] for c in cases} == {f"{folder / 'my_pd.py'}:PlainPD"}
+    assert LoopOptions(**cases[0].options).controller.endswith("my_pd.py:PlainPD")

@@ -14,6 +14,7 @@ import argparse
 import gc
 import json
 import os
+import signal
 import sys
 from collections.abc import Sequence
 from importlib.metadata import version as package_version
@@ -330,10 +331,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         parser = build_parser(argv)
         args = parser.parse_args(argv)
-        return args.func(args)
+        code = args.func(args)
+        if whole_process:
+            sys.stdout.flush()  # a reader gone away (`... | head`) shows here, not at exit
+        return code
     except (CablecamError, ValueError, KeyError) as exc:  # ours say what is wrong: no traceback
         print(f"cablecam {command}: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        if not whole_process:
+            raise
+        # nobody reads the rest: not an error of the command's; nothing more goes to the pipe
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 128 + signal.SIGPIPE  # what a shell reports for a writer whose pipe closed
     finally:
         if whole_process:  # the interpreter's shutdown collections then skip every object
             gc.freeze()  # built so far (they would only walk what the exit frees anyway)

@@ -131,7 +131,11 @@ def dob_design(out: Path, psis: list[float] | None = None, pose: np.ndarray | No
         report["q_facts_at_recommended"] = {"peak": f.peak, "peak_rad_s": f.peak_frequency,
                                             "bandwidth_3db_rad_s": f.bandwidth_3db}
     (out / "dob.json").write_text(json.dumps(report, indent=2))
-    _figures(out, family, gn, grid, sweep)
+    # the figures at the psi the command recommends (the decisive check's), else the
+    # small-gain test's, else the grid's middle
+    shown = (report["recommended_psi_s"] or sweep["recommended_psi_s"]
+             or float(grid[len(grid) // 2]))
+    _figures(out, family, gn, grid, sweep, shown)
     return report
 
 
@@ -199,13 +203,13 @@ def _top_interval(grid: np.ndarray, ok: list[bool]) -> list[float] | None:
     return [float(grid[lo]), float(grid[hi])]
 
 
-def _figures(out: Path, family: dict, gn: ct.LTI, grid: np.ndarray, sweep: dict) -> None:
+def _figures(out: Path, family: dict, gn: ct.LTI, grid: np.ndarray, sweep: dict,
+             psi: float) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    psi = sweep["recommended_psi_s"] or float(grid[len(grid) // 2])
     w = np.logspace(-1, 4, 600)
     fig, ax = plt.subplots(figsize=(7, 4.5))
     q = q_tf(psi)

@@ -84,6 +84,7 @@ DEFAULT_METRICS = ("mean_error_m", "max_error_m", "final_error_m", "turning_poin
 RESERVED_COLUMNS = ("case", "status", "wall_time_s", "error")
 _DEFAULT_WORDS = ("default", "auto", "none")
 _ELEMENT_KEYS = ("controller", "observer", "elements", "gust", "noise", "torque_disturbance")
+_PLUGIN_KEYS = ("controller", "observer", "elements")
 _SPEED = ParameterInfo(name="speed", qualified="speed", kind="float", default=1.0,
                        description="time-scale factor: every duration is divided by it",
                        unit="", bounds=(("gt", 0.0),), optional=False, choices=None, size=None,
@@ -526,8 +527,24 @@ def sampler(table: dict) -> tuple[int, int]:
     return samples, seed
 
 
-def parse_config(data: dict, source: str = "") -> SweepConfig:
+def _anchored(value: Any, folder: Path) -> Any:
+    """``value`` with a plug-in named by a relative file path (``file.py:Class``) made absolute
+    against ``folder``, so that a worker in another working folder loads the same file."""
+    if isinstance(value, list):
+        return [_anchored(v, folder) for v in value]
+    if not isinstance(value, str):
+        return value
+    module, colon, name = value.rpartition(":")
+    if colon and module.endswith(".py") and not Path(module).is_absolute():
+        return f"{(folder / module).resolve()}:{name}"
+    return value
+
+
+def parse_config(data: dict, source: str = "", folder: Path | None = None) -> SweepConfig:
     """Check a parsed TOML config and return it as a :class:`SweepConfig`.
+
+    ``folder``: where relative plug-in files (``controller = "file.py:Class"``, in ``[base]``
+    or swept) are found, the config file's folder; None: the working folder.
 
     Raises
     ------
@@ -546,7 +563,9 @@ def parse_config(data: dict, source: str = "") -> SweepConfig:
         raise ConfigError("give exactly one of [grid] (lists of values: their cartesian "
                           "product) or [random] (samples, seed and a distribution per "
                           "parameter)")
-    raw_base = dict(data.get("base", {}))
+    folder = Path.cwd() if folder is None else Path(folder)
+    raw_base = {k: _anchored(v, folder) if k in _PLUGIN_KEYS else v
+                for k, v in data.get("base", {}).items()}
     plant = raw_base.pop("plant_parameters", {})
     if not isinstance(plant, dict):
         raise ConfigError(f"base.plant_parameters = {plant!r}: give a table of plant "
@@ -572,7 +591,8 @@ def parse_config(data: dict, source: str = "") -> SweepConfig:
         raise ConfigError(f"retries = {retries!r}: give a whole number >= 0")
     cfg.retries = retries
     if cfg.mode == "grid":
-        axes = _flatten(data["grid"], loop)
+        axes = {k: _anchored(v, folder) if k in _PLUGIN_KEYS else v
+                for k, v in _flatten(data["grid"], loop).items()}
         if not axes:
             raise ConfigError("[grid] is empty: give at least one parameter with a list of "
                               "values, e.g. psi = [0.3, 0.5]")
@@ -614,7 +634,8 @@ def parse_config(data: dict, source: str = "") -> SweepConfig:
 
 def load_config(path: str | Path) -> SweepConfig:
     """Read and check a sweep config file (see the module docstring)."""
-    return read_config_file(path, lambda data, text: parse_config(data, source=text))
+    return read_config_file(path, lambda data, text: parse_config(
+        data, source=text, folder=Path(path).resolve().parent))
 
 
 def read_config_file(path: str | Path, parse: Callable[[dict, str], C]) -> C:
