@@ -179,6 +179,14 @@ def test_the_paper_beside_ours_and_the_controllers_side_by_side(written):
     md = (out / "report.md").read_text()
     a, b = (metrics[f"quintic {o} rho=0.456"]["mean_error_m"] for o in ("nodob", "dob"))
     assert f"with it {b:.4f} m (paper 0.16 vs 0.04 m): ratio {a / b:.2f}" in md  # beside Fig. 8
+    # "Why ours differ" quotes what this run's friction rows measured, not a number kept in text
+    heavy_clean = [metrics[f"HeavyCableController quintic{o} rho=0.0456"]["mean_error_m"]
+                   for o in ("", " dob")]
+    light = [metrics[f"HeavyCableController quintic{o} friction rho=0.0456"]["mean_error_m"]
+             for o in ("", " dob")]
+    assert (f"0.0456 kg/m: {light[0] / light[1]:.1f}x with drive friction, "
+            f"{heavy_clean[0] / heavy_clean[1]:.2f} on the clean plant") in md
+    assert f"0.456 kg/m: {heavy[0] / heavy[1]:.1f}x with drive friction" in md
     assert r"max \|tau\| (N m)" in md  # a pipe in a cell escaped
     assert "## Robustness of the default controller" in md
     assert "**Verdict: 11 of 11 runs" in md or "**Verdict: 0 of 11 runs" in md

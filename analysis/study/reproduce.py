@@ -79,16 +79,16 @@ WHY_OURS_DIFFER = (
     "cable controller feeds forward lengths and torques from a model of the swinging cables "
     "(the plant FMU's own equations with the nominal parameters) under stiff collocated winch"
     " servos: millimetres at both densities, where its drive-level observer has only friction"
-    " left to remove. It removes it 3.4x with the light cables; with Table 1's about 1.8x: "
-    "the friction's sign change at every winch reversal kicks the all but undamped cables "
-    "into a swing faster than Q (psi 0.3 s) follows; on the clean plant it changes nothing "
-    "(ratio 1.00 with Table 1's cables, 1.07 with the light ones).",
+    " left to remove ({friction}). Where it removes less, the friction's sign change at every"
+    " winch reversal kicks the all but undamped cables into a swing faster than Q (psi "
+    "0.3 s) follows.",
     "Table 1's 0.456 kg/m cables sag by metres (5.7/7.3 m at p1 on the long cables): the "
     "rigid feed-forward with a parabolic weight correction is off by up to 20 % in tension, "
     "so the errors are decimetres to metres; a real 3 mm steel rope (0.0456 kg/m) behaves as "
     "the paper describes.",
 )
-"""The report's section "Why ours differ", one item each."""
+"""The report's section "Why ours differ", one item each; ``{friction}`` is what this run's
+friction rows measured (:func:`_friction_ratios`)."""
 
 
 def experiment_matrix(densities: tuple[float, ...] = DENSITIES,
@@ -374,6 +374,25 @@ def _paper_table(metrics: dict, densities, times: dict) -> Table:
                  "planning and sampling at 1 kHz.")
 
 
+def _friction_ratios(metrics: dict, densities, controllers: list[str]) -> str:
+    """What the first further controller's observer does in this run: the mean error without
+    over with it, with drive friction and on the clean plant, per density."""
+    def ratio(name: str, fr: str, rho: float) -> float | None:
+        a, b = (_value(metrics, f"{name} quintic{o}{fr} rho={rho:g}", "mean_error_m")
+                for o in ("", " dob"))
+        return a / b if a and b else None
+
+    for name in controllers:
+        parts = [f"{rho:g} kg/m: {f:.1f}x with drive friction, {c:.2f} on the clean plant"
+                 for rho in densities
+                 for f, c in [(ratio(name, " friction", rho), ratio(name, "", rho))]
+                 if f is not None and c is not None]
+        if parts:
+            return (f"in this run the mean error without its observer over with it, {name}, "
+                    + "; ".join(parts))
+    return "this run has no friction rows of it"
+
+
 def _controllers_table(metrics: dict, densities, controllers: list[str]) -> Table:
     """The paper's controller and each further one, without and with the observer, side by
     side: one column per controller and observer, rows per density."""
@@ -511,7 +530,9 @@ def _report(metrics: dict, densities, planners, times: dict,
             _controllers_table(metrics, densities, controllers),
             *shown("controllers"),
             Heading("Why ours differ"),
-            BulletList(WHY_OURS_DIFFER),
+            BulletList(tuple(item.format(friction=_friction_ratios(metrics, densities,
+                                                                    controllers))
+                             if "{friction}" in item else item for item in WHY_OURS_DIFFER)),
             Heading("Every run"),
             _all_runs_table(metrics))
     if robustness:
