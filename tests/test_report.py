@@ -7,6 +7,7 @@ metrics and runs (the reproduction itself: tests/test_plugin_elements.py)."""
 from __future__ import annotations
 
 import base64
+import html
 import re
 import struct
 import zlib
@@ -324,3 +325,29 @@ def test_on_a_short_run_the_controller_knows_where_the_platform_is():
     phantom = np.abs(np.linalg.norm(X_est - Xd, axis=1) - tracking_error(r)).max()
     assert phantom > 1e-3 and phantom == pytest.approx(speed * run.options.step, rel=0.1)
     assert m["mean_error_estimate_m"] == pytest.approx(m["mean_error_m"], rel=0.05)
+
+
+@pytest.mark.parametrize("text", [
+    "gain <kp> for motor[*].A and cable[*].c & x_y R&D &amp; _a_ b_",
+    "p1 -> p2, psi >= 0.63 s", "> not a quote", "# not a heading", "- not a list",
+    "|X - X_d| a*b*c [x](y) back\\slash",
+    "`motor[*].A` in code, **bold_x** in bold"])
+def test_markdown_shows_the_text_the_html_shows(text, tmp_path):
+    """A CommonMark renderer (markdown-it, not ours) reads report.md as the same text as
+    report.html shows: nothing outside code and bold turns into markup, and the reader of the
+    subset gets the text back."""
+    from markdown_it import MarkdownIt
+
+    doc = Document([Paragraph(text), Table(("quantity", text), (("a", text),), text)])
+    rendered = MarkdownIt("commonmark").enable("table").render(doc.to_markdown())
+    page = doc.to_html(tmp_path)
+
+    def shown(markup: str) -> list[str]:
+        markup = re.sub(r"</?code>", "`", markup)
+        markup = re.sub(r"</?strong>", "**", markup)
+        return [html.unescape(re.sub(r"<[^>]+>", "", cell))
+                for cell in re.findall(r"<(?:p|td|th)>(.*?)</(?:p|td|th)>", markup, re.S)]
+
+    assert shown(rendered)[:4] == [text, "quantity", text, "a"]
+    assert shown(page)[:4] == [text, "quantity", text, "a"]
+    assert from_markdown(doc.to_markdown())[0] == Paragraph(text)

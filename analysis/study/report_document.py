@@ -73,6 +73,8 @@ class Figure:
 Block = Heading | Paragraph | BulletList | Table | Figure
 
 _INLINE = re.compile(r"`([^`]+)`|\*\*(.+?)\*\*")
+_IMAGE_TYPES = {".png": "image/png", ".gif": "image/gif", ".jpg": "image/jpeg",
+                ".jpeg": "image/jpeg", ".svg": "image/svg+xml"}
 _STYLE = """
 body { font-family: system-ui, sans-serif; max-width: 60rem; margin: 2rem auto;
        padding: 0 1rem; line-height: 1.5; color: #222; }
@@ -98,8 +100,47 @@ def _inline_html(text: str) -> str:
     return "".join(out) + html.escape(text[end:])
 
 
+# what Markdown would read as markup: backslash, *, brackets, a tag's <, an entity's &, a
+# quote's >, a table's |, a heading's # or a list's - that starts the text, an _ not inside a
+# word (in a word it is no emphasis: X_d)
+_MARKDOWN_SPECIAL = re.compile(r"[\\*\[\]]|<|&(?=[#A-Za-z])|^[>|#]|^-(?= )"
+                               r"|(?<![A-Za-z0-9])_|_(?![A-Za-z0-9])")
+_ENTITIES = {"<": "&lt;", ">": "&gt;", "&": "&amp;"}
+_UNESCAPE = re.compile(r"\\([\\*_\[\]|#-])|&(lt|gt|amp);")
+
+
+def _inline_markdown(text: str) -> str:
+    """``text`` as Markdown that shows what the HTML shows: its code and ``**bold**`` spans
+    kept, everything else that Markdown would read as markup escaped (``*``, brackets, a
+    tag's ``<``, ...), so that ``motor[*].A`` outside backticks stays literal."""
+    def plain(part: str) -> str:
+        return _MARKDOWN_SPECIAL.sub(lambda m: _ENTITIES.get(m[0], "\\" + m[0]), part)
+
+    out, end = [], 0
+    for m in _INLINE.finditer(text):
+        out.append(plain(text[end:m.start()]))
+        out.append(m[0] if m[1] is not None else f"**{_inline_markdown(m[2])}**")
+        end = m.end()
+    return "".join(out) + plain(text[end:])
+
+
+def _inline_text(markdown: str) -> str:
+    """The text of Markdown in this subset: :func:`_inline_markdown` undone (escapes outside
+    code spans)."""
+    def plain(part: str) -> str:
+        return _UNESCAPE.sub(lambda m: m[1] if m[1] else {"lt": "<", "gt": ">",
+                                                          "amp": "&"}[m[2]], part)
+
+    out, end = [], 0
+    for m in re.finditer(r"`[^`]+`", markdown):
+        out.append(plain(markdown[end:m.start()]))
+        out.append(m[0])
+        end = m.end()
+    return "".join(out) + plain(markdown[end:])
+
+
 def _cell_markdown(text: str) -> str:
-    return text.replace("|", r"\|")  # a pipe would end the cell
+    return _inline_markdown(text).replace("|", r"\|")  # a pipe would end the cell
 
 
 @dataclass
@@ -134,22 +175,23 @@ class Document:
         parts = []
         for block, n in self._numbered():
             if isinstance(block, Heading):
-                parts.append(f"{'#' * block.level} {block.text}")
+                parts.append(f"{'#' * block.level} {_inline_markdown(block.text)}")
             elif isinstance(block, Paragraph):
-                parts.append(block.text)
+                parts.append(_inline_markdown(block.text))
             elif isinstance(block, BulletList):
-                parts.append("\n".join(f"- {item}" for item in block.items))
+                parts.append("\n".join(f"- {_inline_markdown(item)}" for item in block.items))
             elif isinstance(block, Table):
                 lines = ["| " + " | ".join(map(_cell_markdown, block.header)) + " |",
                          "|" + "---|" * len(block.header)]
                 lines += ["| " + " | ".join(map(_cell_markdown, row)) + " |"
                           for row in block.rows]
                 if n:
-                    lines += ["", f"*Table {n}. {block.caption}*"]
+                    lines += ["", f"*Table {n}. {_inline_markdown(block.caption)}*"]
                 parts.append("\n".join(lines))
             else:
                 link = quote(block.path.as_posix(), safe="/=")
-                parts.append(f"![Figure {n}]({link})\n\n*Figure {n}. {block.caption}*")
+                parts.append(f"![Figure {n}]({link})\n\n"
+                             f"*Figure {n}. {_inline_markdown(block.caption)}*")
         return "\n\n".join(parts) + "\n"
 
     def to_html(self, folder: Path) -> str:
@@ -178,7 +220,11 @@ class Document:
                 if not image.is_file():
                     raise FileNotFoundError(f"figure {n} of the report, {image}, does not exist")
                 data = base64.b64encode(image.read_bytes()).decode("ascii")
-                body.append(f'<figure><img src="data:image/png;base64,{data}" '
+                mime = _IMAGE_TYPES.get(image.suffix.lower())
+                if mime is None:
+                    raise ValueError(f"figure {n} of the report, {image}: not an image type "
+                                     f"the page can inline ({', '.join(_IMAGE_TYPES)})")
+                body.append(f'<figure><img src="data:{mime};base64,{data}" '
                             f'alt="Figure {n}"><figcaption>Figure {n}. '
                             f"{_inline_html(block.caption)}</figcaption></figure>")
         return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
@@ -189,14 +235,15 @@ class Document:
         """Write ``<stem>.md`` and ``<stem>.html`` into ``folder``; returns both paths."""
         folder = Path(folder)
         md, page = folder / f"{stem}.md", folder / f"{stem}.html"
-        md.write_text(self.to_markdown(), encoding="utf-8")
-        page.write_text(self.to_html(folder), encoding="utf-8")
+        markdown, text = self.to_markdown(), self.to_html(folder)  # both, before either file
+        md.write_text(markdown, encoding="utf-8")
+        page.write_text(text, encoding="utf-8")
         return md, page
 
 
 def _table_cells(line: str) -> tuple[str, ...]:
     inner = line.strip()[1:-1] if line.strip().endswith("|") else line.strip()[1:]
-    return tuple(c.strip().replace(r"\|", "|") for c in re.split(r"(?<!\\)\|", inner))
+    return tuple(_inline_text(c.strip()) for c in re.split(r"(?<!\\)\|", inner))
 
 
 def from_markdown(text: str) -> list[Block]:
@@ -208,9 +255,9 @@ def from_markdown(text: str) -> list[Block]:
         lines = chunk.splitlines()
         heading = re.fullmatch(r"(#{1,6}) (.+)", lines[0])
         if heading and len(lines) == 1:
-            blocks.append(Heading(heading[2].strip(), len(heading[1])))
+            blocks.append(Heading(_inline_text(heading[2].strip()), len(heading[1])))
         elif all(ln.startswith("- ") for ln in lines):
-            blocks.append(BulletList(tuple(ln[2:] for ln in lines)))
+            blocks.append(BulletList(tuple(_inline_text(ln[2:]) for ln in lines)))
         elif lines[0].startswith("|"):
             if len(lines) < 2 or not re.fullmatch(r"\|?(\s*:?-+:?\s*\|)+\s*", lines[1]):
                 raise ValueError(f"a table needs a |---| rule under its header: {chunk!r}")
@@ -221,5 +268,5 @@ def from_markdown(text: str) -> list[Block]:
         elif heading or any(ln.startswith(("#", "|", "- ")) for ln in lines):
             raise ValueError(f"a heading, list or table must be a block of its own: {chunk!r}")
         else:
-            blocks.append(Paragraph(" ".join(ln.strip() for ln in lines)))
+            blocks.append(Paragraph(_inline_text(" ".join(ln.strip() for ln in lines))))
     return blocks
