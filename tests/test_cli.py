@@ -215,6 +215,9 @@ def test_run_refuses_bad_input_before_running(capsys, tmp_path, args, text):
     pytest.param(["workspace", "--out", "/proc/cablecam"], "cannot be written",
                  marks=pytest.mark.slow),
     (["workspace", "--acceleration", "-1"], "acceleration bound -1.0 must be non-negative"),
+    # the help of a loop whose controller does not load would list another loop's flags
+    (["run", "--controller", "no_such_file.py:Nope", "--help"], "no file"),
+    (["run", "--observer", "cosim.control.observer:Nope", "--help"], "Nope"),
 ])
 def test_bad_arguments_give_a_clear_error(capsys, args, text):
     # argparse rejects malformed values itself (exit 2); the rest come back from the FMU

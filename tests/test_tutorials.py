@@ -128,13 +128,14 @@ def run_command(command: str, where: Path, env: dict[str, str]) -> tuple[int, st
     """Run one command line of a page in ``where``: its exit status and output. A plain
     ``cablecam`` command runs in this process (``analysis.cli.main``, what the console script
     calls: the seconds of a fresh interpreter's imports, per command, are most of a short
-    run's), anything else in bash with ``cablecam`` on the PATH."""
+    run's), anything else in bash with ``cablecam`` on the PATH, ``-e -o pipefail``: a
+    command that fails inside a pipe (``cablecam ... | head``) fails the line."""
     from analysis.cli import main
 
     words = cablecam_words(command)
     if words is None:
-        proc = subprocess.run(command, shell=True, executable="/bin/bash", cwd=where, env=env,
-                              capture_output=True, text=True, timeout=300)
+        proc = subprocess.run(["/bin/bash", "-e", "-o", "pipefail", "-c", command], cwd=where,
+                              env=env, capture_output=True, text=True, timeout=300)
         return proc.returncode, proc.stdout + proc.stderr
     out, path = io.StringIO(), list(sys.path)
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(out):
@@ -209,6 +210,12 @@ def test_every_block_is_run_or_says_why_not(page):
             assert commands(block.text), f"{where}: a console block without a '$ ' command"
     if page.stem != "index":
         assert page.stem in RUN, f"{page.name} is not run by this test: add it to RUN"
+
+
+@pytest.mark.parametrize("line", ["false | cat", "false; true",
+                                  "cablecam no-such-command 2>&1 | tail -1"])
+def test_a_line_that_fails_anywhere_fails(line, tmp_path):
+    assert run_command(line, tmp_path, _shell_env(tmp_path))[0] != 0
 
 
 def test_the_index_lists_every_tutorial():

@@ -25,7 +25,7 @@ import numpy as np
 from analysis.cli.argtypes import position, positive_float
 from analysis.cli.cosim import add_cosim_commands
 from analysis.cli.examples import add_examples
-from analysis.cli.flags import add_loop_flags, options_from_args
+from analysis.cli.flags import add_loop_flags, check_elements, options_from_args
 from analysis.cli.sweep import run_sweep_command, sweep_runner_flags
 from analysis.study.statics import equilibrium_report, format_report
 from cosim.errors import CablecamError
@@ -329,6 +329,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     words = [a for a in argv if not a.startswith("-")]
     command = " ".join(words[:2]) if words[:1] == ["cosim"] else (words or ["cablecam"])[0]
     try:
+        if {"-h", "--help"} & set(argv):  # help for elements that do not load would list
+            check_elements(argv)          # another loop's flags: say what is wrong instead
         parser = build_parser(argv)
         args = parser.parse_args(argv)
         code = args.func(args)

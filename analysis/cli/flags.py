@@ -59,6 +59,17 @@ def element_data(argv: Sequence[str]) -> dict[str, Any]:
     return data
 
 
+def check_elements(argv: Sequence[str]) -> None:
+    """Load the elements that ``argv`` names (``--controller``, ``--observer``, ...).
+
+    Raises
+    ------
+    ValueError
+        One does not load (no such file or class, not a loop element), saying which.
+    """
+    element_plan(element_data(argv))
+
+
 def _element_parameters(data: dict[str, Any]) -> list[ParameterInfo]:
     """The parameters of the elements ``data`` names (those a loop option sets left out); the
     paper's elements when ``data`` names a bad one (the schema reports it later)."""
