@@ -8,6 +8,7 @@ importing them.
 from __future__ import annotations
 
 import ast
+import dataclasses
 import fnmatch
 import re
 import sys
@@ -24,7 +25,7 @@ PACKAGES = ["cosim", "analysis", "fmus"]
 GENERATED = ("api/generated/", "notebooks/")
 
 sys.path.insert(0, str(DOCS / "_ext"))
-from public_names import module_api, public_module_names  # noqa: E402
+from public_names import module_api, own_doc, public_module_names  # noqa: E402
 
 TOCTREE = re.compile(r"^```\{toctree\}\n(.*?)^```", re.MULTILINE | re.DOTALL)
 
@@ -115,3 +116,40 @@ def test_the_api_reference_lists_every_public_module_and_name():
         aliases = {n for n in documented - expected
                    if isinstance(getattr(api.module, n), ALIAS_TYPES)}
         assert documented - aliases == expected, (name, (documented - aliases) ^ expected)
+
+
+class _Base:
+    """Documented."""
+
+    def step(self):
+        """What a step does."""
+
+
+class _Child(_Base):
+    def step(self):  # an override shows its base's docstring: documented
+        pass
+
+
+@dataclasses.dataclass
+class _Plain:
+    a: int = 0
+
+
+@dataclasses.dataclass
+class _Told:
+    """Documented."""
+
+    a: int = 0
+
+
+class _Refused(ValueError):
+    pass
+
+
+def test_a_class_without_its_own_docstring_counts_as_undocumented():
+    """The build's check reads a class's own docstring: not its base's (``inspect.getdoc``
+    inherits it) and not the signature ``dataclass`` writes where there is none; a method
+    that overrides a documented one is documented."""
+    assert [bool(own_doc(c)) for c in (_Base, _Child, _Plain, _Told, _Refused)] == [
+        True, False, False, True, False]
+    assert own_doc(_Child.step) == "What a step does."

@@ -27,6 +27,7 @@ from public_names import (
     is_class,
     is_function,
     module_api,
+    own_doc,
     public_module_names,
 )
 from sphinx.application import Sphinx
@@ -130,7 +131,7 @@ def check(app: Sphinx, env: object) -> None:
     expected = getattr(app, "public_api_expected", {})
     documented = getattr(env, "public_api_documented", set())
     for name, obj in sorted(expected.items()):
-        if not (inspect.getdoc(obj) or "").strip():
+        if not own_doc(obj).strip():
             logger.warning("public name without a docstring: %s", name, type="public_api")
         elif name not in documented:
             logger.warning("public name not in the API reference: %s", name, type="public_api")

@@ -16,6 +16,7 @@ re-export); everything else public is documented in its module.
 from __future__ import annotations
 
 import ast
+import dataclasses
 import functools
 import importlib
 import inspect
@@ -177,3 +178,15 @@ def expected_names(apis: list[ModuleApi]) -> dict[str, object]:
                 for member in public_members(obj):
                     expected[f"{target}.{member}"] = getattr(obj, member)
     return expected
+
+
+def own_doc(obj: object) -> str:
+    """``obj``'s docstring as its author wrote it: a class's own (``inspect.getdoc`` would give
+    its base's, and ``dataclass`` writes the signature where there is none); a method's or
+    property's, else the one it overrides (autodoc shows that one)."""
+    if inspect.isclass(obj):
+        doc = obj.__dict__.get("__doc__") or ""
+        if dataclasses.is_dataclass(obj) and doc.startswith(f"{obj.__name__}("):
+            return ""
+        return inspect.cleandoc(doc)
+    return inspect.getdoc(obj) or ""
