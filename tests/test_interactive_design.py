@@ -135,3 +135,8 @@ def test_the_ui_builds_headless_and_a_slider_redraws(design):
     np.testing.assert_array_equal(panel.view.pose, P2)
     assert len(design._points) == 2
     assert panel.view.hinf_norm["FMU motor 1"] != view.hinf_norm["FMU motor 1"]
+
+    wide = design_widget(design, psi=5.0)  # outside the slider's usual 1 ms to 3 s: not clamped
+    assert wide.controls["psi"].value == pytest.approx(5.0) and wide.view.psi == pytest.approx(5)
+    with pytest.raises(ValueError, match="psi must be a positive"):
+        design_widget(design, psi=0.0)

@@ -195,11 +195,16 @@ def test_plot_names_an_unknown_variable(fmu_result):
         fmu_result.plot("ball.hh")
     with pytest.raises(KeyError, match="x axis"):
         fmu_result.plot("time")
+    with pytest.raises(ValueError, match="records no variable"):
+        fmu_result[["time"]].plot()  # a run without record=[...]
 
 
 def test_repr_html_names_slaves_steps_and_units(fmu_result):
     text = valid_html_text(fmu_result._repr_html_())
-    assert "100 steps of 0.01 s" in text and "t = 0 to 1 s" in text
+    assert "101 rows, t = 0 to 1 s: 100 communication steps of 0.01 s" in text
+    # a slice that skips rows spans as many steps as before, not rows - 1
+    assert "51 rows, t = 0 to 1 s: 100 communication steps" in fmu_result[::2]._repr_html_()
+    assert fmu_result.reshape(-1, 1)._repr_html_() is None  # not rows of a run
     for slave in ("ball", "ball2", "ft", "py", "Feedthrough.fmu"):
         assert slave in text
     assert "h [m]" in text and "y [m/s]" in text
@@ -309,14 +314,17 @@ def test_loop_run_metrics_from_the_recorded_columns(loop_run):
 
 def test_loop_run_repr_html(loop_run):
     text = valid_html_text(loop_run._repr_html_())
-    for expected in ("FeedForwardController", "completed", "300 steps of 0.001 s", "plant",
-                     "traj", "ctrl", "obs", "mean tracking error", "real-time factor",
-                     "cable_density = 0.0456"):
+    for expected in ("FeedForwardController", "completed",
+                     "300 communication steps of 0.001 s", "plant", "traj", "ctrl", "obs",
+                     "mean tracking error", "real-time factor", "cable_density = 0.0456"):
         assert expected in text, expected
+    # the paper's elements' own defaults are no "other options" (the default loop's are others)
+    other = text.partition("other options")[2].partition("outcome")[0]
+    assert "cable_density = 0.0456" in other and "ctrl." not in other and "obs." not in other
     failed = LoopRun(loop_run.options, loop_run.result[:10], 0.1,
                      SimulationError("the plant broke", loop_run.result[:10], 0.009, "plant"))
     text = valid_html_text(failed._repr_html_())
-    assert "failed: the plant broke" in text and "9 steps" in text
+    assert "failed: the plant broke" in text and "9 communication steps" in text
     assert text.count("the plant broke") == 1
 
 

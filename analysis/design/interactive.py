@@ -22,6 +22,7 @@ own torque-to-speed models at the pose.
 from __future__ import annotations
 
 import dataclasses
+import html
 import inspect
 import io
 from collections.abc import Callable
@@ -248,8 +249,10 @@ def _growth_text(g: float) -> str:
 
 
 class ObserverDesign:
-    """The observer design of a loop (default the paper's: Table 1, eq. 10's controller, the
-    observer), evaluated setting by setting with the plant linearized once per pose.
+    """The observer design of a loop (default ``LoopOptions()``: the heavy-cable controller and
+    its observer on Table 1's cables, 10 nodes; give few nodes, as notebook 02 does, for a
+    redraw well under a second), evaluated setting by setting with the plant linearized once
+    per pose.
 
     Parameters
     ----------
@@ -433,7 +436,7 @@ def design_widget(design: ObserverDesign | None = None, psi: float | None = None
     Parameters
     ----------
     design : ObserverDesign, optional
-        The design to explore (default the paper's loop).
+        The design to explore (default :class:`ObserverDesign`'s).
     psi : float, optional
         Initial psi (s); default the loop's own.
     poses : dict of str to ndarray, optional
@@ -450,11 +453,15 @@ def design_widget(design: ObserverDesign | None = None, psi: float | None = None
     design = ObserverDesign() if design is None else design
     poses = path_poses(design.options) if poses is None else poses
     psi = float(design.options.param("obs.psi") if psi is None else psi)
+    if not psi > 0:
+        raise ValueError(f"psi must be a positive number of seconds, not {psi!r}")
     style = {"description_width": "130px"}
     layout = widgets.Layout(width="480px")
     common = {"continuous_update": False, "style": style, "layout": layout}
     controls = {
-        "psi": widgets.FloatLogSlider(value=psi, base=10, min=-3, max=0.5, step=0.05,
+        # 1 ms to 3 s, wider when the initial psi lies outside (the slider would clamp it)
+        "psi": widgets.FloatLogSlider(value=psi, base=10, min=min(-3.0, np.log10(psi) - 0.5),
+                                      max=max(0.5, np.log10(psi) + 0.5), step=0.05,
                                       description="psi (s)", readout_format=".3g", **common),
         "inertia": widgets.FloatSlider(value=1.0, min=0.5, max=2.0, step=0.05,
                                        description="drive inertia (x)", **common),
@@ -475,9 +482,10 @@ def design_widget(design: ObserverDesign | None = None, psi: float | None = None
         draw(view, panel.figure)
         image.value = _png(panel.figure)
         colour = "green" if view.stable else "firebrick"
-        verdict.value = (f"<b style='color:{colour}'>{view.verdict}</b><ul>"
-                         + "".join(f"<li>{'&#10003;' if c.holds else '&#10007;'} {c.text}</li>"
-                                   for c in view.checks) + "</ul>")
+        verdict.value = (f"<b style='color:{colour}'>{html.escape(view.verdict)}</b><ul>"
+                         + "".join(f"<li>{'&#10003;' if c.holds else '&#10007;'} "
+                                   f"{html.escape(c.text)}</li>" for c in view.checks)
+                         + "</ul>")
 
     panel.redraw = redraw
     for control in controls.values():

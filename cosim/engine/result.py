@@ -204,6 +204,9 @@ class Result(np.ndarray):
                                  f"value per row ({len(self)})")
             curves.append((label, unit or "", values, False))
         picked = self.variables(*names) if names or not curves else []
+        if not picked and not curves:
+            raise ValueError("the result records no variable to plot (only time): give the "
+                             "run a record=[...] list")
         units = self.units
         for n in picked:
             column = self[n]
@@ -228,8 +231,8 @@ class Result(np.ndarray):
         return fig
 
     def _repr_html_(self) -> str | None:
-        if (self.dtype.names or ("",))[0] != "time":  # made by a numpy function: no rows
-            return None  # (IPython shows the text repr then)
+        if (self.dtype.names or ("",))[0] != "time" or self.ndim != 1:
+            return None  # made by a numpy function, not rows of a run: the text repr
         return summary_html(self)
 
 
@@ -327,9 +330,11 @@ def summary_html(result: Result, heading: str = "Co-simulation result",
     parts = [f"<div><strong>{html.escape(heading)}</strong>: {rows} rows"]
     if rows:
         t = result["time"]
-        span = f"t = {_number(float(t[0]))} to {_number(float(t[-1]))} s"
-        steps = f"{rows - 1} steps" + (f" of {_number(info.step)} s" if info.step else "")
-        parts.append(f", {steps}, {span}")
+        parts.append(f", t = {_number(float(t[0]))} to {_number(float(t[-1]))} s")
+        if info.step:  # the steps the rows span (not rows - 1: a slice may skip rows)
+            steps = round(float(t[-1] - t[0]) / info.step)
+            parts.append(f": {steps} communication step{'s' * (steps != 1)} of "
+                         f"{_number(info.step)} s")
     if info.algorithm:
         parts.append(f" ({html.escape(info.algorithm)})")
     parts.append("</div>")

@@ -243,12 +243,15 @@ def _defaults() -> dict[str, Any]:
 
 
 def _changed_options(opts: LoopOptions) -> dict[str, Any]:
-    """The options (and element parameters) of ``opts`` that differ from the defaults, but
-    those the summary shows anyway."""
+    """The options of ``opts`` that differ from the defaults (but those the summary shows
+    anyway), and the element parameters that differ from what the same options give them
+    without any set (their elements' own defaults, and those derived from the options)."""
     shown = {"controller", "observer", "planner", "step", "nodes", "durations", "params"}
-    base, mine = _defaults(), opts.as_dict()
+    mine = opts.as_dict()
+    base = _defaults()
     out = {k: v for k, v in mine.items() if k not in shown and v != base.get(k)}
-    out.update({k: v for k, v in mine["params"].items() if v != base["params"].get(k)})
+    unset = LoopOptions(**{k: v for k, v in mine.items() if k != "params"}).as_dict()["params"]
+    out.update({k: v for k, v in mine["params"].items() if v != unset.get(k)})
     return out
 
 
