@@ -188,6 +188,10 @@ def test_the_paper_beside_ours_and_the_controllers_side_by_side(written):
     assert (f"0.0456 kg/m: {light[0] / light[1]:.1f}x with drive friction, "
             f"{heavy_clean[0] / heavy_clean[1]:.2f} on the clean plant") in md
     assert f"0.456 kg/m: {heavy[0] / heavy[1]:.1f}x with drive friction" in md
+    # and the sag from the plant's statics (docs/modelling.md: 5.7 and 7.3 m at p1, 10 nodes)
+    sag = re.search(r"sag by metres \((\S+) and (\S+) m at p1 on cables 2 and 3, the plant's "
+                    r"statics\)", md)
+    assert sag and 5.0 < float(sag[1]) < float(sag[2]) < 8.0, sag
     assert r"max \|tau\| (N m)" in md  # a pipe in a cell escaped
     assert "## Robustness of the default controller" in md
     assert "**Verdict: 11 of 11 runs" in md or "**Verdict: 0 of 11 runs" in md

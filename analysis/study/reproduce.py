@@ -37,6 +37,7 @@ from analysis.study.report_document import (
 )
 from analysis.study.robustness import Case, case_index, robustness_cases, row, run_case
 from analysis.study.robustness import report as robustness_report
+from analysis.study.statics import equilibrium_report
 from analysis.study.timing import median_time
 from cosim.control.element import load_element
 from cosim.engine.fmu_cache import model_description
@@ -82,13 +83,14 @@ WHY_OURS_DIFFER = (
     " left to remove ({friction}). Where it removes less, the friction's sign change at every"
     " winch reversal kicks the all but undamped cables into a swing faster than Q (psi "
     "0.3 s) follows.",
-    "Table 1's 0.456 kg/m cables sag by metres (5.7/7.3 m at p1 on the long cables): the "
+    "Table 1's 0.456 kg/m cables sag by metres ({sag}): the "
     "rigid feed-forward with a parabolic weight correction is off by up to 20 % in tension, "
     "so the errors are decimetres to metres; a real 3 mm steel rope (0.0456 kg/m) behaves as "
     "the paper describes.",
 )
 """The report's section "Why ours differ", one item each; ``{friction}`` is what this run's
-friction rows measured (:func:`_friction_ratios`)."""
+friction rows measured (:func:`_friction_ratios`), ``{sag}`` the plant's statics at p1
+(:func:`_table1_sag`)."""
 
 
 def experiment_matrix(densities: tuple[float, ...] = DENSITIES,
@@ -374,6 +376,15 @@ def _paper_table(metrics: dict, densities, times: dict) -> Table:
                  "planning and sampling at 1 kHz.")
 
 
+def _table1_sag(nodes: int) -> str:
+    """The two largest sags at p1 with Table 1's cables, as the plant FMU's statics give them
+    (``nodes`` per cable, the runs' own)."""
+    sag = equilibrium_report(n_nodes=nodes).cables["sag"]
+    k = np.argsort(sag)[-2:]
+    return (f"{sag[k[0]]:.1f} and {sag[k[1]]:.1f} m at p1 on cables {k[0] + 1} and {k[1] + 1}, "
+            "the plant's statics")
+
+
 def _friction_ratios(metrics: dict, densities, controllers: list[str]) -> str:
     """What the first further controller's observer does in this run: the mean error without
     over with it, with drive friction and on the clean plant, per density."""
@@ -530,9 +541,9 @@ def _report(metrics: dict, densities, planners, times: dict,
             _controllers_table(metrics, densities, controllers),
             *shown("controllers"),
             Heading("Why ours differ"),
-            BulletList(tuple(item.format(friction=_friction_ratios(metrics, densities,
-                                                                    controllers))
-                             if "{friction}" in item else item for item in WHY_OURS_DIFFER)),
+            BulletList(tuple(item.format(
+                friction=_friction_ratios(metrics, densities, controllers),
+                sag=_table1_sag(d.nodes)) for item in WHY_OURS_DIFFER)),
             Heading("Every run"),
             _all_runs_table(metrics))
     if robustness:
