@@ -12,11 +12,11 @@ import numpy as np
 from analysis.design.qfilter import bode_figure, q_facts, q_tf
 from analysis.design.robust import (
     ModalModel,
+    delta_q_response,
     drive_family,
     nominal_drive,
     observer_loop_eigenvalues,
     psi_sweep,
-    siso_response,
 )
 from cosim.loop.options import LoopOptions
 
@@ -212,10 +212,8 @@ def _figures(out: Path, family: dict, gn: ct.LTI, grid: np.ndarray, sweep: dict,
 
     w = np.logspace(-1, 4, 600)
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    q = q_tf(psi)
     for name, gp in family.items():
-        dq = (siso_response(gp, w) / siso_response(gn, w) - 1) * siso_response(q, w)
-        ax.loglog(w, np.abs(dq), lw=0.8, label=name)
+        ax.loglog(w, np.abs(delta_q_response(gp, gn, psi, w)), lw=0.8, label=name)
     ax.axhline(1.0, color="k", lw=1.2)
     ax.set_xlabel("frequency (rad/s)")
     ax.set_ylabel(f"|Delta Q| at psi = {psi:.3g} s")

@@ -33,12 +33,11 @@ import numpy as np
 
 from analysis.design.dob_design import check_designable, fmu_models
 from analysis.design.linearize import LinearPlant
-from analysis.design.qfilter import q_tf
 from analysis.design.robust import (
+    delta_q_response,
     drive_family,
     nominal_drive,
     psi_sweep,
-    siso_response,
 )
 from analysis.design.sampled_loop import (
     GROWTH_TOLERANCE,
@@ -302,9 +301,8 @@ class ObserverDesign:
                                    friction=(friction,)).items()
         fmu = fmu_models(_speed_model(plant), step)
         models = {"drive": gp, **fmu}
-        w, q = self.frequencies, siso_response(q_tf(psi), self.frequencies)
-        gn_w = siso_response(gn, w)
-        delta_q = {k: np.abs((siso_response(m, w) / gn_w - 1) * q) for k, m in models.items()}
+        w = self.frequencies
+        delta_q = {k: np.abs(delta_q_response(m, gn, psi, w)) for k, m in models.items()}
         # psi_sweep's numbers at this psi, model by model (its verdict over a family is the
         # conjunction of theirs: the worst norm is below 1 when every one is)
         sweeps = {k: psi_sweep({k: m}, gn, np.array([psi]), step) for k, m in models.items()}

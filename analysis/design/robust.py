@@ -55,6 +55,18 @@ def siso_response(sys: ct.LTI, w: np.ndarray) -> np.ndarray:
     return np.asarray(sys(1j * np.asarray(w), squeeze=True)).reshape(-1)
 
 
+def delta_response(gp: ct.LTI, gn: ct.LTI, w: np.ndarray) -> np.ndarray:
+    """Delta(j w) = Gp(j w) / Gn(j w) - 1 on the grid ``w`` (rad/s): the multiplicative
+    uncertainty of the small-gain condition ||Delta Q||inf <= 1 (paper eq. 14)."""
+    return siso_response(gp, w) / siso_response(gn, w) - 1
+
+
+def delta_q_response(gp: ct.LTI, gn: ct.LTI, psi: float, w: np.ndarray) -> np.ndarray:
+    """Delta(j w) Q(j w) on the grid ``w`` (rad/s), Q the observer's filter of eq. 13 at
+    ``psi`` (s)."""
+    return delta_response(gp, gn, w) * siso_response(q_tf(psi), w)
+
+
 @dataclass(frozen=True)
 class ModalModel:
     """A large SISO model (the plant FMU linearized: hundreds of lightly damped cable modes)
@@ -119,9 +131,8 @@ class RobustResult:
 
 
 def _modal_robust(gp: ModalModel, gn: ct.LTI, psi: float) -> RobustResult:
-    q = q_tf(psi)
     w = np.unique(np.concatenate([np.logspace(-3, 5, 20001), gp.modal_frequencies()]))
-    dq = (siso_response(gp, w) / siso_response(gn, w) - 1) * siso_response(q, w)
+    dq = delta_q_response(gp, gn, psi, w)
     n = int(np.argmax(np.abs(dq)))
     norm = float(np.abs(dq[n]))
     stable = gp.stable()
@@ -174,8 +185,7 @@ def discrete_norm(gp: ct.LTI, gn: ct.LTI, psi: float, step: float) -> float:
                                                                < np.pi / step]]))
     z = np.exp(1j * w * step)
     qd = np.polyval(b[::-1], 1 / z) / np.polyval(a[::-1], 1 / z)  # b, a in powers of z^-1
-    d = siso_response(gp, w) / siso_response(gn, w) - 1
-    return float(np.abs(d * qd).max())
+    return float(np.abs(delta_response(gp, gn, w) * qd).max())
 
 
 def psi_sweep(family: dict[str, ct.LTI], gn: ct.LTI, psis: np.ndarray, step: float,
